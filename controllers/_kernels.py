@@ -1,0 +1,329 @@
+"""Scalar numba kernels of the controllers' per-step path.
+
+Why numba: a plain-numpy step spends most of its time in numpy's per-call overhead (building
+J, J^-1 and J_dot from scalars alone costs ~18 us, against ~0.07 us of real work per rule), so
+the whole step (kinematics, references, robust term, FNN forward pass, weight law with
+projection) is fused into one compiled call. ``cache=True`` stores the machine code next to
+this file (``__pycache__``), so the JIT cost (a few seconds) is paid once per installation;
+``fastmath`` stays off so results equal the numpy reference path (tested to ~1e-12).
+
+Layout of the ``out`` buffer filled by :func:`adaptive_front` (all (6,) blocks)::
+
+    out[0:6] s, out[6:12] b, out[12:18] tau_PD, out[18:24] alpha, out[24:30] f_hat,
+    out[30:36] tau, out[36:42] ||w_k||, out[42:48] nu_r, out[48:54] nu_r_dot
+
+Status codes returned by the kernels: 0 ok, 1 a rule should be added (nothing updated yet),
+2 a non-finite input, 3 |theta| beyond the kinematic limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+OUT_LEN = 54
+S, B, TAU_PD, ALPHA, F_HAT, TAU, W_NORMS, NU_R, NU_R_DOT = (0, 6, 12, 18, 24, 30, 36, 42, 48)
+OK, GROW, NONFINITE, SINGULAR = 0, 1, 2, 3
+COS_THETA_MIN = 1e-6
+INPUT_BODY, INPUT_ETA = 0, 1
+ROBUST_BOUNDARY, ROBUST_TANH = 0, 1
+
+
+@njit(cache=True)
+def _all_finite(a):
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
+    """Kinematics, s, eta_r_dot, nu_r, nu_r_dot, b and tau_PD (controller.md sections 1-2).
+
+    Writes out[S], out[B], out[TAU_PD], out[NU_R], out[NU_R_DOT]; returns a status code.
+    """
+    if not (
+        _all_finite(eta)
+        and _all_finite(nu)
+        and _all_finite(eta_d)
+        and _all_finite(eta_d_dot)
+        and _all_finite(eta_d_ddot)
+    ):
+        return NONFINITE
+    phi, theta, psi = eta[3], eta[4], eta[5]
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    if cth < COS_THETA_MIN:
+        return SINGULAR
+    tth = sth / cth
+    # R = Rz Ry Rx (body -> NED)
+    R = np.empty((3, 3))
+    R[0, 0] = cpsi * cth
+    R[0, 1] = -spsi * cphi + cpsi * sth * sphi
+    R[0, 2] = spsi * sphi + cpsi * cphi * sth
+    R[1, 0] = spsi * cth
+    R[1, 1] = cpsi * cphi + sphi * sth * spsi
+    R[1, 2] = -cpsi * sphi + sth * spsi * cphi
+    R[2, 0] = -sth
+    R[2, 1] = cth * sphi
+    R[2, 2] = cth * cphi
+    T = np.empty((3, 3))
+    T[0, 0] = 1.0
+    T[0, 1] = sphi * tth
+    T[0, 2] = cphi * tth
+    T[1, 0] = 0.0
+    T[1, 1] = cphi
+    T[1, 2] = -sphi
+    T[2, 0] = 0.0
+    T[2, 1] = sphi / cth
+    T[2, 2] = cphi / cth
+    Ti = np.empty((3, 3))
+    Ti[0, 0] = 1.0
+    Ti[0, 1] = 0.0
+    Ti[0, 2] = -sth
+    Ti[1, 0] = 0.0
+    Ti[1, 1] = cphi
+    Ti[1, 2] = cth * sphi
+    Ti[2, 0] = 0.0
+    Ti[2, 1] = -sphi
+    Ti[2, 2] = cth * cphi
+    # eta_dot = J nu
+    eta_dot = np.empty(6)
+    for i in range(3):
+        a = 0.0
+        c = 0.0
+        for j in range(3):
+            a += R[i, j] * nu[j]
+            c += T[i, j] * nu[3 + j]
+        eta_dot[i] = a
+        eta_dot[3 + i] = c
+    # s = eta_r_dot - eta_dot, eta_r_dot = eta_d_dot + lam*eta_tilde,
+    # eta_r_ddot = eta_d_ddot + lam*(eta_d_dot - eta_dot)
+    eta_r_dot = np.empty(6)
+    eta_r_ddot = np.empty(6)
+    for i in range(6):
+        eta_r_dot[i] = eta_d_dot[i] + lam[i] * (eta_d[i] - eta[i])
+        eta_r_ddot[i] = eta_d_ddot[i] + lam[i] * (eta_d_dot[i] - eta_dot[i])
+        out[S + i] = eta_r_dot[i] - eta_dot[i]
+    # nu_r = J^-1 eta_r_dot, b = J^-1 s
+    for i in range(3):
+        a = 0.0
+        c = 0.0
+        d = 0.0
+        e = 0.0
+        for j in range(3):
+            a += R[j, i] * eta_r_dot[j]
+            c += Ti[i, j] * eta_r_dot[3 + j]
+            d += R[j, i] * out[S + j]
+            e += Ti[i, j] * out[S + 3 + j]
+        out[NU_R + i] = a
+        out[NU_R + 3 + i] = c
+        out[B + i] = d
+        out[B + 3 + i] = e
+    # J_dot nu_r: upper block R S(omega) nu_r1 with omega = nu_2 (omega = T^-1 Theta_dot = nu_2)
+    p, q, r = nu[3], nu[4], nu[5]
+    v0, v1, v2 = out[NU_R], out[NU_R + 1], out[NU_R + 2]
+    sw0 = q * v2 - r * v1
+    sw1 = r * v0 - p * v2
+    sw2 = p * v1 - q * v0
+    dphi, dth = eta_dot[3], eta_dot[4]
+    sec2 = 1.0 / (cth * cth)
+    Td01 = cphi * tth * dphi + sphi * sec2 * dth
+    Td02 = -sphi * tth * dphi + cphi * sec2 * dth
+    Td11 = -sphi * dphi
+    Td12 = -cphi * dphi
+    Td21 = cphi / cth * dphi + sphi * sth * sec2 * dth
+    Td22 = -sphi / cth * dphi + cphi * sth * sec2 * dth
+    w1, w2 = out[NU_R + 4], out[NU_R + 5]
+    a_upper = np.empty(3)
+    a_upper[0] = eta_r_ddot[0] - (R[0, 0] * sw0 + R[0, 1] * sw1 + R[0, 2] * sw2)
+    a_upper[1] = eta_r_ddot[1] - (R[1, 0] * sw0 + R[1, 1] * sw1 + R[1, 2] * sw2)
+    a_upper[2] = eta_r_ddot[2] - (R[2, 0] * sw0 + R[2, 1] * sw1 + R[2, 2] * sw2)
+    a_lower = np.empty(3)
+    a_lower[0] = eta_r_ddot[3] - (Td01 * w1 + Td02 * w2)
+    a_lower[1] = eta_r_ddot[4] - (Td11 * w1 + Td12 * w2)
+    a_lower[2] = eta_r_ddot[5] - (Td21 * w1 + Td22 * w2)
+    # nu_r_dot = J^-1 (eta_r_ddot - J_dot nu_r)
+    for i in range(3):
+        a = 0.0
+        c = 0.0
+        for j in range(3):
+            a += R[j, i] * a_upper[j]
+            c += Ti[i, j] * a_lower[j]
+        out[NU_R_DOT + i] = a
+        out[NU_R_DOT + 3 + i] = c
+    # tau_PD = J^T K_d s
+    ks = np.empty(6)
+    for i in range(6):
+        a = 0.0
+        for j in range(6):
+            a += Kd[i, j] * out[S + j]
+        ks[i] = a
+    for i in range(3):
+        a = 0.0
+        c = 0.0
+        for j in range(3):
+            a += R[j, i] * ks[j]
+            c += T[j, i] * ks[3 + j]
+        out[TAU_PD + i] = a
+        out[TAU_PD + 3 + i] = c
+    return OK
+
+
+@njit(cache=True)
+def robust_term(out, rho, delta, mode):
+    """Boundary-layer robust term alpha = rho b / max(||b||, delta) (or the tanh form)."""
+    nb = 0.0
+    for i in range(6):
+        nb += out[B + i] * out[B + i]
+    nb = math.sqrt(nb)
+    if mode == ROBUST_BOUNDARY:
+        g = rho / max(nb, delta)
+    else:
+        g = rho * math.tanh(nb / delta) / nb if nb > 0.0 else rho / delta
+    for i in range(6):
+        out[ALPHA + i] = g * out[B + i]
+    return nb
+
+
+@njit(cache=True)
+def scale_clip(xbar, scale):
+    """x_bar = clip(x / x_max, -1, 1) in place."""
+    for i in range(xbar.shape[0]):
+        v = xbar[i] / scale[i]
+        if v > 1.0:
+            v = 1.0
+        elif v < -1.0:
+            v = -1.0
+        xbar[i] = v
+
+
+@njit(cache=True)
+def fnn_forward(xbar, C, inv_sig2, W, n, psi, f):
+    """Softmax-normalized firing psi (log-sum-exp) and f = W^T psi; returns min ||x_bar - c_j||^2.
+
+    O(n * n_inputs + n * n_outputs). With n = 0, f = 0 and the distance is +inf.
+    """
+    n_in = xbar.shape[0]
+    n_out = f.shape[0]
+    dmin2 = np.inf
+    lmax = -np.inf
+    for j in range(n):
+        d2 = 0.0
+        z = 0.0
+        for i in range(n_in):
+            dx = xbar[i] - C[j, i]
+            dd = dx * dx
+            d2 += dd
+            z += dd * inv_sig2[j, i]
+        if d2 < dmin2:
+            dmin2 = d2
+        psi[j] = -z
+        if -z > lmax:
+            lmax = -z
+    tot = 0.0
+    for j in range(n):
+        e = math.exp(psi[j] - lmax)
+        psi[j] = e
+        tot += e
+    for k in range(n_out):
+        f[k] = 0.0
+    if n == 0:
+        return dmin2
+    inv = 1.0 / tot
+    for j in range(n):
+        pj = psi[j] * inv
+        psi[j] = pj
+        for k in range(n_out):
+            f[k] += W[j, k] * pj
+    return dmin2
+
+
+@njit(cache=True)
+def weight_update(W, n, psi, b, gain, Mk, wnorms):
+    """Euler step of w_k += gain psi b_k, then radial projection onto ||w_k|| <= M_k (eq 30).
+
+    Returns the number of outputs projected. ``wnorms`` receives ||w_k|| after the step.
+    """
+    n_out = W.shape[1]
+    nproj = 0
+    for k in range(n_out):
+        gk = gain * b[k]
+        ss = 0.0
+        for j in range(n):
+            w = W[j, k] + gk * psi[j]
+            W[j, k] = w
+            ss += w * w
+        nrm = math.sqrt(ss)
+        if nrm > Mk[k]:
+            c = Mk[k] / nrm
+            for j in range(n):
+                W[j, k] *= c
+            nrm = Mk[k]
+            nproj += 1
+        wnorms[k] = nrm
+    return nproj
+
+
+@njit(cache=True)
+def adaptive_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, rho, delta, robust_mode,
+                  input_mode, scale, C, inv_sig2, W, n, Mk, gain, k_e, k_md2, can_grow,
+                  out, xbar, psi):
+    """One adaptive step (controller.md section 3). Returns (status, ||b||, n_projected).
+
+    Status GROW means the growth criteria hold: nothing of the FNN was changed, the caller adds
+    the rule and calls :func:`adaptive_finish`.
+    """
+    status = tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)
+    if status != OK:
+        return status, 0.0, 0
+    nb = robust_term(out, rho, delta, robust_mode)
+    for i in range(6):
+        xbar[i] = out[NU_R_DOT + i]
+        xbar[6 + i] = out[NU_R + i]
+        xbar[12 + i] = nu[i]
+    if input_mode == INPUT_BODY:
+        xbar[18] = eta[3]
+        xbar[19] = eta[4]
+    else:
+        for i in range(5):
+            xbar[18 + i] = eta[i]
+        xbar[23] = math.atan2(math.sin(eta[5]), math.cos(eta[5]))
+    scale_clip(xbar, scale)
+    f = out[F_HAT:F_HAT + 6]
+    dmin2 = fnn_forward(xbar, C, inv_sig2, W, n, psi, f)
+    if can_grow:
+        ee = 0.0
+        for i in range(6):
+            e = out[TAU_PD + i] + out[ALPHA + i]
+            ee += e * e
+        if ee > k_e * k_e and dmin2 > k_md2:
+            return GROW, nb, 0
+    return OK, nb, adaptive_finish(C, inv_sig2, W, n, Mk, gain, out, xbar, psi, False)
+
+
+@njit(cache=True)
+def adaptive_finish(C, inv_sig2, W, n, Mk, gain, out, xbar, psi, recompute):
+    """Form tau = f_hat + tau_PD + alpha, then apply the weight law; return the projections."""
+    if recompute:
+        fnn_forward(xbar, C, inv_sig2, W, n, psi, out[F_HAT:F_HAT + 6])
+    for i in range(6):
+        out[TAU + i] = out[F_HAT + i] + out[TAU_PD + i] + out[ALPHA + i]
+    return weight_update(W, n, psi, out[B:B + 6], gain, Mk, out[W_NORMS:W_NORMS + 6])
+
+
+@njit(cache=True)
+def pd_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
+    """PD baseline tau = J^T K_d s (controller.md section 2); fills out like adaptive_step."""
+    status = tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)
+    if status != OK:
+        return status, 0.0
+    nb = 0.0
+    for i in range(6):
+        nb += out[B + i] * out[B + i]
+        out[TAU + i] = out[TAU_PD + i]
+    return OK, math.sqrt(nb)
