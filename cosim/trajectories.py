@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.current import KNOT
 from cosim.errors import ScenarioError
 
 __all__ = [
@@ -54,8 +55,6 @@ __all__ = [
     "make_trajectory",
 ]
 
-#: One knot [m/s].
-KNOT = 1852.0 / 3600.0
 #: The paper's vehicle speed along the path, 4 kn [m/s].
 PAPER_SPEED = 4.0 * KNOT
 
