@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+from cosim.recording.mcap_writer import McapRecorder
 from cosim.recording.memory import InMemoryRecorder
+from cosim.recording.reader import read_run
 
-__all__ = ["InMemoryRecorder"]
+__all__ = ["InMemoryRecorder", "McapRecorder", "read_run"]

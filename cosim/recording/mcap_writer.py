@@ -1,0 +1,617 @@
+"""MCAP recorder: protobuf signal topics, Foxglove 3-D topics, crash-safe chunks.
+
+File layout (MCAP spec, https://mcap.dev/spec): header (profile ""), the run
+metadata record ``auv_cosim.run``, the scenario metadata records and attachments,
+schemas and channels, then zstd-compressed chunks with their message indexes. At
+:meth:`McapRecorder.finish`: the run summary metadata record ``auv_cosim.summary``,
+the data end record, and the summary section (schemas, channels, statistics, chunk,
+attachment and metadata indexes, summary offsets), footer and closing magic.
+
+Crash safety: everything before the first chunk is flushed at ``start``; the open
+chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
+time, so a writer killed with SIGKILL leaves a file whose complete chunks
+:func:`cosim.recording.read_run` recovers.
+
+Speed: each sample writes one message per signal channel and the ned -> auv
+transform. Their wire layout is fixed (see :class:`~cosim.recording.schemas.FixedLayout`),
+so all of them live in one preallocated frame buffer per timestamp length: a sample
+writes the doubles in place through strided numpy views, stamps the header bytes
+(sequence, log time, publish time, timestamp) with one indexed assignment, and
+appends the frame to the open chunk. Message indexes are derived when a chunk is
+closed. This is several times faster than ``mcap.writer.Writer.add_message`` per
+message (see ``benchmarks/bench_recording.py``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import time
+import zlib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import zstandard
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+from cosim import __version__
+from cosim.errors import RecordingError
+from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
+from cosim.recording import scene
+from cosim.recording.schemas import (
+    FixedLayout,
+    TimestampEncoder,
+    file_descriptor_set,
+    signal_message_classes,
+)
+
+__all__ = [
+    "FIELDS_KEY",
+    "HULL_TOPIC",
+    "LOG_TOPIC",
+    "PATH_TOPIC",
+    "RUN_RECORD",
+    "SUMMARY_RECORD",
+    "TF_TOPIC",
+    "McapRecorder",
+]
+
+MAGIC = b"\x89MCAP0\r\n"
+TF_TOPIC = "/tf"
+HULL_TOPIC = "/auv/hull"
+PATH_TOPIC = "/auv/planned_path"
+LOG_TOPIC = "/log"
+#: Metadata record written at start: what the reader needs to rebuild sample times.
+RUN_RECORD = "auv_cosim.run"
+#: Metadata record written at finish: status, message, sample and event counts.
+SUMMARY_RECORD = "auv_cosim.summary"
+#: Channel metadata key holding the JSON list of the original field names.
+FIELDS_KEY = "auv_cosim.fields"
+RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
+
+# opcodes
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 7, 8, 9, 10
+OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15
+
+_MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+_U8 = struct.Struct("<Q")
+_SEQ_TIMES = struct.Struct("<IQQ")
+_MEDIA_TYPES = {
+    ".toml": "application/toml",
+    ".xml": "application/xml",
+    ".json": "application/json",
+    ".txt": "text/plain",
+    ".csv": "text/csv",
+    ".md": "text/markdown",
+}
+
+
+def _s(text: str) -> bytes:
+    raw = text.encode("utf-8")
+    return struct.pack("<I", len(raw)) + raw
+
+
+def _map(items: dict[str, str]) -> bytes:
+    body = b"".join(_s(k) + _s(v) for k, v in items.items())
+    return struct.pack("<I", len(body)) + body
+
+
+def _record(opcode: int, content: bytes) -> bytes:
+    return struct.pack("<BQ", opcode, len(content)) + content
+
+
+class _Template:
+    """The frame of one sample for one timestamp length (see module docstring)."""
+
+    def __init__(self, layouts: list[FixedLayout], channel_ids: list[int], ts_len: int) -> None:
+        parts, var_starts, rel, self_runs = [], [], [], []
+        pos = 0
+        for layout, cid in zip(layouts, channel_ids, strict=True):
+            data_len = ts_len + len(layout.body)
+            head = _MSG_HEAD.pack(OP_MESSAGE, 22 + data_len, cid, 0, 0, 0)
+            rel.append(pos)
+            var_starts.append(pos + 11)  # sequence, log, publish, then the timestamp
+            parts.append(head + bytes(ts_len) + layout.body)
+            self_runs.append(layout.runs(pos + len(head) + ts_len))
+            pos += len(head) + data_len
+        self.buf = bytearray(b"".join(parts))
+        u8 = np.frombuffer(self.buf, dtype=np.uint8)
+        self.u8 = u8
+        width = 20 + ts_len
+        self.var_idx = (np.asarray(var_starts)[:, None] + np.arange(width)[None, :]).astype(np.intp)
+        self.rel = np.asarray(rel, dtype=np.int64)
+        # (message j, value slice, strided float64 view into buf)
+        self.views: list[tuple[int, slice, np.ndarray]] = []
+        for j, runs in enumerate(self_runs):
+            for a, b, off, stride in runs:
+                view = np.ndarray(
+                    (b - a,), dtype="<f8", buffer=self.buf, offset=off, strides=(stride,)
+                )
+                self.views.append((j, slice(a, b), view))
+
+
+class McapRecorder:
+    """Record a run to an MCAP file (implements :class:`cosim.observer.Recorder`).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (overwritten).
+    chunk_size : int, optional
+        Uncompressed bytes after which the open chunk is closed [B].
+    flush_interval_s : float, optional
+        Wall time between flushes (close the open chunk, flush the file) [s].
+    compression_level : int, optional
+        zstd level of the chunks.
+    republish_period_s : float, optional
+        Simulation time between republications of the static world -> ned
+        transform and the hull model [s] (late joiners see them).
+    path_period_s : float, optional
+        Simulation time between republications of the planned path [s]; it is also
+        published at the first sample.
+    max_path_poses : int, optional
+        Upper bound of the planned path's pose count.
+
+    Notes
+    -----
+    Topics: one per channel (protobuf ``auv_cosim.<Name>``, a ``timestamp`` and one
+    double per field), ``/tf`` (``foxglove.FrameTransform``: world -> ned static,
+    ned -> auv per sample from eta), ``/auv/hull`` (``foxglove.SceneUpdate``),
+    ``/auv/planned_path`` (``foxglove.PosesInFrame``), ``/log`` (``foxglove.Log``,
+    one per event). log_time = publish_time = ``info.time_ns(k)`` = every
+    message's own ``timestamp``.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_size: int = 1 << 20,
+        flush_interval_s: float = 1.0,
+        compression_level: int = 1,
+        republish_period_s: float = 1.0,
+        path_period_s: float = 10.0,
+        max_path_poses: int = 1000,
+    ) -> None:
+        for name, value in (
+            ("chunk_size", chunk_size),
+            ("flush_interval_s", flush_interval_s),
+            ("republish_period_s", republish_period_s),
+            ("path_period_s", path_period_s),
+            ("max_path_poses", max_path_poses),
+        ):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise RecordingError(
+                    f"McapRecorder: {name} must be a finite number > 0, got {value!r}"
+                )
+        self.path = Path(path)
+        self.chunk_size = int(chunk_size)
+        self.flush_interval_s = float(flush_interval_s)
+        self.republish_period_s = float(republish_period_s)
+        self.path_period_s = float(path_period_s)
+        self.max_path_poses = int(max_path_poses)
+        self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        self._file: IO[bytes] | None = None
+        self._info: RunInfo | None = None
+
+    # ------------------------------------------------------------------ file output
+    def _write(self, data: bytes | bytearray) -> int:
+        """Write to the file; return the offset the data starts at."""
+        assert self._file is not None
+        at = self._pos
+        self._file.write(data)
+        self._pos += len(data)
+        self._data_crc = zlib.crc32(data, self._data_crc)
+        return at
+
+    def _add_metadata(self, name: str, items: dict[str, str]) -> None:
+        rec = _record(OP_METADATA, _s(name) + _map(items))
+        at = self._write(rec)
+        self._metadata_index.append(
+            _record(OP_METADATA_INDEX, struct.pack("<QQ", at, len(rec)) + _s(name))
+        )
+        self._stats_metadata += 1
+
+    def _add_attachment(self, name: str, data: bytes, t_ns: int) -> None:
+        media = _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
+        content = struct.pack("<QQ", t_ns, t_ns) + _s(name) + _s(media) + _U8.pack(len(data)) + data
+        content += struct.pack("<I", zlib.crc32(content))
+        rec = _record(OP_ATTACHMENT, content)
+        at = self._write(rec)
+        self._attachment_index.append(
+            _record(
+                OP_ATTACHMENT_INDEX,
+                struct.pack("<QQQQQ", at, len(rec), t_ns, t_ns, len(data)) + _s(name) + _s(media),
+            )
+        )
+        self._stats_attachments += 1
+
+    def _add_schema(self, name: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        rec = _record(
+            OP_SCHEMA,
+            struct.pack("<H", sid)
+            + _s(name)
+            + _s("protobuf")
+            + struct.pack("<I", len(data))
+            + data,
+        )
+        self._schemas.append(rec)
+        self._write(rec)
+        return sid
+
+    def _add_channel(self, topic: str, schema_id: int, meta: dict[str, str] | None = None) -> int:
+        cid = len(self._channels) + 1
+        rec = _record(
+            OP_CHANNEL,
+            struct.pack("<HH", cid, schema_id) + _s(topic) + _s("protobuf") + _map(meta or {}),
+        )
+        self._channels.append(rec)
+        self._write(rec)
+        self._counts[cid] = 0
+        self._loose[cid] = []
+        return cid
+
+    # ------------------------------------------------------------------ Recorder
+    def start(self, info: RunInfo) -> None:
+        """Open the file and write header, metadata, attachments, schemas, channels."""
+        if self._file is not None:
+            raise RecordingError(f"{self.path}: start() called twice")
+        if not info.channels or info.channels[0].topic != STATE_TOPIC:
+            raise RecordingError(f"{self.path}: channels[0] must be {STATE_TOPIC!r}")
+        if tuple(info.channels[0].fields[:12]) != STATE_FIELDS_PREFIX:
+            raise RecordingError(
+                f"{self.path}: the first 12 fields of {STATE_TOPIC} must be {STATE_FIELDS_PREFIX}"
+            )
+        topics = [ch.topic for ch in info.channels]
+        reserved = {TF_TOPIC, HULL_TOPIC, PATH_TOPIC, LOG_TOPIC}
+        if len(set(topics)) != len(topics) or reserved & set(topics):
+            raise RecordingError(
+                f"{self.path}: channel topics must be unique and not one of {sorted(reserved)}"
+            )
+        for name, rec in info.metadata.items():
+            if name in RESERVED_RECORDS:
+                raise RecordingError(f"{self.path}: metadata name {name!r} is reserved")
+            if not all(isinstance(k, str) and isinstance(v, str) for k, v in rec.items()):
+                raise RecordingError(f"{self.path}: metadata record {name!r} must map str to str")
+        dt_ns = round(info.dt * 1e9)
+        if dt_ns <= 0 or info.time_ns(0) < 0:
+            raise RecordingError(f"{self.path}: need dt >= 1 ns and a log time >= 0 at t0")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in finish()
+        except OSError as exc:
+            raise RecordingError(f"cannot open recording {self.path}: {exc.strerror}") from exc
+        self._info = info
+        self._pos = 0
+        self._data_crc = 0
+        self._schemas: list[bytes] = []
+        self._channels: list[bytes] = []
+        self._counts: dict[int, int] = {}
+        self._loose: dict[int, list[tuple[int, int]]] = {}
+        self._chunk_index: list[bytes] = []
+        self._metadata_index: list[bytes] = []
+        self._attachment_index: list[bytes] = []
+        self._stats_metadata = 0
+        self._stats_attachments = 0
+        self._n_chunks = 0
+        self._n_samples = 0
+        self._n_events = 0
+        self._first_time: int | None = None
+        self._last_time = 0
+        self._last_k = -1
+        self._dt_ns = dt_ns
+        self._base_ns = info.time_ns(0)
+        self._ts = TimestampEncoder()
+
+        self._write(MAGIC)
+        self._write(_record(OP_HEADER, _s("") + _s(f"auv-cosim/{__version__}")))
+        self._add_metadata(
+            RUN_RECORD,
+            {
+                "name": info.name,
+                "t0": repr(float(info.t0)),
+                "dt": repr(float(info.dt)),
+                "n_steps": str(int(info.n_steps)),
+                "epoch_ns": str(int(info.epoch_ns)),
+                "topics": json.dumps(topics),
+                "writer": f"auv-cosim {__version__}",
+            },
+        )
+        for name, rec in info.metadata.items():
+            self._add_metadata(name, dict(rec))
+        for name, data in info.attachments.items():
+            self._add_attachment(name, bytes(data), self._base_ns)
+
+        classes, full_names, pb_fields = signal_message_classes(
+            topics, [ch.fields for ch in info.channels]
+        )
+        layouts, frame_cids = [], []
+        for ch, cls, full, names in zip(info.channels, classes, full_names, pb_fields, strict=True):
+            sid = self._add_schema(full, file_descriptor_set(cls.DESCRIPTOR))
+            cid = self._add_channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})
+
+            def fill(msg, values, _names=names):  # noqa: ANN001
+                for n, v in zip(_names, values, strict=True):
+                    setattr(msg, n, v)
+
+            layouts.append(FixedLayout(fill, cls, len(ch.fields)))
+            frame_cids.append(cid)
+        tf_sid = self._add_schema(
+            "foxglove.FrameTransform", file_descriptor_set(FrameTransform.DESCRIPTOR)
+        )
+        self._tf_cid = self._add_channel(TF_TOPIC, tf_sid)
+        layouts.append(FixedLayout(scene.fill_frame_transform, FrameTransform, 7))
+        frame_cids.append(self._tf_cid)
+        hull_sid = self._add_schema(
+            "foxglove.SceneUpdate", file_descriptor_set(SceneUpdate.DESCRIPTOR)
+        )
+        self._hull_cid = self._add_channel(HULL_TOPIC, hull_sid)
+        path_sid = self._add_schema(
+            "foxglove.PosesInFrame", file_descriptor_set(PosesInFrame.DESCRIPTOR)
+        )
+        self._path_cid = self._add_channel(PATH_TOPIC, path_sid)
+        log_sid = self._add_schema("foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
+        self._log_cid = self._add_channel(LOG_TOPIC, log_sid)
+
+        self._layouts = layouts
+        self._frame_cids = frame_cids
+        self._templates: dict[int, _Template] = {}
+        self._n_channels = len(info.channels)
+        self._tf_values = [0.0] * 7
+        self._path_msg = scene.planned_path(info.path_ned, self.max_path_poses)
+        self._republish_every = max(1, round(self.republish_period_s / info.dt))
+        self._path_every = max(1, round(self.path_period_s / info.dt))
+        self._next_republish = 0
+        self._next_path = 0
+        self._open_chunk()
+        self._file.flush()
+        self._last_flush = time.monotonic()
+
+    def _open_chunk(self) -> None:
+        self._chunk = bytearray()
+        self._frames_t: list[int] = []
+        self._frames_off: list[int] = []
+        self._frames_len: list[int] = []
+        self._chunk_t0: int | None = None
+        self._chunk_t1 = 0
+        for lst in self._loose.values():
+            lst.clear()
+
+    def _loose_message(self, cid: int, t_ns: int, data: bytes, seq: int = 0) -> None:
+        """Append one message outside the frame to the open chunk."""
+        off = len(self._chunk)
+        self._chunk += _MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
+        self._chunk += data
+        self._loose[cid].append((t_ns, off))
+        self._counts[cid] += 1
+        self._note_time(t_ns)
+
+    def _note_time(self, t_ns: int) -> None:
+        if self._chunk_t0 is None:
+            self._chunk_t0 = t_ns
+        self._chunk_t1 = max(self._chunk_t1, t_ns)
+        if self._first_time is None:
+            self._first_time = t_ns
+        self._last_time = max(self._last_time, t_ns)
+
+    def _close_chunk(self) -> None:
+        """Compress the open chunk and write it with its message indexes."""
+        if not self._chunk:
+            return
+        raw = bytes(self._chunk)
+        # message indexes: frame messages (derived) merged with loose ones, by offset
+        per_channel: dict[int, list[tuple[int, int]]] = {
+            cid: list(v) for cid, v in self._loose.items()
+        }
+        if self._frames_t:
+            t = np.asarray(self._frames_t, dtype=np.uint64)
+            off = np.asarray(self._frames_off, dtype=np.int64)
+            lens = np.asarray(self._frames_len, dtype=np.int64)
+            for L in np.unique(lens).tolist():
+                sel = lens == L
+                rel = self._templates[L].rel
+                for j, cid in enumerate(self._frame_cids):
+                    offs = (off[sel] + rel[j]).tolist()
+                    per_channel[cid].extend(zip(t[sel].tolist(), offs, strict=True))
+        compressed = self._zstd.compress(raw)
+        content = (
+            struct.pack("<QQQI", self._chunk_t0 or 0, self._chunk_t1, len(raw), zlib.crc32(raw))
+            + _s("zstd")
+            + _U8.pack(len(compressed))
+            + compressed
+        )
+        chunk_rec = _record(OP_CHUNK, content)
+        chunk_at = self._write(chunk_rec)
+        index_offsets = []
+        index_bytes = bytearray()
+        idx_start = self._pos
+        for cid in sorted(per_channel):
+            entries = per_channel[cid]
+            if not entries:
+                continue
+            entries.sort(key=lambda e: e[1])
+            arr = np.asarray(entries, dtype="<u8").tobytes()
+            index_offsets.append((cid, idx_start + len(index_bytes)))
+            index_bytes += _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(arr)) + arr)
+        self._write(index_bytes)
+        offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets)
+        self._chunk_index.append(
+            _record(
+                OP_CHUNK_INDEX,
+                struct.pack("<QQQQ", self._chunk_t0 or 0, self._chunk_t1, chunk_at, len(chunk_rec))
+                + struct.pack("<I", len(offsets_map))
+                + offsets_map
+                + _U8.pack(len(index_bytes))
+                + _s("zstd")
+                + struct.pack("<QQ", len(compressed), len(raw)),
+            )
+        )
+        self._n_chunks += 1
+        self._open_chunk()
+
+    def flush(self) -> None:
+        """Close the open chunk and flush the file (complete chunks survive a crash)."""
+        if self._file is None:
+            return
+        self._close_chunk()
+        self._file.flush()
+        self._last_flush = time.monotonic()
+
+    def _template(self, ts_len: int) -> _Template:
+        tpl = _Template(self._layouts, self._frame_cids, ts_len)
+        self._templates[ts_len] = tpl
+        return tpl
+
+    def sample(self, k: int, values: Sequence[np.ndarray]) -> None:
+        """Write sample ``k``: one message per channel plus the ned -> auv transform.
+
+        Parameters
+        ----------
+        k : int
+            Sample index, strictly increasing; log time ``info.time_ns(k)``.
+        values : sequence of (n_fields,) ndarray
+            One row per channel, in the order of ``info.channels``.
+        """
+        if k <= self._last_k:
+            raise RecordingError(f"{self.path}: sample k={k} after k={self._last_k}")
+        t_ns = self._base_ns + k * self._dt_ns
+        if k >= self._next_republish:
+            self._republish(k, t_ns)
+        ts = self._ts(t_ns)
+        tpl = self._templates.get(len(ts)) or self._template(len(ts))
+        tpl.u8[tpl.var_idx] = np.frombuffer(
+            _SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts, np.uint8
+        )
+        tf = self._tf_values
+        nch = self._n_channels
+        try:
+            x, y, z, phi, theta, psi = values[0][:6].tolist()
+            tf[0], tf[1], tf[2] = x, y, z
+            tf[3], tf[4], tf[5], tf[6] = scene.euler_to_quaternion(phi, theta, psi)
+            for j, sl, view in tpl.views:
+                view[:] = values[j][sl] if j < nch else tf[sl]
+        except (ValueError, IndexError, TypeError) as exc:
+            self._check_values(values)
+            raise RecordingError(f"{self.path}: bad sample k={k}: {exc}") from exc
+        self._frames_t.append(t_ns)
+        self._frames_off.append(len(self._chunk))
+        self._frames_len.append(len(ts))
+        self._chunk += tpl.buf
+        self._note_time(t_ns)
+        self._n_samples += 1
+        self._last_k = k
+        if len(self._chunk) >= self.chunk_size:
+            self._close_chunk()
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def _check_values(self, values: Sequence[np.ndarray]) -> None:
+        assert self._info is not None
+        if len(values) != self._n_channels:
+            raise RecordingError(
+                f"{self.path}: expected {self._n_channels} channel rows, got {len(values)}"
+            )
+        for ch, row in zip(self._info.channels, values, strict=True):
+            if np.shape(row) != (len(ch.fields),):
+                raise RecordingError(
+                    f"{self.path}: channel {ch.topic} expects shape ({len(ch.fields)},), "
+                    f"got {np.shape(row)}"
+                )
+
+    def _republish(self, k: int, t_ns: int) -> None:
+        self._loose_message(self._tf_cid, t_ns, scene.world_to_ned(t_ns))
+        self._loose_message(self._hull_cid, t_ns, scene.hull_scene_update(t_ns))
+        self._next_republish = k + self._republish_every
+        if k >= self._next_path:
+            msg = self._path_msg
+            msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+            self._loose_message(self._path_cid, t_ns, msg.SerializeToString())
+            self._next_path = k + self._path_every
+
+    def event(self, event: Event) -> None:
+        """Write one ``foxglove.Log`` on ``/log`` at the log time of sample ``event.k``."""
+        if self._file is None:
+            raise RecordingError(f"{self.path}: event() called before start()")
+        if event.level not in scene.LOG_LEVELS:
+            raise RecordingError(
+                f"{self.path}: event level {event.level!r} is not one of {sorted(scene.LOG_LEVELS)}"
+            )
+        t_ns = self._base_ns + event.k * self._dt_ns
+        self._loose_message(
+            self._log_cid, t_ns, scene.log_message(t_ns, event.level, event.message), self._n_events
+        )
+        self._n_events += 1
+
+    def finish(self, status: str, message: str = "") -> None:
+        """Write the run summary record, the summary section and the footer; close."""
+        if self._file is None:
+            return
+        try:
+            self._close_chunk()
+            self._add_metadata(
+                SUMMARY_RECORD,
+                {
+                    "status": status,
+                    "message": message,
+                    "samples": str(self._n_samples),
+                    "events": str(self._n_events),
+                    "last_k": str(self._last_k),
+                },
+            )
+            self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
+            self._write_summary()
+        finally:
+            self._file.close()
+            self._file = None
+
+    def _write_summary(self) -> None:
+        summary_start = self._pos
+        groups: list[tuple[int, bytes]] = [
+            (OP_SCHEMA, b"".join(self._schemas)),
+            (OP_CHANNEL, b"".join(self._channels)),
+        ]
+        counts_by_channel = dict(self._counts)
+        for cid in self._frame_cids:
+            counts_by_channel[cid] += self._n_samples
+        counts = b"".join(struct.pack("<HQ", c, n) for c, n in counts_by_channel.items())
+        stats = (
+            struct.pack(
+                "<QHIIIIQQ",
+                sum(counts_by_channel.values()),
+                len(self._schemas),
+                len(self._channels),
+                self._stats_attachments,
+                self._stats_metadata,
+                self._n_chunks,
+                self._first_time or 0,
+                self._last_time,
+            )
+            + struct.pack("<I", len(counts))
+            + counts
+        )
+        groups.append((OP_STATISTICS, _record(OP_STATISTICS, stats)))
+        groups.append((OP_CHUNK_INDEX, b"".join(self._chunk_index)))
+        groups.append((OP_ATTACHMENT_INDEX, b"".join(self._attachment_index)))
+        groups.append((OP_METADATA_INDEX, b"".join(self._metadata_index)))
+        summary = bytearray()
+        offsets = bytearray()
+        for opcode, data in groups:
+            if data:
+                offsets += _record(
+                    OP_SUMMARY_OFFSET,
+                    struct.pack("<BQQ", opcode, summary_start + len(summary), len(data)),
+                )
+                summary += data
+        summary_offset_start = summary_start + len(summary)
+        summary += offsets
+        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        self._file.write(summary + footer_head + struct.pack("<I", crc) + MAGIC)  # type: ignore[union-attr]

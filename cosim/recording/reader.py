@@ -1,0 +1,298 @@
+"""Read an MCAP recording back into the arrays of a live run.
+
+:func:`read_run` walks the file record by record (it does not need the summary
+section), so a file whose writer was killed is read chunk by chunk up to the last
+complete chunk. It returns the :class:`~cosim.observer.RunData` that
+:class:`~cosim.recording.InMemoryRecorder` builds for the same run: same topics,
+fields, order and times.
+"""
+
+from __future__ import annotations
+
+import json
+import operator
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import zstandard
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
+
+from cosim.errors import RecordingError
+from cosim.observer import Event, RunData
+from cosim.recording.mcap_writer import (
+    FIELDS_KEY,
+    LOG_TOPIC,
+    MAGIC,
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_FOOTER,
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_SCHEMA,
+    RESERVED_RECORDS,
+    RUN_RECORD,
+    SUMMARY_RECORD,
+)
+from cosim.recording.scene import LOG_LEVELS
+
+__all__ = ["read_run"]
+
+_HEAD = struct.Struct("<BQ")
+_U2, _U4, _U8 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_MSG = struct.Struct("<HIQQ")
+_LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
+
+
+class _Corrupt(Exception):
+    """A record that cannot be decoded (truncated or damaged)."""
+
+
+def _str(buf: bytes | memoryview, pos: int) -> tuple[str, int]:
+    (n,) = _U4.unpack_from(buf, pos)
+    end = pos + 4 + n
+    if end > len(buf):
+        raise _Corrupt("string runs past its record")
+    return bytes(buf[pos + 4 : end]).decode("utf-8"), end
+
+
+def _strmap(buf: bytes | memoryview, pos: int) -> tuple[dict[str, str], int]:
+    (n,) = _U4.unpack_from(buf, pos)
+    end = pos + 4 + n
+    out: dict[str, str] = {}
+    pos += 4
+    while pos < end:
+        k, pos = _str(buf, pos)
+        v, pos = _str(buf, pos)
+        out[k] = v
+    return out, end
+
+
+class _Walker:
+    """Collect schemas, channels, messages and metadata of one file."""
+
+    def __init__(self) -> None:
+        self.schemas: dict[int, tuple[str, bytes]] = {}
+        self.channels: dict[int, tuple[str, int, dict[str, str]]] = {}
+        self.messages: dict[int, list[tuple[int, bytes]]] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: list[str] = []
+        self._dctx = zstandard.ZstdDecompressor()
+
+    def record(self, op: int, body: memoryview) -> None:
+        try:
+            if op == OP_MESSAGE:
+                cid, _seq, log_time, _pub = _MSG.unpack_from(body, 0)
+                self.messages.setdefault(cid, []).append((log_time, bytes(body[22:])))
+            elif op == OP_CHUNK:
+                self.chunk(body)
+            elif op == OP_SCHEMA:
+                (sid,) = _U2.unpack_from(body, 0)
+                name, pos = _str(body, 2)
+                _enc, pos = _str(body, pos)
+                (n,) = _U4.unpack_from(body, pos)
+                self.schemas[sid] = (name, bytes(body[pos + 4 : pos + 4 + n]))
+            elif op == OP_CHANNEL:
+                cid, sid = struct.unpack_from("<HH", body, 0)
+                topic, pos = _str(body, 4)
+                _enc, pos = _str(body, pos)
+                meta, pos = _strmap(body, pos)
+                self.channels[cid] = (topic, sid, meta)
+            elif op == OP_METADATA:
+                name, pos = _str(body, 0)
+                meta, _ = _strmap(body, pos)
+                self.metadata[name] = meta
+            elif op == OP_ATTACHMENT:
+                _lt, _ct = struct.unpack_from("<QQ", body, 0)
+                name, _ = _str(body, 16)
+                self.attachments.append(name)
+        except (struct.error, UnicodeDecodeError) as exc:
+            raise _Corrupt(f"record opcode {op}: {exc}") from exc
+
+    def chunk(self, body: memoryview) -> None:
+        _t0, _t1, size, crc = struct.unpack_from("<QQQI", body, 0)
+        compression, pos = _str(body, 28)
+        (n,) = _U8.unpack_from(body, pos)
+        data = body[pos + 8 : pos + 8 + n]
+        if len(data) != n:
+            raise _Corrupt("chunk data runs past its record")
+        if compression == "zstd":
+            try:
+                raw = self._dctx.decompress(bytes(data), max_output_size=size)
+            except zstandard.ZstdError as exc:
+                raise _Corrupt(f"zstd: {exc}") from exc
+        elif compression == "":
+            raw = bytes(data)
+        else:
+            raise _Corrupt(f"unsupported chunk compression {compression!r}")
+        if len(raw) != size or (crc and zlib.crc32(raw) != crc):
+            raise _Corrupt("chunk CRC or size mismatch")
+        # parse everything first so that a damaged chunk contributes nothing
+        inner: list[tuple[int, memoryview]] = []
+        view = memoryview(raw)
+        pos = 0
+        while pos < len(raw):
+            if pos + 9 > len(raw):
+                raise _Corrupt("record header runs past the chunk")
+            op, length = _HEAD.unpack_from(raw, pos)
+            if pos + 9 + length > len(raw):
+                raise _Corrupt("record runs past the chunk")
+            inner.append((op, view[pos + 9 : pos + 9 + length]))
+            pos += 9 + length
+        for op, rec in inner:
+            self.record(op, rec)
+
+
+def _message_class(name: str, data: bytes):  # noqa: ANN202
+    fds = descriptor_pb2.FileDescriptorSet.FromString(data)
+    pool = descriptor_pool.DescriptorPool()
+    for fdp in fds.file:
+        pool.Add(fdp)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+
+
+def read_run(path: str | Path, *, recover: bool = True) -> RunData:
+    """Read a recording made by :class:`~cosim.recording.McapRecorder`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+    recover : bool, optional
+        If True (default), a file that ends early (writer killed) or has a damaged
+        chunk is read up to its last complete chunk and gets status "truncated";
+        if False such a file raises :class:`~cosim.errors.RecordingError`.
+
+    Returns
+    -------
+    RunData
+        ``t`` (n,) [s], ``signals[topic]`` (n, n_fields), events from ``/log``,
+        the scenario metadata, status and message from the run summary record.
+
+    Raises
+    ------
+    RecordingError
+        If the file is missing, empty, not MCAP, not an auv-cosim recording, or
+        (with ``recover=False``) incomplete. The message names the file.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RecordingError(f"cannot read recording {path}: {exc.strerror}") from exc
+    if not data:
+        raise RecordingError(f"{path}: empty file, not an MCAP recording")
+    if not data.startswith(MAGIC):
+        raise RecordingError(f"{path}: not an MCAP file (bad magic bytes)")
+    walker = _Walker()
+    view = memoryview(data)
+    pos = len(MAGIC)
+    complete = False
+    problem = ""
+    while True:
+        if pos + 9 > len(data):
+            problem = f"file ends at byte {len(data)} inside a record header"
+            break
+        op, length = _HEAD.unpack_from(data, pos)
+        end = pos + 9 + length
+        if end > len(data):
+            problem = f"record at byte {pos} (opcode {op}) runs past the end of the file"
+            break
+        if op == OP_FOOTER:
+            complete = data.endswith(MAGIC) and end + len(MAGIC) == len(data)
+            if not complete:
+                problem = "footer not followed by the closing magic"
+            break
+        try:
+            walker.record(op, view[pos + 9 : end])
+        except _Corrupt as exc:
+            problem = f"damaged record at byte {pos}: {exc}"
+            break
+        pos = end
+    if problem and not recover:
+        raise RecordingError(f"{path}: incomplete recording ({problem}); use recover=True")
+    run = walker.metadata.get(RUN_RECORD)
+    if run is None:
+        raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")
+    try:
+        t0, dt = float(run["t0"]), float(run["dt"])
+        epoch_ns = int(run["epoch_ns"])
+    except (KeyError, ValueError) as exc:
+        raise RecordingError(f"{path}: bad {RUN_RECORD!r} metadata record: {exc}") from exc
+    base_ns = epoch_ns + round(t0 * 1e9)
+    dt_ns = round(dt * 1e9)
+
+    signals: dict[str, np.ndarray] = {}
+    fields: dict[str, tuple[str, ...]] = {}
+    times: np.ndarray | None = None
+    events: list[Event] = []
+    try:
+        for cid in sorted(walker.channels):
+            topic, sid, meta = walker.channels[cid]
+            msgs = walker.messages.get(cid, [])
+            if FIELDS_KEY in meta:
+                names = tuple(json.loads(meta[FIELDS_KEY]))
+                schema_name, schema_data = walker.schemas[sid]
+                cls = _message_class(schema_name, schema_data)
+                pb_names = [f.name for f in cls.DESCRIPTOR.fields if f.number != 1]
+                if len(pb_names) != len(names):
+                    raise RecordingError(
+                        f"{path}: topic {topic}: schema has {len(pb_names)} fields, "
+                        f"channel declares {len(names)}"
+                    )
+                get = operator.attrgetter(*pb_names) if pb_names else (lambda m: ())
+                parse = cls.FromString
+                arr = np.empty((len(msgs), len(names)), dtype=np.float64)
+                log = np.empty(len(msgs), dtype=np.int64)
+                for i, (lt, raw) in enumerate(msgs):
+                    m = parse(raw)
+                    row = get(m)
+                    arr[i] = row if len(names) != 1 else (row,)
+                    log[i] = lt
+                if times is None:
+                    times = log
+                elif not np.array_equal(times, log):
+                    raise RecordingError(f"{path}: topic {topic} has other sample times than state")
+                signals[topic] = arr
+                fields[topic] = names
+            elif topic == LOG_TOPIC:
+                for lt, raw in msgs:
+                    m = Log.FromString(raw)
+                    k = (lt - base_ns) // dt_ns
+                    events.append(
+                        Event(
+                            k=k,
+                            t=t0 + k * dt,
+                            level=_LEVEL_NAMES.get(m.level, "info"),
+                            message=m.message,
+                        )
+                    )
+    except (DecodeError, KeyError, ValueError, TypeError) as exc:
+        raise RecordingError(f"{path}: cannot decode messages: {exc}") from exc
+    if times is None:
+        times = np.zeros(0, dtype=np.int64)
+    k = (times - base_ns) // dt_ns
+    t = t0 + k.astype(np.float64) * dt
+    summary = walker.metadata.get(SUMMARY_RECORD)
+    if complete and summary is not None:
+        status, message = summary.get("status", ""), summary.get("message", "")
+    else:
+        status = "truncated"
+        message = (
+            f"recovered {len(t)} samples from the complete chunks of {path.name}: "
+            f"{problem or 'no run summary record'}"
+        )
+    metadata = {n: m for n, m in walker.metadata.items() if n not in RESERVED_RECORDS}
+    return RunData(
+        t=t,
+        signals=signals,
+        fields=fields,
+        events=events,
+        metadata=metadata,
+        status=status,
+        message=message,
+    )

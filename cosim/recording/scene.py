@@ -1,0 +1,179 @@
+"""Foxglove 3-D messages: frames, the hull model, the planned path, log entries.
+
+Frames: ``world`` is ENU (what 3-D viewers expect), ``ned`` is the navigation frame of
+the plant, ``auv`` is the body frame (x forward, y starboard, z down). The static
+transform world -> ned is the 180° rotation about (1, 1, 0)/√2, quaternion
+(x, y, z, w) = (√½, √½, 0, 0); ned -> auv comes from eta at every sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from google.protobuf.message import Message
+
+__all__ = [
+    "AUV_FRAME",
+    "LOG_LEVELS",
+    "NED_FRAME",
+    "WORLD_FRAME",
+    "WORLD_TO_NED_QUATERNION",
+    "euler_to_quaternion",
+    "fill_frame_transform",
+    "hull_scene_update",
+    "log_message",
+    "planned_path",
+    "world_to_ned",
+]
+
+WORLD_FRAME = "world"
+NED_FRAME = "ned"
+AUV_FRAME = "auv"
+#: (x, y, z, w) of the world(ENU) -> ned rotation.
+WORLD_TO_NED_QUATERNION = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
+#: Event level -> foxglove.Log.Level value.
+LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of the ZYX Euler angles, R = R_z(psi) R_y(theta) R_x(phi).
+
+    Parameters
+    ----------
+    phi, theta, psi : float [rad]
+        Roll, pitch, yaw of the body frame in NED (Fossen, eq. 2.18).
+
+    Returns
+    -------
+    tuple of float
+        Unit quaternion (x, y, z, w) of the body -> NED rotation.
+    """
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
+def fill_frame_transform(msg: Message, values: list[float] | tuple[float, ...]) -> None:
+    """Set a ned -> auv ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
+    msg.parent_frame_id = NED_FRAME
+    msg.child_frame_id = AUV_FRAME
+    t, q = msg.translation, msg.rotation
+    t.x, t.y, t.z = values[0], values[1], values[2]
+    q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
+
+
+def _stamp(msg: Message, t_ns: int) -> None:
+    msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+
+
+def world_to_ned(t_ns: int) -> bytes:
+    """Serialize the static world(ENU) -> ned ``foxglove.FrameTransform`` at ``t_ns`` [ns]."""
+    msg = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=NED_FRAME)
+    _stamp(msg, t_ns)
+    msg.translation.SetInParent()
+    q = msg.rotation
+    q.x, q.y, q.z, q.w = WORLD_TO_NED_QUATERNION
+    return msg.SerializeToString()
+
+
+def hull_scene_update(
+    t_ns: int, length: float = 5.3, diameter: float = 0.42, scale: float = 1.0
+) -> bytes:
+    """Serialize a ``foxglove.SceneUpdate`` with a hull model in the ``auv`` frame.
+
+    The body is an ellipsoid plus a cylinder mid-body along x (body frame, z down),
+    with four cruciform tail fins and a small sail on top.
+
+    Parameters
+    ----------
+    t_ns : int [ns]
+        Message time.
+    length, diameter : float [m]
+        Hull length and diameter (NPS AUV II: 5.3 m, ~0.42 m).
+    scale : float
+        Display scale factor.
+    """
+    L, D = length * scale, diameter * scale
+    hull_color = Color(r=0.95, g=0.75, b=0.1, a=1.0)
+    fin_color = Color(r=0.15, g=0.15, b=0.15, a=1.0)
+    upd = SceneUpdate()
+    ent = upd.entities.add(frame_id=AUV_FRAME, id="hull", frame_locked=True)
+    _stamp(ent, t_ns)
+    ent.metadata.add(key="model", value=f"AUV hull {length:g} m x {diameter:g} m")
+    sph = ent.spheres.add(color=hull_color)
+    sph.pose.orientation.w = 1.0
+    sph.size.x, sph.size.y, sph.size.z = L, D, D
+    cyl = ent.cylinders.add(color=hull_color, bottom_scale=1.0, top_scale=1.0)
+    # cylinder axis is its local z: rotate +90° about y so it lies along body x
+    cyl.pose.orientation.y, cyl.pose.orientation.w = math.sqrt(0.5), math.sqrt(0.5)
+    cyl.size.x, cyl.size.y, cyl.size.z = D, D, 0.6 * L
+    x_fin = -0.42 * L
+    for y, z, sy, sz in ((0.0, D, 0.02 * L, 0.6 * D), (0.0, -D, 0.02 * L, 0.6 * D)):
+        fin = ent.cubes.add(color=fin_color)
+        fin.pose.position.x, fin.pose.position.y, fin.pose.position.z = x_fin, y, 0.5 * z
+        fin.pose.orientation.w = 1.0
+        fin.size.x, fin.size.y, fin.size.z = 0.08 * L, sy, sz
+    for y in (D, -D):
+        fin = ent.cubes.add(color=fin_color)
+        fin.pose.position.x, fin.pose.position.y = x_fin, 0.5 * y
+        fin.pose.orientation.w = 1.0
+        fin.size.x, fin.size.y, fin.size.z = 0.08 * L, 0.6 * D, 0.02 * L
+    sail = ent.cubes.add(color=fin_color)
+    sail.pose.position.x, sail.pose.position.z = 0.2 * L, -0.6 * D
+    sail.pose.orientation.w = 1.0
+    sail.size.x, sail.size.y, sail.size.z = 0.1 * L, 0.03 * L, 0.4 * D
+    return upd.SerializeToString()
+
+
+def planned_path(path_ned: np.ndarray, max_poses: int = 1000) -> PosesInFrame:
+    """``foxglove.PosesInFrame`` of the planned NED path, heading along the tangent.
+
+    Parameters
+    ----------
+    path_ned : (N, 3) ndarray [m]
+        Planned path as a NED polyline.
+    max_poses : int
+        Upper bound of the pose count; longer paths are subsampled evenly (first and
+        last points kept).
+
+    Returns
+    -------
+    PosesInFrame
+        Without timestamp (set it before serializing).
+    """
+    p = np.asarray(path_ned, dtype=np.float64).reshape(-1, 3)
+    if len(p) > max_poses:
+        p = p[np.unique(np.linspace(0, len(p) - 1, max_poses).round().astype(np.int64))]
+    msg = PosesInFrame(frame_id=NED_FRAME)
+    if len(p) == 0:
+        return msg
+    d = np.zeros_like(p)
+    d[:, 0] = 1.0
+    if len(p) > 1:
+        d[:-1] = p[1:] - p[:-1]
+        d[-1] = d[-2]
+    psi = np.arctan2(d[:, 1], d[:, 0])
+    for (x, y, z), yaw in zip(p.tolist(), psi.tolist(), strict=True):
+        pose = msg.poses.add()
+        pose.position.x, pose.position.y, pose.position.z = x, y, z
+        pose.orientation.z, pose.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    return msg
+
+
+def log_message(t_ns: int, level: str, text: str, name: str = "auv_cosim") -> bytes:
+    """Serialize one event as a ``foxglove.Log`` at ``t_ns`` [ns]."""
+    msg = Log(level=LOG_LEVELS[level], message=text, name=name)
+    _stamp(msg, t_ns)
+    return msg.SerializeToString()

@@ -1,0 +1,281 @@
+"""Protobuf schemas of the recorded topics, built from descriptors at run time.
+
+Every signal channel becomes one proto3 message ``auv_cosim.<Name>`` whose field 1 is
+a ``google.protobuf.Timestamp`` named ``timestamp`` followed by one ``double`` per
+channel field (names sanitized for protobuf). The MCAP schema of a message type is
+its serialized ``FileDescriptorSet`` (the file and all its dependencies).
+
+:class:`FixedLayout` is the fast encoder of the per-sample path: a message whose only
+varying parts are doubles (and the timestamp) has a constant wire layout, so it is
+serialized once by the protobuf library with sentinel values, and each sample only
+overwrites the eight bytes of every double in place. The timestamp, whose varint
+length varies, is prepended by :class:`TimestampEncoder` (a concatenation of two
+protobuf encodings is the encoding of the merged message).
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
+from google.protobuf.descriptor import Descriptor, FileDescriptor
+from google.protobuf.message import Message
+
+__all__ = [
+    "FixedLayout",
+    "TimestampEncoder",
+    "file_descriptor_set",
+    "message_name_for_topic",
+    "protobuf_field_names",
+    "signal_message_classes",
+]
+
+PACKAGE = "auv_cosim"
+_IDENT = re.compile(r"[^A-Za-z0-9_]")
+
+
+def _sanitize(name: str) -> str:
+    """Return a protobuf identifier for ``name`` (letters, digits, underscores)."""
+    ident = _IDENT.sub("_", name)
+    if not ident or not ident[0].isalpha():
+        ident = "f_" + ident
+    return ident
+
+
+def protobuf_field_names(fields: Sequence[str]) -> tuple[str, ...]:
+    """Sanitize and de-duplicate channel field names for protobuf.
+
+    ``timestamp`` is reserved (field 1); collisions get a numeric suffix.
+
+    Parameters
+    ----------
+    fields : sequence of str
+        Channel field names in order.
+
+    Returns
+    -------
+    tuple of str
+        One protobuf field name per channel field, same order.
+    """
+    taken = {"timestamp"}
+    out = []
+    for name in fields:
+        base = _sanitize(name)
+        cand, i = base, 2
+        while cand.lower() in taken:
+            cand, i = f"{base}_{i}", i + 1
+        taken.add(cand.lower())
+        out.append(cand)
+    return tuple(out)
+
+
+def message_name_for_topic(topic: str) -> str:
+    """Return a message name for a topic: ``/auv/state`` -> ``State``.
+
+    The path components are CamelCased; a leading ``auv`` component is dropped
+    (``/controller/fnn`` -> ``ControllerFnn``).
+    """
+    parts = [p for p in re.split(r"[^A-Za-z0-9]+", topic) if p]
+    if len(parts) > 1 and parts[0].lower() == "auv":
+        parts = parts[1:]
+    name = "".join(p[:1].upper() + p[1:] for p in parts) or "Signal"
+    return name if name[0].isalpha() else "S" + name
+
+
+def signal_message_classes(
+    topics: Sequence[str], fields: Sequence[Sequence[str]]
+) -> tuple[list[type[Message]], list[str], list[tuple[str, ...]]]:
+    """Build one protobuf message class per signal channel.
+
+    Parameters
+    ----------
+    topics : sequence of str
+        Channel topics.
+    fields : sequence of sequence of str
+        Field names of each channel.
+
+    Returns
+    -------
+    classes : list of protobuf message classes
+    full_names : list of str
+        ``auv_cosim.<Name>``, unique.
+    pb_fields : list of tuple of str
+        The sanitized protobuf field names of each channel.
+    """
+    pool = descriptor_pool.DescriptorPool()
+    pool.AddSerializedFile(timestamp_pb2.DESCRIPTOR.serialized_pb)
+    used: set[str] = set()
+    classes, full_names, pb_fields = [], [], []
+    for topic, flds in zip(topics, fields, strict=True):
+        name, i = message_name_for_topic(topic), 2
+        base = name
+        while name in used:
+            name, i = f"{base}{i}", i + 1
+        used.add(name)
+        names = protobuf_field_names(flds)
+        fdp = descriptor_pb2.FileDescriptorProto(
+            name=f"{PACKAGE}/{name}.proto",
+            package=PACKAGE,
+            syntax="proto3",
+            dependency=["google/protobuf/timestamp.proto"],
+        )
+        msg = fdp.message_type.add(name=name)
+        msg.field.add(
+            name="timestamp",
+            number=1,
+            label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+            type=descriptor_pb2.FieldDescriptorProto.TYPE_MESSAGE,
+            type_name=".google.protobuf.Timestamp",
+        )
+        for j, fname in enumerate(names):
+            msg.field.add(
+                name=fname,
+                number=j + 2,
+                label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+                type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+            )
+        pool.AddSerializedFile(fdp.SerializeToString())
+        desc = pool.FindMessageTypeByName(f"{PACKAGE}.{name}")
+        classes.append(message_factory.GetMessageClass(desc))
+        full_names.append(desc.full_name)
+        pb_fields.append(names)
+    return classes, full_names, pb_fields
+
+
+def file_descriptor_set(descriptor: Descriptor) -> bytes:
+    """Serialize the ``FileDescriptorSet`` of a message type (dependencies first).
+
+    Parameters
+    ----------
+    descriptor : google.protobuf.descriptor.Descriptor
+        The message type.
+
+    Returns
+    -------
+    bytes
+        The MCAP schema data for encoding ``protobuf``.
+    """
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: FileDescriptor) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        fdp = fds.file.add()
+        fd.CopyToProto(fdp)
+
+    add(descriptor.file)
+    return fds.SerializeToString()
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while value > 0x7F:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+class TimestampEncoder:
+    """Encode field 1 (``google.protobuf.Timestamp timestamp``) for a time in ns.
+
+    Both ``seconds`` and ``nanos`` are always written (valid protobuf; a decoder
+    gives the same message as the canonical encoding). Varints are cached, since a
+    run at a fixed step revisits the same few ``nanos`` values.
+    """
+
+    def __init__(self) -> None:
+        self._sec: dict[int, bytes] = {}
+        self._nsec: dict[int, bytes] = {}
+
+    def __call__(self, t_ns: int) -> bytes:
+        """Return the bytes of ``timestamp = t_ns`` (t_ns >= 0 [ns])."""
+        s, ns = divmod(t_ns, 1_000_000_000)
+        a = self._sec.get(s)
+        if a is None:
+            if len(self._sec) > 64:
+                self._sec.clear()
+            a = self._sec[s] = b"\x08" + _varint(s)
+        b = self._nsec.get(ns)
+        if b is None:
+            if len(self._nsec) > 100_000:
+                self._nsec.clear()
+            b = self._nsec[ns] = b"\x10" + _varint(ns)
+        return b"\x0a" + bytes((len(a) + len(b),)) + a + b
+
+
+class FixedLayout:
+    """Constant wire layout of a message whose varying fields are doubles.
+
+    Parameters
+    ----------
+    fill : callable(message, values)
+        Sets the message's varying double fields from a sequence of floats, in
+        the order of the values vector (constant fields are set by ``fill`` too).
+    message_class : protobuf message class
+    n_values : int
+        Length of the values vector.
+
+    Attributes
+    ----------
+    body : bytes
+        Serialized message without the timestamp, sentinel values in place.
+    offsets : (n_values,) ndarray of int
+        Byte offset within ``body`` of the little-endian double of each value.
+    """
+
+    def __init__(
+        self,
+        fill: Callable[[Message, Sequence[float]], None],
+        message_class: type[Message],
+        n_values: int,
+    ) -> None:
+        sentinels = [float.fromhex(f"0x1.{i + 1:05x}5a5a5a5a5p+700") for i in range(n_values)]
+        msg = message_class()
+        fill(msg, sentinels)
+        body = msg.SerializeToString(deterministic=True)
+        offsets = []
+        for s in sentinels:
+            pattern = struct.pack("<d", s)
+            at = body.find(pattern)
+            if at < 0 or body.find(pattern, at + 1) >= 0:
+                raise RuntimeError(f"{message_class.__name__}: no unique slot for a double")
+            offsets.append(at)
+        self.body = body
+        self.offsets = np.asarray(offsets, dtype=np.int64)
+        self.message_class = message_class
+        self.n_values = n_values
+
+    def runs(self, base: int) -> list[tuple[int, int, int, int]]:
+        """Split the double slots into runs of constant stride.
+
+        Parameters
+        ----------
+        base : int
+            Offset of ``body`` within the buffer the views will be made on.
+
+        Returns
+        -------
+        list of (start, stop, offset, stride)
+            Values ``[start:stop]`` go to ``offset + i·stride`` (bytes) in the buffer.
+        """
+        out: list[tuple[int, int, int, int]] = []
+        off = self.offsets
+        i, n = 0, len(off)
+        while i < n:
+            j = i + 1
+            stride = int(off[j] - off[i]) if j < n else 8
+            while j < n and off[j] - off[j - 1] == stride:
+                j += 1
+            if j - i == 1:
+                stride = 8
+            out.append((i, j, base + int(off[i]), stride))
+            i = j
+        return out

@@ -1,0 +1,102 @@
+"""A synthetic run for tests and benchmarks of the recorders (no FMU involved).
+
+The channel set mirrors the master's default one (about 80 doubles in 6 topics);
+the values are pseudo-random, with NaN, ±Inf and -0.0 planted at fixed samples so
+that recordings prove they carry non-finite values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Channel, Event, Recorder, RunInfo
+
+__all__ = ["EPOCH_NS", "drive", "synthetic_run_info"]
+
+#: 2023-11-14T22:13:20Z, a fixed epoch for synthetic runs [ns].
+EPOCH_NS = 1_700_000_000_000_000_000
+_DOF = ("x", "y", "z", "phi", "theta", "psi")
+
+
+def synthetic_run_info(n_steps: int = 300, dt: float = 0.01, t0: float = 0.0) -> RunInfo:
+    """Return a :class:`RunInfo` with the default-like channel set.
+
+    Parameters
+    ----------
+    n_steps : int
+        Planned steps.
+    dt : float [s]
+        Communication step.
+    t0 : float [s]
+        Start time.
+    """
+    channels = (
+        Channel(STATE_TOPIC, STATE_FIELDS_PREFIX + tuple(f"{n}_dot" for n in _DOF)),
+        Channel("/auv/reference", tuple(f"{n}_d{s}" for s in ("", "_dot", "_ddot") for n in _DOF)),
+        Channel(
+            "/auv/control",
+            tuple(f"tau_{p}[{i}]" for p in ("total", "pd", "fnn", "robust") for i in range(6)),
+        ),
+        Channel("/auv/error", tuple(f"e_{n}" for n in _DOF) + tuple(f"s_{n}" for n in _DOF)),
+        Channel("/controller/fnn", ("rules", "w_norm", "M_k", "alpha", "b_norm", "grown")),
+        Channel("/environment/current", ("V_c", "beta_c", "u_c", "v_c")),
+    )
+    s = np.linspace(0.0, 1.0, 3000)
+    path = np.c_[200.0 * s, 50.0 * np.sin(2 * np.pi * s), 5.0 * s]
+    return RunInfo(
+        name="synthetic",
+        t0=t0,
+        dt=dt,
+        n_steps=n_steps,
+        epoch_ns=EPOCH_NS,
+        channels=channels,
+        metadata={
+            "scenario": {"name": "synthetic", "controller": "adaptive", "dt": repr(dt)},
+            "versions": {"numpy": np.__version__},
+        },
+        attachments={
+            "scenario.toml": b'name = "synthetic"\ncontroller = "adaptive"\n',
+            "modelDescription.xml": b'<?xml version="1.0"?>\n<fmiModelDescription/>\n',
+        },
+        path_ned=path,
+    )
+
+
+def drive(
+    recorders: Sequence[Recorder],
+    info: RunInfo,
+    n_samples: int | None = None,
+    *,
+    seed: int = 1,
+    event_every: int = 50,
+    finish: bool = True,
+) -> None:
+    """Feed ``n_samples`` samples (default ``n_steps + 1``) of a synthetic run.
+
+    Rows are fresh arrays; sample 3 carries NaN, +Inf, -Inf and -0.0, sample 4 a
+    zero state. Every ``event_every`` samples an :class:`Event` is sent (levels
+    cycle). With ``finish`` the run ends with ``finish("completed", "done")``.
+    """
+    rng = np.random.default_rng(seed)
+    for r in recorders:
+        r.start(info)
+    n = info.n_steps + 1 if n_samples is None else n_samples
+    levels = ("info", "warning", "error", "debug")
+    for k in range(n):
+        values = [rng.normal(size=len(ch.fields)) for ch in info.channels]
+        values[0][:6] *= 0.5  # modest angles
+        if k == 3:
+            values[1][2], values[2][0], values[2][1], values[3][0] = np.nan, np.inf, -np.inf, -0.0
+        if k == 4:
+            values[0][:] = 0.0
+        for r in recorders:
+            r.sample(k, values)
+        if event_every and k % event_every == 7:
+            ev = Event(k, info.t0 + k * info.dt, levels[(k // event_every) % 4], f"event at k={k}")
+            for r in recorders:
+                r.event(ev)
+    if finish:
+        for r in recorders:
+            r.finish("completed", "done")

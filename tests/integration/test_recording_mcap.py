@@ -1,0 +1,188 @@
+"""McapRecorder -> read_run round trip, checked against InMemoryRecorder and the mcap reader."""
+
+from __future__ import annotations
+
+import collections
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap_protobuf.decoder import DecoderFactory
+
+from cosim.errors import RecordingError
+from cosim.observer import RunData
+from cosim.recording import InMemoryRecorder, McapRecorder, read_run
+from cosim.recording.synthetic import drive, synthetic_run_info
+
+N_STEPS = 400  # 4 s of sim time at dt = 0.01 s
+
+
+def assert_same_run(a: RunData, b: RunData) -> None:
+    np.testing.assert_array_equal(a.t, b.t)
+    assert list(a.signals) == list(b.signals)
+    assert a.fields == b.fields
+    for topic in a.signals:
+        x, y = a.signals[topic], b.signals[topic]
+        assert x.shape == y.shape, topic
+        # bit-exact, NaN payloads and the sign of zero included
+        assert x.tobytes() == y.tobytes(), topic
+    assert a.events == b.events
+    assert a.metadata == b.metadata
+    assert (a.status, a.message) == (b.status, b.message)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunData]:
+    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+    mem = InMemoryRecorder()
+    # small chunks so the file has several of them
+    drive([mem, McapRecorder(path, chunk_size=64 * 1024)], synthetic_run_info(N_STEPS))
+    return path, mem.data()
+
+
+def test_round_trip_equals_in_memory(recording: tuple[Path, RunData]) -> None:
+    path, live = recording
+    back = read_run(path, recover=False)
+    assert back.status == "completed" and len(back.t) == N_STEPS + 1
+    assert_same_run(back, live)
+    state = back.signals["/auv/reference"]
+    assert math.isnan(state[3, 2])
+    assert back.signals["/auv/control"][3, 0] == np.inf
+    assert back.signals["/auv/control"][3, 1] == -np.inf
+    assert math.copysign(1.0, back.signals["/auv/error"][3, 0]) == -1.0
+    assert back.column("/auv/control", "tau_fnn[2]").shape == (N_STEPS + 1,)
+
+
+def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
+    path, live = recording
+    info = synthetic_run_info(N_STEPS)
+    with path.open("rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == ""
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert len(summary.chunk_indexes) > 1
+        counts: collections.Counter[str] = collections.Counter()
+        schemas = {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            schemas[channel.topic] = schema.name
+            stamped = decoded.entities[0] if channel.topic == "/auv/hull" else decoded
+            ts = stamped.timestamp.seconds * 1_000_000_000 + stamped.timestamp.nanos
+            assert message.log_time == message.publish_time == ts, channel.topic
+        by_id = {c.id: c.topic for c in summary.channels.values()}
+        stats = {by_id[c]: n for c, n in summary.statistics.channel_message_counts.items()}
+        assert stats == dict(counts)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        attachments = {a.name: a.data for a in reader.iter_attachments()}
+    n = N_STEPS + 1
+    n_republish = math.ceil(n / 100)  # ~1 Hz of sim time at dt = 0.01 s
+    for ch in info.channels:
+        assert counts[ch.topic] == n
+    assert schemas["/auv/state"] == "auv_cosim.State"
+    assert schemas["/tf"] == "foxglove.FrameTransform"
+    assert counts["/tf"] == n + n_republish
+    assert counts["/auv/hull"] == n_republish and schemas["/auv/hull"] == "foxglove.SceneUpdate"
+    assert (
+        counts["/auv/planned_path"] == 1 and schemas["/auv/planned_path"] == "foxglove.PosesInFrame"
+    )
+    assert counts["/log"] == len(live.events) > 0 and schemas["/log"] == "foxglove.Log"
+    assert meta["scenario"] == info.metadata["scenario"]
+    assert meta["auv_cosim.summary"]["status"] == "completed"
+    assert meta["auv_cosim.summary"]["samples"] == str(n)
+    assert attachments == info.attachments
+    with path.open("rb") as f:  # the stream reader checks the chunk and summary CRCs too
+        opcodes = collections.Counter(
+            type(r).__name__ for r in StreamReader(f, validate_crcs=True).records
+        )
+    assert opcodes["Footer"] == 1 and opcodes["DataEnd"] == 1
+
+
+def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
+    path, live = recording
+    eta = live.signals["/auv/state"][:, :6]
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        tfs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/tf"])]
+    static = [m for m in tfs if m.parent_frame_id == "world"]
+    moving = [m for m in tfs if m.parent_frame_id == "ned"]
+    assert len(moving) == len(eta)
+    r = math.sqrt(0.5)
+    for m in static:
+        assert m.child_frame_id == "ned"
+        assert (m.rotation.x, m.rotation.y, m.rotation.z, m.rotation.w) == (r, r, 0.0, 0.0)
+    # quaternion of a ZYX Euler triple: rotate body x through it and compare with R(Theta)
+    for k in (0, 10, 123):
+        m = moving[k]
+        assert m.child_frame_id == "auv"
+        assert (m.translation.x, m.translation.y, m.translation.z) == tuple(eta[k, :3])
+        x, y, z, w = m.rotation.x, m.rotation.y, m.rotation.z, m.rotation.w
+        R = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        phi, theta, psi = eta[k, 3:]
+        c, s = np.cos, np.sin
+        Rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+        Ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+        Rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+        np.testing.assert_allclose(R, Rz @ Ry @ Rx, atol=1e-12)
+
+
+def test_finish_after_exception_leaves_valid_file(tmp_path: Path) -> None:
+    path = tmp_path / "failed.mcap"
+    info = synthetic_run_info(1000)
+    mem, rec = InMemoryRecorder(), McapRecorder(path)
+    drive([mem, rec], info, 1001, finish=False, event_every=0)
+    try:
+        rec.sample(1001, [np.zeros(3)])  # wrong shape: the recorder refuses it
+    except RecordingError as exc:
+        assert "shape" in str(exc) or "rows" in str(exc)
+        mem.finish("failed", str(exc))
+        rec.finish("failed", str(exc))
+    back = read_run(path, recover=False)
+    assert back.status == "failed" and len(back.t) == 1001
+    assert_same_run(back, mem.data())
+    with path.open("rb") as f:
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) > 6 * 1001
+
+
+def test_truncated_file_recovers_complete_chunks(
+    recording: tuple[Path, RunData], tmp_path: Path
+) -> None:
+    path, live = recording
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    back = read_run(cut)
+    assert back.status == "truncated" and "cut.mcap" in back.message
+    n = len(back.t)
+    assert 0 < n < len(live.t)
+    for topic in live.signals:
+        assert back.signals[topic].tobytes() == live.signals[topic][:n].tobytes()
+    with pytest.raises(RecordingError, match="cut.mcap.*incomplete"):
+        read_run(cut, recover=False)
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (b"", "empty file"),
+        (b"name = 'x'\n", "not an MCAP file"),
+        (b"\x89MCAP0\r\n", "not an auv-cosim"),
+    ],
+)
+def test_bad_files_raise_naming_the_file(tmp_path: Path, content: bytes, match: str) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(content)
+    with pytest.raises(RecordingError, match=f"bad.mcap.*{match}|{match}.*bad.mcap"):
+        read_run(bad)
+    with pytest.raises(RecordingError, match="missing.mcap"):
+        read_run(tmp_path / "missing.mcap")
