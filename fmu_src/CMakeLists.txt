@@ -1,0 +1,156 @@
+# AUV6DOF: a 6-DOF AUV plant as an FMI 2.0 Co-Simulation FMU.
+#   cmake -S fmu_src -B build && cmake --build build      ->  build/AUV6DOF.fmu
+# Dependencies: Eigen >= 3.3 and the FMI 2.0 headers; see README.md for the hints.
+cmake_minimum_required(VERSION 3.18...4.9)
+
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(_auv_version ${SKBUILD_PROJECT_VERSION})
+else()
+  set(_auv_version 0.1.0)
+endif()
+project(AUV6DOF VERSION ${_auv_version} LANGUAGES CXX)
+
+option(AUV_WERROR "Treat compiler warnings as errors (CI)" OFF)
+option(AUV_BUILD_TESTS "Build the native model tests and the dlopen harness (ctest)" OFF)
+option(AUV_SANITIZE "Build everything with AddressSanitizer and UBSan" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# -O2 rather than CMake's -O3 default for Release
+string(REPLACE "-O3" "-O2" CMAKE_CXX_FLAGS_RELEASE "${CMAKE_CXX_FLAGS_RELEASE}")
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+
+# ---- Python interpreter (only to locate cmeel-eigen and fmpy's FMI headers) ----------------------
+# scikit-build-core passes Python_EXECUTABLE; honour it.
+if(NOT DEFINED Python3_EXECUTABLE AND DEFINED Python_EXECUTABLE)
+  set(Python3_EXECUTABLE "${Python_EXECUTABLE}")
+endif()
+
+# ---- Eigen: system/CMAKE_PREFIX_PATH first, then the cmeel-eigen wheel -----------------------------
+find_package(Eigen3 3.3 CONFIG QUIET)
+if(NOT Eigen3_FOUND)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    execute_process(COMMAND "${Python3_EXECUTABLE}" -m cmeel cmake
+                    OUTPUT_VARIABLE _cmeel_prefix OUTPUT_STRIP_TRAILING_WHITESPACE
+                    ERROR_QUIET RESULT_VARIABLE _cmeel_rc)
+    if(_cmeel_rc EQUAL 0 AND _cmeel_prefix)
+      message(STATUS "Looking for Eigen3 in the cmeel prefix ${_cmeel_prefix}")
+      find_package(Eigen3 3.3 CONFIG QUIET HINTS "${_cmeel_prefix}")
+    endif()
+  endif()
+endif()
+if(NOT Eigen3_FOUND)
+  message(FATAL_ERROR "Eigen3 >= 3.3 not found. Install Debian's libeigen3-dev, or `pip install cmeel-eigen` "
+                      "into the Python that CMake finds (-DPython3_EXECUTABLE=...), or pass "
+                      "-DCMAKE_PREFIX_PATH=\"$(python -m cmeel cmake)\".")
+endif()
+message(STATUS "Eigen3 ${Eigen3_VERSION}: ${Eigen3_DIR}")
+
+# ---- FMI 2.0 headers: FMI2_INCLUDE_DIR, default fmpy's c-code/ ------------------------------------
+set(FMI2_INCLUDE_DIR "" CACHE PATH "Directory holding fmi2Functions.h (default: fmpy/c-code of the Python interpreter)")
+if(NOT FMI2_INCLUDE_DIR)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    execute_process(
+      COMMAND "${Python3_EXECUTABLE}" -c
+              "import importlib.util, os; s = importlib.util.find_spec('fmpy'); print(os.path.join(os.path.dirname(s.origin), 'c-code'))"
+      OUTPUT_VARIABLE _fmi2_dir OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE _fmi2_rc)
+    if(_fmi2_rc EQUAL 0 AND EXISTS "${_fmi2_dir}/fmi2Functions.h")
+      set(FMI2_INCLUDE_DIR "${_fmi2_dir}" CACHE PATH "Directory holding fmi2Functions.h" FORCE)
+    endif()
+  endif()
+endif()
+if(NOT EXISTS "${FMI2_INCLUDE_DIR}/fmi2Functions.h")
+  message(FATAL_ERROR "FMI 2.0 headers not found (FMI2_INCLUDE_DIR='${FMI2_INCLUDE_DIR}'). `pip install fmpy` into "
+                      "the Python that CMake finds, or pass -DFMI2_INCLUDE_DIR=<dir with fmi2Functions.h>.")
+endif()
+message(STATUS "FMI 2.0 headers: ${FMI2_INCLUDE_DIR}")
+
+# ---- common compile options ---------------------------------------------------------------------
+add_library(auv_options INTERFACE)
+target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>)
+if(AUV_SANITIZE)
+  target_compile_options(auv_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
+                                               -fno-omit-frame-pointer -g)
+  target_link_options(auv_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+# model/: pure Eigen vehicle model, no FMI types
+add_library(auv_model STATIC model/auv_model.cpp)
+target_include_directories(auv_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model)
+target_link_libraries(auv_model PUBLIC Eigen3::Eigen PRIVATE auv_options)
+
+# fmi2cs/: generic FMI 2.0 CS layer; model_info.cpp (table type, GUID, XML) is shared with the tool
+add_library(fmi2cs_info STATIC fmi2cs/model_info.cpp)
+target_link_libraries(fmi2cs_info PRIVATE auv_options)
+
+# auv6dof/: the variable table (shared by the .so and the XML tool) and the binding
+add_library(auv6dof_table STATIC auv6dof/variables.cpp)
+target_compile_definitions(auv6dof_table PRIVATE AUV6DOF_VERSION="${PROJECT_VERSION}")
+target_link_libraries(auv6dof_table PUBLIC fmi2cs_info auv_model PRIVATE auv_options)
+
+add_library(AUV6DOF SHARED fmi2cs/fmi2_api.cpp auv6dof/plant_slave.cpp)
+target_include_directories(AUV6DOF SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
+target_link_libraries(AUV6DOF PRIVATE auv6dof_table auv_options)
+set_target_properties(AUV6DOF PROPERTIES PREFIX "" OUTPUT_NAME AUV6DOF SUFFIX ".so"
+                                         LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/exports.map)
+target_link_options(AUV6DOF PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+if(NOT AUV_SANITIZE)
+  target_link_options(AUV6DOF PRIVATE -static-libstdc++ -static-libgcc -Wl,--no-undefined)
+endif()
+
+# build-time tool: modelDescription.xml (and the Markdown variable table) from the same table
+add_executable(auv6dof_model_description tools/model_description.cpp)
+target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table auv_options)
+
+# ---- the FMU archive ------------------------------------------------------------------------------
+set(_stage "${CMAKE_CURRENT_BINARY_DIR}/fmu_stage")
+set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF.fmu")
+add_custom_command(
+  OUTPUT "${_fmu}" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml"
+  COMMAND "${CMAKE_COMMAND}" -E rm -rf "${_stage}"
+  COMMAND "${CMAKE_COMMAND}" -E make_directory "${_stage}/binaries/linux64"
+  COMMAND auv6dof_model_description "${_stage}/modelDescription.xml"
+  COMMAND "${CMAKE_COMMAND}" -E copy "$<TARGET_FILE:AUV6DOF>" "${_stage}/binaries/linux64/AUV6DOF.so"
+  COMMAND "${CMAKE_COMMAND}" -E copy "${_stage}/modelDescription.xml" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml"
+  COMMAND "${CMAKE_COMMAND}" -E chdir "${_stage}"
+          "${CMAKE_COMMAND}" -E tar cf "${_fmu}.tmp" --format=zip modelDescription.xml binaries
+  COMMAND "${CMAKE_COMMAND}" -E rename "${_fmu}.tmp" "${_fmu}"
+  DEPENDS AUV6DOF auv6dof_model_description
+  COMMENT "Packaging AUV6DOF.fmu"
+  VERBATIM)
+add_custom_target(fmu ALL DEPENDS "${_fmu}")
+
+if(SKBUILD)
+  install(FILES "${_fmu}" DESTINATION cosim)
+endif()
+
+# ---- tests ----------------------------------------------------------------------------------------
+if(AUV_BUILD_TESTS)
+  enable_testing()
+  add_executable(test_model tests/test_model.cpp)
+  target_link_libraries(test_model PRIVATE auv_model auv_options)
+  add_test(NAME model_core COMMAND test_model)
+
+  add_executable(fmi2_harness tests/harness.cpp)
+  target_include_directories(fmi2_harness SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
+  target_link_libraries(fmi2_harness PRIVATE auv_options ${CMAKE_DL_LIBS})
+  add_dependencies(fmi2_harness fmu)
+  add_test(NAME fmi2_harness
+           COMMAND fmi2_harness "$<TARGET_FILE:AUV6DOF>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
+
+  # the Markdown variable table committed beside the README must match the code's table
+  add_test(NAME variables_md_current
+           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
+                   -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md
+                   -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES.md
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
+endif()

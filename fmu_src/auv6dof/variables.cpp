@@ -1,0 +1,181 @@
+#include "variables.hpp"
+
+#include <stdexcept>
+#include <string>
+
+#include "../model/auv_model.hpp"
+
+#ifndef AUV6DOF_VERSION
+#define AUV6DOF_VERSION "0.0.0"
+#endif
+
+namespace auv6dof {
+namespace {
+
+using fmi2cs::Causality;
+using fmi2cs::Initial;
+using fmi2cs::ModelInfo;
+using fmi2cs::Type;
+using fmi2cs::Variability;
+using fmi2cs::Variable;
+
+const char* const kDof6[6] = {"x", "y", "z", "phi", "theta", "psi"};
+const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
+const char* const kTau6[6] = {"X", "Y", "Z", "K", "M", "N"};
+const char* const kXyz[3] = {"x", "y", "z"};
+
+class Builder {
+public:
+    explicit Builder(ModelInfo& info) : info_(info) {}
+
+    Variable& add(unsigned vr, const std::string& name, Type type, Causality c, Variability v, Initial i,
+                  const std::string& unit, const std::string& description, double start = 0.0) {
+        // the table must list the references in order: Real vr == index, then the Boolean
+        if (vr != info_.variables.size())
+            throw std::logic_error("variable table out of order at " + name + ": vr " + std::to_string(vr) +
+                                   " at index " + std::to_string(info_.variables.size()));
+        Variable var;
+        var.vr = vr;
+        var.name = name;
+        var.type = type;
+        var.causality = c;
+        var.variability = v;
+        var.initial = i;
+        var.unit = unit;
+        var.description = description;
+        var.start = start;
+        info_.variables.push_back(var);
+        return info_.variables.back();
+    }
+    Variable& input(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
+        return add(vr, name, Type::Real, Causality::input, Variability::continuous, Initial::none, unit, d, 0.0);
+    }
+    Variable& output(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
+        return add(vr, name, Type::Real, Causality::output, Variability::continuous, Initial::calculated, unit, d);
+    }
+    Variable& param(unsigned vr, const std::string& name, const std::string& unit, const std::string& d, double start) {
+        return add(vr, name, Type::Real, Causality::parameter, Variability::fixed, Initial::exact, unit, d, start);
+    }
+
+private:
+    ModelInfo& info_;
+};
+
+fmi2cs::Unit unit(const char* name, int kg, int m, int s, int rad) {
+    fmi2cs::Unit u;
+    u.name = name;
+    u.kg = kg;
+    u.m = m;
+    u.s = s;
+    u.rad = rad;
+    return u;
+}
+
+std::string idx(int i) { return std::to_string(i + 1); }
+
+ModelInfo build() {
+    ModelInfo info;
+    info.model_identifier = "AUV6DOF";
+    info.model_name = "AUV6DOF";
+    info.description =
+        "6-DOF AUV in Fossen form (NED, body-fixed nu, quaternion attitude, relative-velocity ocean current); "
+        "default vehicle NPS AUV II (Healey & Lienard 1993)";
+    info.author = "auv-cosim contributors";
+    info.version = AUV6DOF_VERSION;
+    info.generation_tool = "auv6dof_model_description (from the variable table in fmu_src/auv6dof)";
+    info.license = "MIT";
+    info.experiment = {0.0, 60.0, 1e-6, 0.01};
+    info.log_categories = {{"logStatusWarning", "warnings"},
+                           {"logStatusError", "errors (always logged)"},
+                           {"logStatusFatal", "internal failures (always logged)"},
+                           {"logCalls", "every FMI call (debug)"}};
+    info.units = {unit("N", 1, 1, -2, 0),       unit("N.m", 1, 2, -2, 0),  unit("m", 0, 1, 0, 0),
+                  unit("rad", 0, 0, 0, 1),      unit("m/s", 0, 1, -1, 0),  unit("rad/s", 0, 0, -1, 1),
+                  unit("m/s2", 0, 1, -2, 0),    unit("rad/s2", 0, 0, -2, 1), unit("kg", 1, 0, 0, 0),
+                  unit("kg.m", 1, 1, 0, 0),     unit("kg.m2", 1, 2, 0, 0), unit("kg/s", 1, 0, -1, 0),
+                  unit("kg.m2/s", 1, 2, -1, 0), unit("kg/m", 1, -1, 0, 0), unit("s", 0, 0, 1, 0)};
+    for (fmi2cs::Unit& u : info.units)
+        if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / auv::pi, 0.0});
+
+    const auv::Parameters p = auv::Parameters::nps_auv2();
+    Builder b(info);
+    const char* const tau_desc[6] = {"surge force X", "sway force Y", "heave force Z",
+                                     "roll moment K", "pitch moment M", "yaw moment N"};
+    for (int i = 0; i < 6; ++i)
+        b.input(vr::tau + i, std::string("tau.") + kTau6[i], i < 3 ? "N" : "N.m",
+                std::string(tau_desc[i]) + " in {b} (generalized force, held over the step)");
+    b.input(vr::current_speed, "current.speed", "m/s", "ocean current speed V_c in {n} (horizontal, irrotational)");
+    b.input(vr::current_direction, "current.direction", "rad",
+            "ocean current direction beta_c: the direction the water flows towards, clockwise from north")
+        .display_unit = "deg";
+
+    const char* const eta_desc[6] = {"north position in {n}", "east position in {n}", "down position (depth) in {n}",
+                                     "roll angle (ZYX Euler)", "pitch angle (ZYX Euler), in [-pi/2, pi/2]",
+                                     "yaw angle (ZYX Euler), continuous: unwrapped, accumulates whole turns"};
+    const char* const nu_desc[6] = {"surge velocity in {b}", "sway velocity in {b}", "heave velocity in {b}",
+                                    "roll rate in {b}", "pitch rate in {b}", "yaw rate in {b}"};
+    for (int i = 0; i < 6; ++i) {
+        Variable& v = b.output(vr::eta + i, std::string("eta.") + kDof6[i], i < 3 ? "m" : "rad", eta_desc[i]);
+        v.depends_on_all = false;
+        v.initial_dependencies = {vr::eta0 + static_cast<std::size_t>(i)};
+    }
+    for (int i = 0; i < 6; ++i) {
+        Variable& v = b.output(vr::nu + i, std::string("nu.") + kNu6[i], i < 3 ? "m/s" : "rad/s", nu_desc[i]);
+        v.depends_on_all = false;
+        v.initial_dependencies = {vr::nu0 + static_cast<std::size_t>(i)};
+    }
+    for (int i = 0; i < 6; ++i)
+        b.output(vr::nu_dot + i, std::string("nu_dot.") + kNu6[i], i < 3 ? "m/s2" : "rad/s2",
+                 std::string("time derivative of nu.") + kNu6[i] + " at the end of the step (inputs of the step)");
+    for (int i = 0; i < 6; ++i)
+        b.param(vr::eta0 + i, std::string("eta0.") + kDof6[i], i < 3 ? "m" : "rad",
+                std::string("initial ") + eta_desc[i], 0.0);
+    for (int i = 0; i < 6; ++i)
+        b.param(vr::nu0 + i, std::string("nu0.") + kNu6[i], i < 3 ? "m/s" : "rad/s",
+                std::string("initial ") + nu_desc[i], 0.0);
+    b.param(vr::m, "m", "kg", "vehicle mass", p.m);
+    b.param(vr::W, "W", "N", "weight W = m g", p.W);
+    b.param(vr::B, "B", "N", "buoyancy B = rho g V", p.B);
+    for (int i = 0; i < 3; ++i)
+        b.param(vr::r_g + i, std::string("r_g.") + kXyz[i], "m",
+                std::string("centre of gravity w.r.t. CO in {b}, ") + kXyz[i], p.r_g(i));
+    for (int i = 0; i < 3; ++i)
+        b.param(vr::r_b + i, std::string("r_b.") + kXyz[i], "m",
+                std::string("centre of buoyancy w.r.t. CO in {b}, ") + kXyz[i], p.r_b(i));
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            b.param(vr::I_o + 3 * i + j, "I_o[" + idx(i) + "," + idx(j) + "]", "kg.m2",
+                    "inertia tensor about CO, entry (" + idx(i) + "," + idx(j) +
+                        ") (symmetric: set the mirror entry too)",
+                    p.I_o(i, j));
+    for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) {
+            const int k = (i >= 3) + (j >= 3);
+            b.param(vr::M_A + 6 * i + j, "M_A[" + idx(i) + "," + idx(j) + "]", k == 0 ? "kg" : k == 1 ? "kg.m" : "kg.m2",
+                    "added mass matrix, entry (" + idx(i) + "," + idx(j) + ") (symmetric: set the mirror entry too)",
+                    p.M_A(i, j));
+        }
+    for (int i = 0; i < 6; ++i)
+        b.param(vr::D_0 + i, "D_0[" + idx(i) + "]", i < 3 ? "kg/s" : "kg.m2/s",
+                "linear damping floor D_0 (>= 0), DOF " + idx(i), p.D_0(i));
+    for (int i = 0; i < 6; ++i)
+        b.param(vr::D_U + i, "D_U[" + idx(i) + "]", i < 3 ? "kg/m" : "kg.m",
+                "speed-proportional damping (times |u_r|, >= 0), DOF " + idx(i), p.D_U(i));
+    for (int i = 0; i < 6; ++i)
+        b.param(vr::D_Q + i, "D_Q[" + idx(i) + "]", i < 3 ? "kg/m" : "kg.m2",
+                "quadratic damping (times |nu_r,i|, >= 0), DOF " + idx(i), p.D_Q(i));
+    b.param(vr::h_max, "h_max", "s", "largest RK4 sub-step (> 0); a step h takes ceil(h/h_max) sub-steps", p.h_max);
+    b.add(vr::munk, "munk", Type::Boolean, Causality::parameter, Variability::fixed, Initial::exact, "",
+          "keep the Munk moment pairs of C_A (false: zeroed as in MSS remus100.m)", p.munk ? 1.0 : 0.0);
+    if (info.variables.size() != vr::n_real + 1) throw std::logic_error("variable table incomplete");
+    return info;
+}
+
+}  // namespace
+
+const fmi2cs::ModelInfo& table() {
+    static const fmi2cs::ModelInfo info = build();
+    return info;
+}
+
+}  // namespace auv6dof

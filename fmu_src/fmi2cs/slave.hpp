@@ -1,0 +1,47 @@
+// The interface a model binding implements for the generic FMI 2.0 CS layer (fmi2_api.cpp).
+// The generic layer owns the state machine, time, argument checks, logging and the exception
+// firewall; a Slave owns the values and the dynamics. Every mutating call is all-or-nothing:
+// on failure it returns false with a message and leaves the slave exactly as it was.
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+
+#include "model_info.hpp"
+
+namespace fmi2cs {
+
+class Slave {
+public:
+    virtual ~Slave() = default;
+
+    /// Stores a value; the caller has checked the index, type, causality, state and finiteness.
+    virtual void set_real(std::size_t index, double value) = 0;
+    virtual void set_boolean(std::size_t index, bool value) = 0;
+    virtual double get_real(std::size_t index) const = 0;
+    virtual bool get_boolean(std::size_t index) const = 0;
+
+    /// Initialization Mode: make the outputs those of the initial state with the current
+    /// parameters and inputs (called before outputs are read in that mode).
+    virtual bool refresh_initial_outputs(std::string& error) = 0;
+    /// Validates the parameters and sets up the initial state.
+    virtual bool exit_initialization(std::string& error) = 0;
+    /// Advances from t_c to t_c + h (already checked: h > 0, t_c matches); all or nothing.
+    virtual bool do_step(double t_c, double h, std::string& error) = 0;
+    /// Back to the start values (the state after instantiation).
+    virtual void reset() = 0;
+
+    /// Serialized state: a trivially copyable struct copied as bytes.
+    virtual std::size_t state_size() const = 0;
+    virtual void save_state(unsigned char* out) const = 0;
+    /// Restores a state saved by save_state; initialized says whether the slave will be past
+    /// Initialization Mode (derived data must then be rebuilt). All or nothing.
+    virtual bool load_state(const unsigned char* in, bool initialized, std::string& error) = 0;
+};
+
+/// Provided by the binding: the variable table and a factory.
+const ModelInfo& model_info();
+std::unique_ptr<Slave> create_slave();
+
+}  // namespace fmi2cs
