@@ -224,7 +224,7 @@ def make_current(kind: str = "paper", **params: Any) -> PaperCurrent | ConstantC
         Unknown kind or parameter, non-finite or out-of-range value (the message names
         the key).
     """
-    if kind not in _MODELS:
+    if not isinstance(kind, str) or kind not in _MODELS:
         raise ScenarioError(f"kind: expected one of {', '.join(CURRENT_KINDS)}, got {kind!r}")
     cls = _MODELS[kind]
     allowed = tuple(cls.__dataclass_fields__)

@@ -44,6 +44,7 @@ from cosim.current import KNOT
 from cosim.errors import ScenarioError
 
 __all__ = [
+    "CORNER_KINDS",
     "KNOT",
     "PAPER_SPEED",
     "TRAJECTORY_KINDS",
@@ -102,7 +103,7 @@ class _Common:
     depth: float = 10.0
 
     def _validate_common(self) -> None:
-        if self.corners not in CORNER_KINDS:
+        if not isinstance(self.corners, str) or self.corners not in CORNER_KINDS:
             raise ScenarioError(
                 f"corners: expected one of {', '.join(CORNER_KINDS)}, got {self.corners!r}"
             )
@@ -789,7 +790,7 @@ def make_trajectory(
         Unknown kind, corners or geometry key; non-positive sizes or speed; a radius
         too large for a leg. The message names the parameter.
     """
-    if kind not in _CONFIGS:
+    if not isinstance(kind, str) or kind not in _CONFIGS:
         raise ScenarioError(f"kind: expected one of {', '.join(TRAJECTORY_KINDS)}, got {kind!r}")
     cls = _CONFIGS[kind]
     allowed = {

@@ -88,6 +88,7 @@ def test_make_current():
     ("kind", "params", "key"),
     [
         ("tide", {}, "kind"),
+        (["paper"], {}, "kind"),
         ("paper", {"speed": 1.0}, "speed"),
         ("none", {"speed_kn": 1.0}, "speed_kn"),
         ("paper", {"speed_kn": -0.1, "speed_amplitude_kn": 0.0}, "speed_kn"),

@@ -316,6 +316,8 @@ def test_configs_are_frozen_and_buildable():
     ("kwargs", "key"),
     [
         ({"kind": "circle"}, "kind"),
+        ({"kind": ["rectangle"]}, "kind"),
+        ({"kind": "rectangle", "corners": ["sharp"]}, "corners"),
         ({"kind": "rectangle", "corners": "round"}, "corners"),
         ({"kind": "rectangle", "radius": 0.0}, "radius"),
         ({"kind": "rectangle", "radius": float("nan")}, "radius"),
