@@ -1,0 +1,72 @@
+"""The TypeScript reference reader (@mcap/core) reads our recordings like the Python side."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.observer import RunData
+from cosim.recording import InMemoryRecorder, McapRecorder, read_run
+from cosim.recording.synthetic import drive, synthetic_run_info
+
+JS_DIR = Path(__file__).resolve().parents[1] / "js"
+N_STEPS = 250
+
+
+def _node_reader(path: Path) -> dict:
+    if not (JS_DIR / "node_modules" / "@mcap" / "core").is_dir():
+        pytest.fail("tests/js/node_modules is missing: run `npm ci --prefix tests/js`")
+    node = shutil.which("node")
+    if node is None:
+        pytest.fail("node (Node.js >= 18) is not on PATH; it runs tests/js/read_mcap.mjs")
+    proc = subprocess.run(
+        [node, str(JS_DIR / "read_mcap.mjs"), str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunData]:
+    path = tmp_path_factory.mktemp("js") / "run.mcap"
+    mem = InMemoryRecorder()
+    drive([mem, McapRecorder(path, chunk_size=32 * 1024)], synthetic_run_info(N_STEPS))
+    return path, mem.data()
+
+
+def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> None:
+    path, live = recorded
+    out = _node_reader(path)
+    back = read_run(path)
+    n = len(back.t)
+    n_republish = -(-n // 100)
+    expected = {topic: n for topic in back.signals}
+    expected |= {"/tf": n + n_republish, "/auv/hull": n_republish, "/auv/planned_path": 1}
+    expected["/log"] = len(back.events)
+    non_finite = sum(int(np.count_nonzero(~np.isfinite(a))) for a in live.signals.values())
+    assert non_finite > 0
+    for side in ("indexed", "stream"):
+        got = out[side]
+        assert got["counts"] == expected, side
+        assert got["timesOk"] is True and got["badTimes"] == 0, side
+        assert got["nonFinite"] == non_finite, side  # NaN/Inf decoded as such
+        assert got["schemas"]["/auv/state"] == "auv_cosim.State"
+        assert got["schemas"]["/tf"] == "foxglove.FrameTransform"
+        assert got["schemas"]["/auv/hull"] == "foxglove.SceneUpdate"
+        assert got["schemas"]["/auv/planned_path"] == "foxglove.PosesInFrame"
+        assert got["schemas"]["/log"] == "foxglove.Log"
+        assert set(got["metadata"]) == set(live.metadata) | {"auv_cosim.run", "auv_cosim.summary"}
+        assert got["attachments"] == ["scenario.toml", "modelDescription.xml"]
+    assert out["indexed"]["profile"] == ""
+    assert out["indexed"]["statistics"] == expected
+    assert out["indexed"]["chunks"] > 1
+    assert out["stream"]["done"] is True and out["stream"]["footer"] is True
