@@ -1,0 +1,795 @@
+"""Lockstep co-simulation master: fmpy drives ``AUV6DOF.fmu`` with a Python controller.
+
+Two layers:
+
+- :class:`PlantFMU` owns one FMU instance (the unzipped folder, the shared library, the
+  FMI state machine) behind a context manager, looks value references up once and moves
+  values through preallocated ctypes buffers with fmpy's low-level ``fmi2GetReal`` /
+  ``fmi2SetReal``. Every fmpy ``FMICallException`` is turned into
+  :class:`cosim.errors.FMUError` in :meth:`PlantFMU._fmi_error`, carrying the FMU's recent
+  log lines.
+- :class:`Master` runs one closed loop at a time on a :class:`PlantFMU`, feeding the
+  recorders (the observers of :mod:`cosim.observer`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import shutil
+import tempfile
+import threading
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from cosim.errors import FMUError
+from cosim.observer import STATE_TOPIC, Channel, Event, Recorder, RunInfo
+
+__all__ = [
+    "CHANNELS",
+    "DEFAULT_EPOCH_NS",
+    "Controller",
+    "Current",
+    "Master",
+    "PlantFMU",
+    "RunOutcome",
+    "RunResult",
+    "Trajectory",
+    "run_scenario",
+]
+
+#: Fixed epoch of MCAP log times: 2000-01-01T00:00:00Z in ns (simulation time is added).
+DEFAULT_EPOCH_NS = 946_684_800 * 1_000_000_000
+
+_DOF = ("X", "Y", "Z", "K", "M", "N")
+_ETA = ("x", "y", "z", "phi", "theta", "psi")
+_NU = ("u", "v", "w", "p", "q", "r")
+
+#: Output variables read every step, in this order: eta (6), nu (6), nu_dot (6).
+OUTPUT_NAMES = (
+    tuple(f"eta.{n}" for n in _ETA)
+    + tuple(f"nu.{n}" for n in _NU)
+    + tuple(f"nu_dot.{n}" for n in _NU)
+)
+#: Input variables written every step, in this order: tau (6), current speed, direction.
+INPUT_NAMES = tuple(f"tau.{n}" for n in _DOF) + ("current.speed", "current.direction")
+#: Initial-state parameters, in the order (eta0, nu0).
+START_NAMES = tuple(f"eta0.{n}" for n in _ETA) + tuple(f"nu0.{n}" for n in _NU)
+
+#: The signal groups the master records, one row per sample each.
+CHANNELS: tuple[Channel, ...] = (
+    Channel(STATE_TOPIC, _ETA + _NU + tuple(f"{n}_dot" for n in _NU)),
+    Channel(
+        "/auv/reference",
+        tuple(f"{n}_d" for n in _ETA)
+        + tuple(f"{n}_d_dot" for n in _ETA)
+        + tuple(f"{n}_d_ddot" for n in _ETA),
+    ),
+    Channel(
+        "/auv/control",
+        tuple(f"tau_{n}" for n in _DOF)
+        + tuple(f"tau_pd_{n}" for n in _DOF)
+        + tuple(f"f_hat_{n}" for n in _DOF)
+        + tuple(f"alpha_{n}" for n in _DOF),
+    ),
+    Channel(
+        "/auv/error",
+        tuple(f"e_{n}" for n in _ETA) + ("position_error", "s_norm"),
+    ),
+    Channel(
+        "/controller/fnn",
+        ("n_rules", "b_norm")
+        + tuple(f"w_norm_{n}" for n in _DOF)
+        + ("rules_added", "projection_active"),
+    ),
+    Channel("/environment/current", ("speed", "direction", "v_north", "v_east")),
+)
+_I_STATE, _I_REF, _I_CTRL, _I_ERR, _I_FNN, _I_CUR = range(6)
+
+
+class Controller(Protocol):
+    """What the master needs of a controller (see ``controllers/``)."""
+
+    def reset(self) -> None:
+        """Forget everything learnt; back to the initial configuration."""
+
+    def step(
+        self,
+        t: float,
+        eta: np.ndarray,
+        nu: np.ndarray,
+        eta_d: np.ndarray,
+        eta_d_dot: np.ndarray,
+        eta_d_ddot: np.ndarray,
+    ) -> np.ndarray:
+        """Return tau (6,) [N, N, N, N·m, N·m, N·m] for the measurement and reference."""
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Return the parts of the last step (tau_pd, f_hat, alpha, s, b_norm, n_rules, ...)."""
+
+
+class Trajectory(Protocol):
+    """What the master needs of a reference trajectory (see :mod:`cosim.trajectories`)."""
+
+    duration: float
+
+    def evaluate(self, t: float, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (3, 6) with [eta_d, eta_d_dot, eta_d_ddot] at time t [s]."""
+
+
+class Current(Protocol):
+    """What the master needs of a current model (see :mod:`cosim.current`)."""
+
+    def evaluate(self, t: float) -> tuple[float, float]:
+        """Return (speed [m/s], direction the water flows towards [rad]) at t [s]."""
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended.
+
+    Attributes
+    ----------
+    status : str
+        "completed", "interrupted" or "failed".
+    message : str
+        Why the run ended early (empty when completed).
+    n_samples : int
+        Samples handed to the recorders (``n_steps + 1`` when completed).
+    n_steps : int
+        Steps the FMU completed.
+    """
+
+    status: str
+    message: str
+    n_samples: int
+    n_steps: int
+
+
+@dataclass
+class _FMIState:
+    instantiated: bool = False
+    initialized: bool = False  # between exitInitializationMode and terminate
+    broken: bool = False  # an error status was returned: only reset/free are allowed
+    log: deque[str] = field(default_factory=lambda: deque(maxlen=50))
+
+
+class PlantFMU:
+    """One instance of the AUV plant FMU, with its unzipped folder, as a context manager.
+
+    ``with PlantFMU(path) as plant:`` extracts and loads the FMU and instantiates it;
+    leaving the block terminates (when initialized), frees the instance and removes the
+    unzipped folder, also when an exception is propagating. :meth:`initialize` starts a
+    new experiment from a given state; a second call resets the same instance with
+    ``fmi2Reset`` (cheaper than a fresh instantiate), falling back to a new instance if the
+    reset is refused.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The ``.fmu`` file; default :func:`cosim.fmu_path`.
+    instance_name : str
+        Instance name passed to ``fmi2Instantiate``.
+    logging_on : bool
+        Ask the FMU for debug logging. Error and warning messages are always collected.
+    """
+
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        *,
+        instance_name: str = "auv",
+        logging_on: bool = False,
+    ) -> None:
+        from cosim import fmu_path
+
+        self.path = Path(path) if path is not None else fmu_path()
+        if not self.path.is_file():
+            raise FMUError(f"FMU file {str(self.path)!r} does not exist")
+        self.instance_name = instance_name
+        self.logging_on = logging_on
+        self._state = _FMIState()
+        self._unzip_dir: str | None = None
+        self._fmu: Any = None
+        self._callbacks: Any = None
+        self.model_description: Any = None
+        self.guid = ""
+        self.model_description_xml = b""
+        self._n_out = len(OUTPUT_NAMES)
+        self._n_in = len(INPUT_NAMES)
+        self._n_start = len(START_NAMES)
+        self._vr_out = (ctypes.c_uint * self._n_out)()
+        self._vr_in = (ctypes.c_uint * self._n_in)()
+        self._vr_start = (ctypes.c_uint * self._n_start)()
+        self._buf_out = (ctypes.c_double * self._n_out)()
+        self._buf_in = (ctypes.c_double * self._n_in)()
+        self._buf_start = (ctypes.c_double * self._n_start)()
+        #: numpy views sharing memory with the ctypes buffers (no copies on the step path)
+        self.outputs = np.ctypeslib.as_array(self._buf_out)
+        self.inputs = np.ctypeslib.as_array(self._buf_in)
+        self._start = np.ctypeslib.as_array(self._buf_start)
+
+    # -- context manager ------------------------------------------------------------------
+    def __enter__(self) -> PlantFMU:
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def log_lines(self) -> list[str]:
+        """The FMU's most recent log messages (up to 50), oldest first."""
+        return list(self._state.log)
+
+    def _open(self) -> None:
+        import zipfile
+
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        try:
+            self.model_description = read_model_description(str(self.path))
+            with zipfile.ZipFile(self.path) as zf:
+                self.model_description_xml = zf.read("modelDescription.xml")
+        except Exception as exc:  # fmpy raises bare Exception for bad archives
+            raise FMUError(f"cannot read {self.path}: {exc}") from exc
+        md = self.model_description
+        if md.coSimulation is None:
+            raise FMUError(f"{self.path} does not support FMI 2.0 Co-Simulation")
+        self.guid = md.guid
+        vrs = {v.name: v.valueReference for v in md.modelVariables}
+        missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES if n not in vrs]
+        if missing:
+            raise FMUError(f"{self.path} lacks the variables {', '.join(missing)} (plant.md §3)")
+        for buf, names in (
+            (self._vr_out, OUTPUT_NAMES),
+            (self._vr_in, INPUT_NAMES),
+            (self._vr_start, START_NAMES),
+        ):
+            for i, n in enumerate(names):
+                buf[i] = vrs[n]
+        self._unzip_dir = tempfile.mkdtemp(prefix="auv6dof_")
+        extract(str(self.path), self._unzip_dir)
+        try:
+            self._fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=self._unzip_dir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=self.instance_name,
+            )
+        except Exception as exc:
+            raise FMUError(f"cannot load {self.path}: {exc}") from exc
+        self._callbacks = self._make_callbacks()
+        self._instantiate()
+
+    def _make_callbacks(self) -> Any:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        log = self._state.log
+        labels = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+        def logger(env: object, instance: bytes, status: int, category: bytes, msg: bytes) -> None:
+            label = labels[status] if 0 <= status < len(labels) else str(status)
+            text = (msg or b"").decode("utf-8", "replace")
+            log.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # a native proxy formats printf-style varargs before calling the Python logger
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # pragma: no cover - the proxy ships with every fmpy wheel
+            pass
+        self._logger_ref = logger  # keep the Python callable alive with the ctypes thunk
+        return cb
+
+    def _instantiate(self) -> None:
+        with self._fmi_error("fmi2Instantiate"):
+            try:
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+            except Exception as exc:
+                if type(exc).__name__ == "FMICallException":
+                    raise
+                raise FMUError(f"fmi2Instantiate failed: {exc}{self._log_suffix()}") from exc
+        self._state.instantiated = True
+        self._state.initialized = False
+        self._state.broken = False
+
+    def close(self) -> None:
+        """Terminate (if initialized), free the instance and remove the unzipped folder."""
+        fmu = self._fmu
+        st = self._state
+        if fmu is not None:
+            if st.initialized and not st.broken:
+                with contextlib.suppress(Exception):
+                    fmu.terminate()
+            if st.instantiated:
+                with contextlib.suppress(Exception):
+                    fmu.freeInstance()  # also unloads the shared library
+            else:
+                with contextlib.suppress(Exception):
+                    fmu.freeLibrary()
+            st.instantiated = st.initialized = False
+            self._fmu = None
+        if self._unzip_dir is not None:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            self._unzip_dir = None
+
+    # -- the one place where fmpy's exceptions become ours ----------------------------------
+    def _log_suffix(self) -> str:
+        lines = [ln for ln in self._state.log if not ln.startswith("[OK]")][-5:]
+        return ("; FMU log: " + " | ".join(lines)) if lines else ""
+
+    @contextlib.contextmanager
+    def _fmi_error(self, what: str) -> Iterator[None]:
+        """Turn fmpy's ``FMICallException`` raised inside the block into :class:`FMUError`."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            yield
+        except FMICallException as exc:
+            self._state.broken = True
+            raise FMUError(f"{what}: {exc}{self._log_suffix()}") from exc
+
+    # -- experiment -----------------------------------------------------------------------
+    def initialize(self, t0: float, eta0: np.ndarray, nu0: np.ndarray) -> None:
+        """Start an experiment at ``t0`` [s] from ``eta0`` (6,) [m, rad], ``nu0`` (6,) [m/s, rad/s].
+
+        Resets the instance if it was used before. Inputs (tau, current) start at 0.
+        """
+        st = self._state
+        fmu = self._fmu
+        if fmu is None:
+            raise FMUError("PlantFMU used outside its `with` block")
+        if st.initialized or st.broken:
+            try:
+                with self._fmi_error("fmi2Reset"):
+                    if st.initialized and not st.broken:
+                        fmu.terminate()
+                    st.initialized = False
+                    fmu.reset()
+                st.broken = False
+            except FMUError:
+                with contextlib.suppress(Exception):
+                    fmu.fmi2FreeInstance(fmu.component)
+                st.instantiated = False
+                self._instantiate()
+        st.log.clear()
+        self._start[:6] = eta0
+        self._start[6:] = nu0
+        self.inputs[:] = 0.0
+        c = fmu.component
+        with self._fmi_error("initialization"):
+            fmu.fmi2SetReal(c, self._vr_start, self._n_start, self._buf_start)
+            fmu.setupExperiment(startTime=float(t0))
+            fmu.enterInitializationMode()
+            fmu.fmi2SetReal(c, self._vr_in, self._n_in, self._buf_in)
+            fmu.exitInitializationMode()
+        st.initialized = True
+
+    def read(self) -> np.ndarray:
+        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        with self._fmi_error("fmi2GetReal"):
+            self._fmu.fmi2GetReal(self._fmu.component, self._vr_out, self._n_out, self._buf_out)
+        return self.outputs
+
+    def write(self) -> None:
+        """Send :attr:`inputs` (8,) = (tau [N, N·m], current speed [m/s], direction [rad])."""
+        with self._fmi_error("fmi2SetReal"):
+            self._fmu.fmi2SetReal(self._fmu.component, self._vr_in, self._n_in, self._buf_in)
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from communication point ``t`` [s] by ``h`` [s]."""
+        with self._fmi_error(f"fmi2DoStep(t = {t:.6g} s, h = {h:g} s)"):
+            self._fmu.fmi2DoStep(self._fmu.component, t, h, 1)
+
+    def exchange_and_step(self, t: float, h: float) -> np.ndarray:
+        """Write :attr:`inputs`, step from t by h, read :attr:`outputs` (the per-step path)."""
+        fmu = self._fmu
+        c = fmu.component
+        with self._fmi_error(f"step at t = {t:.6g} s"):
+            fmu.fmi2SetReal(c, self._vr_in, self._n_in, self._buf_in)
+            fmu.fmi2DoStep(c, t, h, 1)
+            fmu.fmi2GetReal(c, self._vr_out, self._n_out, self._buf_out)
+        return self.outputs
+
+
+def _diag_vector(diag: dict[str, Any], key: str) -> np.ndarray | None:
+    v = diag.get(key)
+    return None if v is None else np.asarray(v, dtype=np.float64)
+
+
+class Master:
+    """Run closed loops of a controller and the plant FMU in lockstep.
+
+    Order of one step k (t_k = t0 + k·h, k an integer):
+
+    1. read y_k = (eta, nu, nu_dot) from the FMU;
+    2. r_k = trajectory(t_k) = (eta_d, eta_d_dot, eta_d_ddot);
+    3. current_k = current(t_k) (speed, direction), held over [t_k, t_k+1);
+    4. u_k = controller.step(t_k, eta, nu, eta_d, eta_d_dot, eta_d_ddot);
+    5. recorders.sample(k, ...) with y_k, r_k, u_k and its parts, errors, current_k;
+    6. set tau = u_k and the current, doStep(t_k, h).
+
+    A run of n steps therefore hands n + 1 samples to the recorders; the last control
+    is computed and recorded but never applied (the convention of :mod:`cosim.observer`).
+    Log times are integer nanoseconds (:meth:`RunInfo.time_ns`).
+
+    An FMU error (or a controller that refuses its inputs) ends the run: the samples so far
+    are recorded, an error :class:`~cosim.observer.Event` is emitted and the recorders are
+    finished with ``"failed"`` and the message. :meth:`request_stop` (e.g. from a SIGINT or
+    SIGTERM handler the CLI installs) ends the run after the current sample with
+    ``"interrupted"``.
+
+    Parameters
+    ----------
+    plant : PlantFMU
+        An open plant (``with PlantFMU() as plant``); the master does not close it.
+    """
+
+    def __init__(self, plant: PlantFMU, stop: threading.Event | None = None) -> None:
+        self.plant = plant
+        self._stop = stop if stop is not None else threading.Event()
+
+    def request_stop(self) -> None:
+        """Ask the running loop to end after the current sample (safe from a signal handler)."""
+        self._stop.set()
+
+    def run(
+        self,
+        *,
+        controller: Controller,
+        trajectory: Trajectory,
+        current: Current,
+        h: float,
+        n_steps: int,
+        eta0: np.ndarray,
+        nu0: np.ndarray,
+        recorders: Sequence[Recorder] = (),
+        t0: float = 0.0,
+        name: str = "run",
+        metadata: dict[str, dict[str, str]] | None = None,
+        attachments: dict[str, bytes] | None = None,
+        path_ned: np.ndarray | None = None,
+        epoch_ns: int = DEFAULT_EPOCH_NS,
+        progress: Callable[[int, int], None] | None = None,
+        progress_every: int = 1000,
+    ) -> RunOutcome:
+        """Run one closed loop of ``n_steps`` steps of ``h`` [s] from (eta0, nu0) at ``t0``.
+
+        Parameters
+        ----------
+        controller : Controller
+            Reset before the run.
+        trajectory : Trajectory
+            Reference; ``evaluate(t, out)`` fills (3, 6).
+        current : Current
+            Ocean current; ``evaluate(t) -> (speed [m/s], direction [rad])``.
+        h : float
+            Communication step [s].
+        n_steps : int
+            Steps to run (``n_steps + 1`` samples).
+        eta0, nu0 : (6,) ndarray
+            Initial pose [m, rad] and body velocity [m/s, rad/s].
+        recorders : sequence of Recorder
+            Observers; every one gets start / sample / event / finish.
+        t0 : float
+            Start time [s].
+        name : str
+            Run name (recorded).
+        metadata : dict, optional
+            Metadata records for the recorders.
+        attachments : dict, optional
+            Files (name -> bytes) for the recorders to embed.
+        path_ned : (N, 3) ndarray, optional
+            Planned path [m] for display.
+        epoch_ns : int
+            Epoch of the log times [ns].
+        progress : callable(k, n_steps), optional
+            Called every ``progress_every`` steps and at the end.
+        progress_every : int
+            Steps between progress calls.
+
+        Returns
+        -------
+        RunOutcome
+        """
+        if n_steps < 0:
+            raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        if not (h > 0 and math.isfinite(h)):
+            raise ValueError(f"h must be a positive finite step [s], got {h}")
+        plant = self.plant
+        info = RunInfo(
+            name=name,
+            t0=float(t0),
+            dt=float(h),
+            n_steps=int(n_steps),
+            epoch_ns=int(epoch_ns),
+            channels=CHANNELS,
+            metadata=dict(metadata or {}),
+            attachments=dict(attachments or {}),
+            path_ned=np.zeros((0, 3)) if path_ned is None else np.asarray(path_ned, float),
+        )
+        rows = [np.zeros(len(ch.fields)) for ch in CHANNELS]
+        state, ref, ctrl, err, fnn, cur = rows
+        ref3 = ref.reshape(3, 6)  # a view: trajectory.evaluate fills ref in place
+        inputs = plant.inputs
+        controller.reset()
+        for rec in recorders:
+            rec.start(info)
+        status, message = "completed", ""
+        k = 0
+        n_samples = 0
+        steps_done = 0
+        try:
+            plant.initialize(t0, np.asarray(eta0, float), np.asarray(nu0, float))
+            y = plant.read()
+            stop = self._stop
+            while True:
+                t = t0 + k * h
+                state[:] = y
+                eta = state[0:6]
+                nu = state[6:12]
+                trajectory.evaluate(t, ref3)
+                speed, direction = current.evaluate(t)
+                try:
+                    tau = controller.step(t, eta, nu, ref3[0], ref3[1], ref3[2])
+                except (ValueError, ArithmeticError) as exc:
+                    raise _ControllerError(
+                        f"controller refused the step at t = {t:.6g} s: {exc}"
+                    ) from exc
+                diag = controller.diagnostics()
+                self._fill(tau, diag, state, ref, ctrl, err, fnn)
+                cur[0] = speed
+                cur[1] = direction
+                cur[2] = speed * math.cos(direction)
+                cur[3] = speed * math.sin(direction)
+                for rec in recorders:
+                    rec.sample(k, rows)
+                n_samples += 1
+                added = int(diag.get("rules_added", 0) or 0)
+                if added:
+                    ev = Event(k, t, "info", f"{added} rule(s) added: {int(fnn[0])} rules")
+                    for rec in recorders:
+                        rec.event(ev)
+                if k == n_steps:
+                    break
+                if not np.all(np.isfinite(tau)):
+                    raise _ControllerError(f"controller returned a non-finite tau at t = {t:.6g} s")
+                if stop.is_set():
+                    status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
+                    break
+                inputs[0:6] = tau
+                inputs[6] = speed
+                inputs[7] = direction
+                y = plant.exchange_and_step(t, h)
+                steps_done += 1
+                k += 1
+                if progress is not None and k % progress_every == 0:
+                    progress(k, n_steps)
+        except (FMUError, _ControllerError) as exc:
+            status, message = "failed", str(exc)
+            ev = Event(k, t0 + k * h, "error", message)
+            for rec in recorders:
+                rec.event(ev)
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at t = {t0 + k * h:.6g} s (sample {k})"
+        except BaseException as exc:
+            for rec in recorders:
+                with contextlib.suppress(Exception):
+                    rec.finish("failed", f"{type(exc).__name__}: {exc}")
+            raise
+        for rec in recorders:
+            rec.finish(status, message)
+        if progress is not None:
+            progress(k, n_steps)
+        return RunOutcome(status, message, n_samples, steps_done)
+
+    @staticmethod
+    def _fill(
+        tau: np.ndarray,
+        diag: dict[str, Any],
+        state: np.ndarray,
+        ref: np.ndarray,
+        ctrl: np.ndarray,
+        err: np.ndarray,
+        fnn: np.ndarray,
+    ) -> None:
+        """Fill the control, error and FNN rows from tau and the controller's diagnostics."""
+        ctrl[0:6] = tau
+        for j, key in ((6, "tau_pd"), (12, "f_hat"), (18, "alpha")):
+            v = diag.get(key)
+            if v is None:
+                ctrl[j : j + 6] = 0.0
+            else:
+                ctrl[j : j + 6] = v
+        err[0:6] = ref[0:6] - state[0:6]
+        e = err
+        err[6] = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        s = diag.get("s")
+        err[7] = float(np.linalg.norm(s)) if s is not None else math.nan
+        fnn[0] = diag.get("n_rules", 0)
+        fnn[1] = diag.get("b_norm", math.nan)
+        w = diag.get("w_norms")
+        if w is None:
+            fnn[2:8] = 0.0
+        else:
+            fnn[2:8] = w
+        fnn[8] = diag.get("rules_added", 0)
+        fnn[9] = diag.get("projection_active", 0)
+
+
+class _ControllerError(Exception):
+    """The controller refused its inputs or produced a non-finite tau (ends the run)."""
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_scenario` returns.
+
+    Attributes
+    ----------
+    data : RunData
+        Every sample of the run (from the in-memory recorder).
+    metrics : Metrics
+        Table 1 statistics of the position error (see :mod:`cosim.analysis`).
+    status, message : str
+        How the run ended ("completed", "interrupted", "failed") and why.
+    path : Path or None
+        The MCAP recording, if one was written.
+    """
+
+    data: Any
+    metrics: Any
+    status: str
+    message: str
+    path: Path | None = None
+
+
+def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
+    """Return the metadata records of a run: scenario, run timing, versions, FMU."""
+    import platform
+
+    import fmpy
+
+    import cosim
+
+    return {
+        "scenario": {"name": scenario.name, "toml": toml_text},
+        "run": {
+            "t0": repr(0.0),
+            "dt": repr(float(scenario.h)),
+            "n_steps": str(n_steps),
+            "seed": str(scenario.seed),
+            "controller": scenario.controller.kind,
+            "trajectory": scenario.trajectory.kind,
+            "corners": scenario.trajectory.corners,
+        },
+        "versions": {
+            "auv-cosim": cosim.__version__,
+            "fmpy": fmpy.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+        "fmu": {"guid": plant.guid, "file": plant.path.name},
+    }
+
+
+def run_scenario(
+    scenario: Any,
+    out: str | Path | None = None,
+    recorders: Sequence[Recorder] = (),
+    *,
+    plant: PlantFMU | None = None,
+    duration: float | None = None,
+    stop: threading.Event | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    controller: Controller | None = None,
+) -> RunResult:
+    """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    out : str or Path, optional
+        Write an MCAP recording there (default: ``scenario.output``, or none).
+    recorders : sequence of Recorder
+        Extra observers (an in-memory recorder is always attached).
+    plant : PlantFMU, optional
+        An open plant to reuse (reset between runs); default: a fresh one, closed afterwards.
+    duration : float, optional
+        Override of the scenario's duration [s].
+    stop : threading.Event, optional
+        Set it (e.g. from a signal handler) to end the run cleanly as "interrupted".
+    progress : callable(k, n_steps), optional
+        Progress callback (e.g. the CLI's progress bar).
+    controller : Controller, optional
+        Use this controller instead of the scenario's (tests, benchmarks).
+
+    Returns
+    -------
+    RunResult
+    """
+    from cosim.analysis import compute_metrics
+    from cosim.recording import InMemoryRecorder
+    from cosim.scenario import (
+        build_controller,
+        build_current,
+        build_trajectory,
+        scenario_to_toml,
+    )
+
+    traj = build_trajectory(scenario.trajectory)
+    current = build_current(scenario.current)
+    ctrl = controller if controller is not None else build_controller(scenario.controller)
+    T = duration if duration is not None else scenario.duration
+    if T is None:
+        T = float(traj.duration)
+    n_steps = max(0, int(round(T / scenario.h)))
+    eta0, nu0 = traj.start_state()
+    if scenario.start.eta0 is not None:
+        eta0 = np.asarray(scenario.start.eta0, float)
+    if scenario.start.nu0 is not None:
+        nu0 = np.asarray(scenario.start.nu0, float)
+    out_path = Path(out) if out is not None else (
+        Path(scenario.output) if scenario.output else None
+    )
+    memory = InMemoryRecorder()
+    toml_text = scenario_to_toml(scenario)
+    with contextlib.ExitStack() as stack:
+        if plant is None:
+            plant = stack.enter_context(PlantFMU())
+        recs: list[Recorder] = [memory, *recorders]
+        if out_path is not None:
+            from cosim.recording import McapRecorder
+
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            recs.append(McapRecorder(out_path))
+        master = Master(plant, stop)
+        outcome = master.run(
+            controller=ctrl,
+            trajectory=traj,
+            current=current,
+            h=scenario.h,
+            n_steps=n_steps,
+            eta0=eta0,
+            nu0=nu0,
+            recorders=recs,
+            name=scenario.name,
+            metadata=run_metadata(scenario, plant, n_steps, toml_text),
+            attachments={
+                "scenario.toml": toml_text.encode("utf-8"),
+                "modelDescription.xml": plant.model_description_xml,
+            },
+            path_ned=traj.path_points(2000),
+            progress=progress,
+        )
+    data = memory.data()
+    return RunResult(
+        data=data,
+        metrics=compute_metrics(data),
+        status=outcome.status,
+        message=outcome.message,
+        path=out_path,
+    )

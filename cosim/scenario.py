@@ -1,0 +1,536 @@
+"""Scenarios: a scripted run as data (TOML file or frozen dataclasses), validated on load.
+
+A scenario names the trajectory (kind, corners, geometry, speed, laps), the start state
+(default: on the path at cruise), the ocean-current model, the controller and its options,
+the duration (default: the trajectory's), the communication step h, an output path and a
+seed. Every problem is reported as :class:`cosim.errors.ScenarioError` whose message starts
+with the dotted key (``trajectory.radius: ...``).
+
+TOML layout (every table but ``[trajectory]`` is optional)::
+
+    name = "triangle_adaptive"
+    h = 0.01                  # communication step [s]
+    duration = 120.0          # [s]; default: the trajectory's duration
+    seed = 0
+    output = "run.mcap"       # optional; the CLI's --out wins
+
+    [trajectory]
+    kind = "triangle"         # triangle | rectangle | comb | 3d
+    corners = "rounded"       # rounded | sharp
+    radius = 50.0             # corner arc radius [m]
+    speed = 2.0578            # along-path speed [m/s] (4 kn)
+    laps = 2
+    [trajectory.geometry]     # passed through to cosim.trajectories.make_trajectory
+    side = 600.0
+
+    [start]                   # default: on the path at cruise
+    eta0 = [0, 0, 0, 0, 0, 0] # [m, m, m, rad, rad, rad]
+    nu0 = [2.0578, 0, 0, 0, 0, 0]
+
+    [current]
+    model = "paper"           # paper | constant | none; the other keys: its coefficients
+    speed_kn = 0.5            # paper: speed_kn + speed_amplitude_kn sin(speed_frequency t) [kn]
+    speed_amplitude_kn = 0.1
+    speed_frequency = 0.01    # [rad/s]
+    direction_deg = 50.0      # towards, clockwise from north; + amplitude sin(freq t) [deg]
+    direction_amplitude_deg = 10.0
+    direction_frequency = 0.01
+
+    [controller]
+    kind = "adaptive"         # pd | adaptive
+    [controller.options]      # passed through to the controller's constructor
+    gamma_w = 1000.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.errors import ScenarioError
+from cosim.trajectories import KNOT, PAPER_SPEED, TRAJECTORY_KINDS
+
+__all__ = [
+    "KNOT",
+    "ControllerSpec",
+    "CurrentSpec",
+    "Scenario",
+    "StartSpec",
+    "TrajectorySpec",
+    "build_controller",
+    "build_current",
+    "build_trajectory",
+    "load_scenario",
+    "scenario_from_dict",
+    "stability_limit",
+]
+
+
+CONTROLLER_KINDS = ("pd", "adaptive")
+CURRENT_MODELS = ("paper", "constant", "none")
+_TRAJ_KEYS = ("kind", "corners", "radius", "speed", "laps", "geometry")
+CORNERS = ("rounded", "sharp")
+
+
+def _err(key: str, msg: str) -> ScenarioError:
+    return ScenarioError(f"{key}: {msg}")
+
+
+def _real(key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
+          hi: float | None = None) -> float:
+    """Validate a finite real (ints accepted, bools refused) within [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _err(key, f"expected a number, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise _err(key, f"must be finite, got {v}")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise _err(key, f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+    if hi is not None and v > hi:
+        raise _err(key, f"must be <= {hi:g}, got {v:g}")
+    return v
+
+
+def _int(key: str, value: Any, *, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _err(key, f"expected an integer, got {type(value).__name__} {value!r}")
+    if value < lo:
+        raise _err(key, f"must be >= {lo}, got {value}")
+    return int(value)
+
+
+def _str(key: str, value: Any, choices: tuple[str, ...] | None = None) -> str:
+    if not isinstance(value, str):
+        raise _err(key, f"expected a string, got {type(value).__name__} {value!r}")
+    if choices is not None and value not in choices:
+        raise _err(key, f"must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def _vec6(key: str, value: Any) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple | np.ndarray) or len(value) != 6:
+        raise _err(key, f"expected a list of 6 numbers, got {value!r}")
+    return tuple(_real(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+
+def _check_keys(key: str, table: Any, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    if not isinstance(table, Mapping):
+        raise _err(key, f"expected a table, got {type(table).__name__} {table!r}")
+    for k in table:
+        if k not in allowed:
+            where = f"{key}.{k}" if key else str(k)
+            raise ScenarioError(f"{where}: unknown key (allowed: {', '.join(allowed)})")
+    return table
+
+
+def _option_value(key: str, value: Any) -> Any:
+    """Validate a pass-through option: finite numbers, strings, bools or lists of them."""
+    if isinstance(value, bool | str):
+        return value
+    if isinstance(value, int | float):
+        return _real(key, value)
+    if isinstance(value, list | tuple):
+        return [_option_value(f"{key}[{i}]", v) for i, v in enumerate(value)]
+    raise _err(key, f"unsupported value type {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """The reference path (see :func:`cosim.trajectories.make_trajectory`).
+
+    Attributes
+    ----------
+    kind : str
+        "triangle", "rectangle", "comb" or "3d".
+    corners : str
+        "rounded" (arcs of ``radius``, continuous eta_d_dot) or "sharp".
+    radius : float
+        Corner arc radius [m].
+    speed : float
+        Constant speed along the path [m/s].
+    laps : int or None
+        Laps of a closed path; None: the trajectory's default (2 for closed paths, 1 for
+        the open comb).
+    geometry : dict
+        Kind-specific sizes [m] passed through (validated by the trajectory itself).
+    """
+
+    kind: str
+    corners: str = "rounded"
+    radius: float = 50.0
+    speed: float = PAPER_SPEED
+    laps: int | None = None
+    geometry: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _str("trajectory.kind", self.kind, tuple(TRAJECTORY_KINDS))
+        _str("trajectory.corners", self.corners, CORNERS)
+        _real("trajectory.radius", self.radius, lo=0.0, lo_open=True)
+        _real("trajectory.speed", self.speed, lo=0.0, lo_open=True, hi=20.0)
+        if self.laps is not None:
+            _int("trajectory.laps", self.laps, lo=1)
+        if not isinstance(self.geometry, Mapping):
+            raise _err("trajectory.geometry", "expected a table")
+        for k, v in self.geometry.items():
+            _option_value(f"trajectory.geometry.{k}", v)
+        build_trajectory(self)
+
+
+@dataclass(frozen=True)
+class CurrentSpec:
+    """The ocean current (horizontal, uniform; direction = where the water flows towards).
+
+    Attributes
+    ----------
+    model : str
+        "paper" (speed_kn + speed_amplitude_kn·sin(speed_frequency·t) [kn] towards
+        direction_deg + direction_amplitude_deg·sin(direction_frequency·t) [deg]),
+        "constant" (speed_kn towards direction_deg) or "none" (still water).
+    params : dict
+        The model's coefficients (see :mod:`cosim.current`); defaults: the paper's.
+    """
+
+    model: str = "paper"
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _str("current.model", self.model, CURRENT_MODELS)
+        if not isinstance(self.params, Mapping):
+            raise _err("current", "expected a table of coefficients")
+        for k, v in self.params.items():
+            _option_value(f"current.{k}", v)
+        build_current(self)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The controller: ``kind`` "pd" or "adaptive" and keyword ``options`` passed through."""
+
+    kind: str = "adaptive"
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _str("controller.kind", self.kind, CONTROLLER_KINDS)
+        if not isinstance(self.options, Mapping):
+            raise _err("controller.options", "expected a table")
+        for k, v in self.options.items():
+            _option_value(f"controller.options.{k}", v)
+        build_controller(self)
+
+
+@dataclass(frozen=True)
+class StartSpec:
+    """Initial state; None means "on the path at cruise" (the trajectory's start state)."""
+
+    eta0: tuple[float, ...] | None = None
+    nu0: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.eta0 is not None:
+            eta0 = _vec6("start.eta0", self.eta0)
+            if abs(eta0[4]) >= math.pi / 2:
+                raise _err("start.eta0[4]", f"|theta| must be < pi/2 rad, got {eta0[4]:g}")
+        if self.nu0 is not None:
+            _vec6("start.nu0", self.nu0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scripted run; validated on construction (see the module docstring for the TOML).
+
+    Attributes
+    ----------
+    name : str
+    trajectory : TrajectorySpec
+    current : CurrentSpec
+    controller : ControllerSpec
+    start : StartSpec
+    duration : float or None
+        Simulated time [s]; None: the trajectory's duration.
+    h : float
+        Communication step [s]; must satisfy the discrete-time bound of :func:`stability_limit`.
+    output : str or None
+        Recording path (MCAP), relative to the working directory.
+    seed : int
+        Recorded with the run (the loop itself is deterministic).
+    """
+
+    name: str
+    trajectory: TrajectorySpec
+    current: CurrentSpec = field(default_factory=CurrentSpec)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    start: StartSpec = field(default_factory=StartSpec)
+    duration: float | None = None
+    h: float = 0.01
+    output: str | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        name = _str("name", self.name)
+        if not name.strip():
+            raise _err("name", "must not be empty")
+        for key, typ in (
+            ("trajectory", TrajectorySpec),
+            ("current", CurrentSpec),
+            ("controller", ControllerSpec),
+            ("start", StartSpec),
+        ):
+            if not isinstance(getattr(self, key), typ):
+                raise _err(key, f"expected a {typ.__name__}")
+        if self.duration is not None:
+            _real("duration", self.duration, lo=0.0, lo_open=True, hi=1e6)
+        h = _real("h", self.h, lo=0.0, lo_open=True, hi=1.0)
+        if self.output is not None:
+            _str("output", self.output)
+        _int("seed", self.seed, lo=0)
+        limit, lam_max = stability_limit(self.controller)
+        if h >= limit:
+            raise _err(
+                "h",
+                f"{h:g} s is at or above the discrete-time stability bound {limit:.4g} s of "
+                f"this controller on the default vehicle: h·λ_max(M⁻¹(K_d + (ρ/δ)I)) must be "
+                f"< 2 with λ_max = {lam_max:.4g} 1/s (controller.md §5); use a smaller h",
+            )
+
+    def replace(self, **changes: Any) -> Scenario:
+        """Return a copy with fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the scenario as plain data (the TOML layout, None entries dropped)."""
+
+        def clean(d: Any) -> Any:
+            if isinstance(d, dict):
+                return {k: clean(v) for k, v in d.items() if v is not None}
+            if isinstance(d, tuple | list):
+                return [clean(v) for v in d]
+            return d
+
+        d = clean(dataclasses.asdict(self))
+        d["current"] = {"model": self.current.model, **clean(dict(self.current.params))}
+        return d
+
+
+# -- building the run's objects ---------------------------------------------------------
+
+
+def build_trajectory(spec: TrajectorySpec) -> Any:
+    """Return the trajectory object of ``spec`` (errors name ``trajectory.<param>``)."""
+    from cosim.trajectories import make_trajectory
+
+    try:
+        return make_trajectory(
+            spec.kind,
+            corners=spec.corners,
+            radius=spec.radius,
+            speed=spec.speed,
+            laps=spec.laps,
+            **dict(spec.geometry),
+        )
+    except ScenarioError as exc:
+        msg = str(exc)
+        head = msg.split(":", 1)[0].strip()
+        if head in _TRAJ_KEYS:
+            msg = f"trajectory.{msg}"
+        elif head.isidentifier():
+            msg = f"trajectory.geometry.{msg}"
+        else:
+            msg = f"trajectory: {msg}"
+        raise ScenarioError(msg) from None
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"trajectory.geometry: {exc}") from None
+
+
+def build_current(spec: CurrentSpec) -> Any:
+    """Return the current model of ``spec`` (``evaluate(t) -> (speed [m/s], direction [rad])``)."""
+    from cosim.current import make_current
+
+    try:
+        return make_current(spec.model, **dict(spec.params))
+    except ScenarioError as exc:
+        raise ScenarioError(f"current.{exc}") from None
+
+
+def build_controller(spec: ControllerSpec) -> Any:
+    """Return a fresh controller of ``spec`` (bad options name ``controller.options.<name>``)."""
+    import controllers
+
+    cls = controllers.PDController if spec.kind == "pd" else controllers.AdaptiveFNNController
+    opts = {k: (np.asarray(v, float) if isinstance(v, list) else v)
+            for k, v in spec.options.items()}
+    try:
+        return cls(**opts)
+    except (TypeError, ValueError) as exc:
+        msg = str(exc)
+        hit = re.search(r"option(?:\(s\))? \[?'(\w+)'", msg)
+        key = f"controller.options.{hit.group(1)}" if hit else "controller.options"
+        raise ScenarioError(f"{key}: {msg}") from None
+
+
+# -- the discrete-time stability bound (controller.md §5) --------------------------------
+
+
+@functools.lru_cache(maxsize=4)
+def vehicle_mass_matrix(fmu: str | None = None) -> np.ndarray:
+    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] from the FMU's parameter start values.
+
+    The FMU's modelDescription.xml is the single source of the vehicle's coefficients.
+    """
+    from fmpy import read_model_description
+
+    from cosim import fmu_path
+
+    md = read_model_description(str(fmu if fmu is not None else fmu_path()))
+    p = {v.name: float(v.start) for v in md.modelVariables
+         if v.start is not None and v.type == "Real"}
+    m = p["m"]
+    r_g = np.array([p["r_g.x"], p["r_g.y"], p["r_g.z"]])
+    I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
+    M_A = np.array([[p[f"M_A[{i},{j}]"] for j in range(1, 7)] for i in range(1, 7)])
+    S = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
+    M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
+    return M_RB + M_A
+
+
+def stability_limit(spec: ControllerSpec) -> tuple[float, float]:
+    """Return (h_max [s], λ_max [1/s]) of the bound h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2.
+
+    The controller holds tau over a step; on the default vehicle λ_max ≈ 79 1/s (roll,
+    (3e5 + ρ/δ) / M_44) so h < 25 ms for the adaptive controller (controller.md §5). The PD
+    controller has no boundary-layer gain ρ/δ. M comes from the FMU
+    (:func:`vehicle_mass_matrix`), the gains from the controller built from ``spec``.
+    """
+    h_max = float(build_controller(spec).max_step(vehicle_mass_matrix()))
+    return h_max, 2.0 / h_max
+
+
+# -- loading -----------------------------------------------------------------------------
+
+_TOP_KEYS = ("name", "trajectory", "current", "controller", "start", "duration", "h", "output",
+             "seed")
+_CTRL_KEYS = ("kind", "options")
+_START_KEYS = ("eta0", "nu0")
+
+
+def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario") -> Scenario:
+    """Build and validate a :class:`Scenario` from plain data (the TOML layout).
+
+    Raises
+    ------
+    ScenarioError
+        Unknown keys, wrong types, non-finite or out-of-range values (message starts with
+        the dotted key), a missing ``[trajectory]`` table, or an h above the stability bound.
+    """
+    top = _check_keys("", data, _TOP_KEYS)
+    if "trajectory" not in top:
+        raise ScenarioError("trajectory: missing table [trajectory] (with at least kind)")
+    traj = dict(_check_keys("trajectory", top["trajectory"], _TRAJ_KEYS))
+    if "kind" not in traj:
+        raise ScenarioError("trajectory.kind: missing (one of triangle, rectangle, comb, 3d)")
+    if "geometry" in traj:
+        traj["geometry"] = dict(_check_keys("trajectory.geometry", traj["geometry"],
+                                            tuple(traj["geometry"]) if isinstance(
+                                                traj["geometry"], Mapping) else ()))
+    cur_table = top.get("current", {})
+    if not isinstance(cur_table, Mapping):
+        raise _err("current", f"expected a table, got {cur_table!r}")
+    cur = {"model": cur_table.get("model", "paper"),
+           "params": {k: v for k, v in cur_table.items() if k != "model"}}
+    ctrl = dict(_check_keys("controller", top.get("controller", {}), _CTRL_KEYS))
+    if "options" in ctrl:
+        opts = ctrl["options"]
+        if not isinstance(opts, Mapping):
+            raise _err("controller.options", "expected a table")
+        ctrl["options"] = dict(opts)
+    start = dict(_check_keys("start", top.get("start", {}), _START_KEYS))
+    for key in ("eta0", "nu0"):
+        if key in start:
+            start[key] = _vec6(f"start.{key}", start[key])
+    try:
+        return Scenario(
+            name=top.get("name", default_name),
+            trajectory=TrajectorySpec(**traj),
+            current=CurrentSpec(**cur),
+            controller=ControllerSpec(**ctrl),
+            start=StartSpec(**start),
+            duration=top.get("duration"),
+            h=top.get("h", 0.01),
+            output=top.get("output"),
+            seed=top.get("seed", 0),
+        )
+    except TypeError as exc:  # a dataclass refused an argument: should not pass the key check
+        raise ScenarioError(f"scenario: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    The dataclasses build the trajectory, the current model and the controller once, so
+    geometry, coefficients and controller options are checked at load time.
+
+    Raises
+    ------
+    ScenarioError
+        A missing or unreadable file, invalid TOML, or any invalid value (see
+        :func:`scenario_from_dict`).
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(p)!r} not found") from None
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {str(p)!r}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+    return scenario_from_dict(data, default_name=p.stem)
+
+
+
+# -- writing -----------------------------------------------------------------------------
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple | np.ndarray):
+        return "[" + ", ".join(_toml_value(x) for x in list(v)) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _toml_table(prefix: str, table: Mapping[str, Any], lines: list[str]) -> None:
+    subtables = []
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            subtables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, v in subtables:
+        name = f"{prefix}.{k}" if prefix else k
+        lines.append("")
+        lines.append(f"[{name}]")
+        _toml_table(name, v, lines)
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """Return the scenario as TOML text that :func:`load_scenario` reads back unchanged."""
+    lines: list[str] = []
+    _toml_table("", scenario.to_dict(), lines)
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,184 @@
+"""End-to-end runs of the lockstep master through the Python API (short, simulated time)."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.errors import FMUError
+from cosim.master import CHANNELS, Master, PlantFMU, run_scenario
+from cosim.observer import STATE_TOPIC
+from cosim.paper import make_scenario
+from cosim.recording import InMemoryRecorder
+from cosim.scenario import build_controller
+
+
+def short(trajectory: str = "triangle", controller: str = "pd", seconds: float = 20.0):
+    return make_scenario(trajectory, "rounded", controller, duration=seconds)
+
+
+class HugeTauAfter:
+    """Wraps a controller; from t_bad on it returns a tau no vehicle survives."""
+
+    def __init__(self, inner, t_bad: float) -> None:
+        self.inner = inner
+        self.t_bad = t_bad
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def step(self, t, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
+        tau = self.inner.step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+        return np.full(6, 1e12) if t >= self.t_bad else tau
+
+    def diagnostics(self):
+        return self.inner.diagnostics()
+
+
+def test_pd_run_completes_with_the_sample_convention(fmu_file: Path) -> None:
+    scenario = short("rectangle", "pd", 20.0)
+    res = run_scenario(scenario)
+    d = res.data
+    n_steps = 2000
+    assert res.status == "completed" and res.message == ""
+    assert d.t.shape == (n_steps + 1,)
+    # t_k = t0 + k*h with integer k: exactly, not accumulated
+    assert np.array_equal(d.t, np.arange(n_steps + 1) * 0.01)
+    assert set(d.signals) == {ch.topic for ch in CHANNELS}
+    for ch in CHANNELS:
+        assert d.signals[ch.topic].shape == (n_steps + 1, len(ch.fields))
+        assert np.all(np.isfinite(d.signals[ch.topic][:, :7]))
+    # the run starts on the path at cruise: the first sample has zero error
+    assert d.column("/auv/error", "position_error")[0] == pytest.approx(0.0, abs=1e-9)
+    # the vehicle moves along the path at about 4 kn and stays near it
+    assert d.column(STATE_TOPIC, "u")[-1] == pytest.approx(2.0578, abs=0.3)
+    assert res.metrics.max_m < 5.0
+    # error channel = reference - state
+    e_x = d.column("/auv/reference", "x_d") - d.column(STATE_TOPIC, "x")
+    assert np.allclose(d.column("/auv/error", "e_x"), e_x, rtol=0, atol=1e-12)
+    # the current channel is the paper's current in m/s and rad
+    speed = d.column("/environment/current", "speed")
+    assert speed[0] == pytest.approx(0.5 * 1852 / 3600)
+    assert d.column("/environment/current", "direction")[0] == pytest.approx(np.radians(50.0))
+    # PD has no FNN
+    assert np.all(d.column("/controller/fnn", "n_rules") == 0)
+    assert np.all(d.column("/auv/control", "f_hat_X") == 0)
+
+
+def test_adaptive_run_grows_rules_and_logs_events(fmu_file: Path) -> None:
+    res = run_scenario(short("triangle", "adaptive", 10.0))
+    d = res.data
+    rules = d.column("/controller/fnn", "n_rules")
+    assert res.status == "completed"
+    assert rules[-1] >= 1
+    assert np.all(np.diff(rules) >= 0)
+    info = [e for e in d.events if e.level == "info" and "rule" in e.message]
+    assert sum(d.column("/controller/fnn", "rules_added")) == rules[-1]
+    assert len(info) == np.count_nonzero(d.column("/controller/fnn", "rules_added"))
+    # tau = f_hat + tau_pd + alpha, recorded part by part
+    c = d.signals["/auv/control"]
+    assert np.allclose(c[:, 0:6], c[:, 6:12] + c[:, 12:18] + c[:, 18:24], rtol=1e-9, atol=1e-6)
+
+
+def test_fmu_error_mid_run_fails_cleanly_with_a_complete_recording(fmu_file: Path) -> None:
+    scenario = short("triangle", "pd", 5.0)
+    ctrl = HugeTauAfter(build_controller(scenario.controller), t_bad=1.0)
+    rec = InMemoryRecorder()
+    res = run_scenario(scenario, recorders=[rec], controller=ctrl)
+    assert res.status == "failed"
+    assert "fmi2DoStep" in res.message or "step at t" in res.message
+    assert "t = 1 s" in res.message  # the step that failed
+    assert "FMU log" in res.message  # the FMU's own explanation travels with the error
+    d = rec.data()
+    assert d.status == "failed" and d.message == res.message
+    # every sample up to and including the one whose control broke the plant
+    assert d.t.size == 101 and d.t[-1] == pytest.approx(1.0)
+    errors = [e for e in d.events if e.level == "error"]
+    assert len(errors) == 1 and errors[0].k == 100
+    assert np.all(np.isfinite(d.signals[STATE_TOPIC]))
+
+
+def test_plant_is_reused_with_reset_and_runs_are_identical(fmu_file: Path) -> None:
+    scenario = short("comb", "adaptive", 5.0)
+    with PlantFMU(fmu_file) as plant:
+        a = run_scenario(scenario, plant=plant)
+        # a failed run in between leaves the instance in the error state; reset must recover
+        bad = HugeTauAfter(build_controller(scenario.controller), t_bad=0.5)
+        assert run_scenario(scenario, plant=plant, controller=bad).status == "failed"
+        b = run_scenario(scenario, plant=plant)
+    for topic in a.data.signals:
+        assert np.array_equal(a.data.signals[topic], b.data.signals[topic]), topic
+
+
+def test_context_manager_cleans_up_also_on_exceptions(fmu_file: Path) -> None:
+    with pytest.raises(RuntimeError, match="boom"), PlantFMU(fmu_file) as plant:
+        unzip = Path(plant._unzip_dir)
+        assert (unzip / "modelDescription.xml").is_file()
+        raise RuntimeError("boom")
+    assert not unzip.exists()
+    with PlantFMU(fmu_file) as plant:
+        unzip = Path(plant._unzip_dir)
+    assert not unzip.exists()
+    with pytest.raises(FMUError, match="outside its `with` block"):
+        plant.initialize(0.0, np.zeros(6), np.zeros(6))
+
+
+def test_missing_fmu_is_an_fmu_error(tmp_path: Path) -> None:
+    with pytest.raises(FMUError, match="does not exist"):
+        PlantFMU(tmp_path / "nope.fmu")
+    bad = tmp_path / "bad.fmu"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(FMUError, match="cannot read"), PlantFMU(bad):
+        pass
+
+
+def test_stop_request_ends_the_run_as_interrupted(fmu_file: Path) -> None:
+    stop = threading.Event()
+
+    def progress(k: int, n: int) -> None:
+        if k >= 300:
+            stop.set()
+
+    rec = InMemoryRecorder()
+    res = run_scenario(short("3d", "pd", 20.0), recorders=[rec], stop=stop, progress=progress)
+    assert res.status == "interrupted"
+    d = rec.data()
+    assert d.status == "interrupted"
+    # progress is called every 1000 steps: the stop lands at the next sample
+    assert d.t.size == 1001
+
+
+def test_master_refuses_bad_run_arguments(fmu_file: Path) -> None:
+    scenario = short()
+    with PlantFMU(fmu_file) as plant:
+        m = Master(plant)
+        ctrl = build_controller(scenario.controller)
+        for kw, msg in ((dict(h=0.0, n_steps=1), "h must"), (dict(h=0.01, n_steps=-1), "n_steps")):
+            with pytest.raises(ValueError, match=msg):
+                m.run(
+                    controller=ctrl,
+                    trajectory=None,
+                    current=None,
+                    eta0=np.zeros(6),
+                    nu0=np.zeros(6),
+                    **kw,
+                )
+
+
+def test_mcap_recording_of_a_run_reads_back_to_the_same_arrays(
+    fmu_file: Path, tmp_path: Path
+) -> None:
+    from cosim.recording import read_run
+
+    out = tmp_path / "run.mcap"
+    res = run_scenario(short("triangle", "adaptive", 3.0), out=out)
+    back = read_run(out)
+    assert back.status == "completed"
+    assert np.array_equal(back.t, res.data.t)
+    for topic, arr in res.data.signals.items():
+        assert np.array_equal(back.signals[topic], arr), topic
+    assert back.metadata["run"]["dt"] == "0.01"
+    assert "toml" in back.metadata["scenario"]
