@@ -7,7 +7,7 @@ that recordings prove they carry non-finite values.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -72,12 +72,14 @@ def drive(
     seed: int = 1,
     event_every: int = 50,
     finish: bool = True,
+    on_sample: Callable[[int], None] | None = None,
 ) -> None:
     """Feed ``n_samples`` samples (default ``n_steps + 1``) of a synthetic run.
 
     Rows are fresh arrays; sample 3 carries NaN, +Inf, -Inf and -0.0, sample 4 a
     zero state. Every ``event_every`` samples an :class:`Event` is sent (levels
     cycle). With ``finish`` the run ends with ``finish("completed", "done")``.
+    ``on_sample(k)`` is called after each sample.
     """
     rng = np.random.default_rng(seed)
     for r in recorders:
@@ -97,6 +99,8 @@ def drive(
             ev = Event(k, info.t0 + k * info.dt, levels[(k // event_every) % 4], f"event at k={k}")
             for r in recorders:
                 r.event(ev)
+        if on_sample is not None:
+            on_sample(k)
     if finish:
         for r in recorders:
             r.finish("completed", "done")
