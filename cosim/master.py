@@ -349,7 +349,7 @@ class PlantFMU:
             yield
         except FMICallException as exc:
             self._state.broken = True
-            raise FMUError(f"{what}: {exc}{self._log_suffix()}") from exc
+            raise FMUError(f"{what}: {str(exc).rstrip('.')}{self._log_suffix()}") from exc
 
     # -- experiment -----------------------------------------------------------------------
     def initialize(self, t0: float, eta0: np.ndarray, nu0: np.ndarray) -> None:

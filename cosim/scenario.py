@@ -523,6 +523,8 @@ def _toml_table(prefix: str, table: Mapping[str, Any], lines: list[str]) -> None
         else:
             lines.append(f"{k} = {_toml_value(v)}")
     for k, v in subtables:
+        if not v:
+            continue
         name = f"{prefix}.{k}" if prefix else k
         lines.append("")
         lines.append(f"[{name}]")

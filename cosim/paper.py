@@ -1,0 +1,364 @@
+"""Reproduce the paper's Table 1: runs in parallel processes, tables, figures, regression file.
+
+``auv-cosim paper --out-dir results`` runs
+
+- the main table: triangle, rectangle, comb, 3d with rounded corners (50 m arcs), PD and
+  adaptive (8 runs);
+- the same 8 runs with sharp corners;
+- ablation rows on the rounded paths: the adaptive controller with learning off
+  (γ_w = 0: PD plus the robust term) and with a tuned γ_w = 1e4 (controller.md §6);
+
+all at 4 kn in the paper's current (0.5 + 0.1 sin(0.01 t) kn towards 50 + 10 sin(0.01 t)°),
+h = 0.01 s, starting on the path at cruise, for the trajectory's full duration. It writes
+``table1.csv``, ``table1.md``, ``fig_<path>[_sharp].png``, ``rules.png``,
+``regression.json`` (90 s of each main run, recomputed by the regression test),
+``scenarios/*.toml`` (the 8 main scenarios) and the MCAP recordings under ``runs/``.
+
+Metrics: position error norm; RMS and max over the whole run, min over t ≥ 100 s
+(:mod:`cosim.analysis`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cosim.observer import RunData
+from cosim.scenario import (
+    ControllerSpec,
+    CurrentSpec,
+    Scenario,
+    TrajectorySpec,
+    scenario_to_toml,
+)
+
+__all__ = [
+    "PAPER_TABLE1",
+    "PaperRun",
+    "paper_runs",
+    "paper_scenarios",
+    "regression_scenarios",
+    "run_paper",
+]
+
+TRAJECTORIES = ("triangle", "rectangle", "comb", "3d")
+
+#: The paper's Table 1 [m]: trajectory -> {(controller, stat): value}.
+PAPER_TABLE1: dict[str, dict[tuple[str, str], float]] = {
+    traj: {
+        ("pd", "rms"): v[0], ("adaptive", "rms"): v[1],
+        ("pd", "max"): v[2], ("adaptive", "max"): v[3],
+        ("pd", "min"): v[4], ("adaptive", "min"): v[5],
+    }
+    for traj, v in {
+        "triangle": (16.11, 5.44, 37.13, 16.26, 0.55, 0.06),
+        "rectangle": (10.47, 2.26, 27.61, 13.75, 0.51, 0.02),
+        "comb": (6.25, 1.31, 25.45, 10.56, 0.42, 0.03),
+        "3d": (17.63, 4.87, 36.32, 15.71, 0.53, 0.05),
+    }.items()
+}
+
+#: Path sizes [m] of the paper runs (the paper does not give its own; controller.md §6).
+GEOMETRY: dict[str, dict[str, float]] = {
+    "triangle": {"side": 600.0},
+    "rectangle": {"length": 800.0, "width": 400.0},
+    "comb": {"legs": 5, "leg_length": 500.0, "spacing": 100.0},
+    "3d": {"length": 800.0, "width": 400.0, "depth_max": 50.0},
+}
+
+#: Controller variants: key -> (kind, options).
+CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
+    "pd": ("pd", {}),
+    "adaptive": ("adaptive", {}),
+    "adaptive_no_learning": ("adaptive", {"gamma_w": 0.0}),
+    "adaptive_tuned": ("adaptive", {"gamma_w": 1e4}),
+}
+
+QUICK_DURATION_S = 120.0
+REGRESSION_DURATION_S = 90.0
+DECIMATE = 20  # samples kept for figures: every 20th (0.2 s at h = 0.01 s)
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    """One row of the experiment: a path, corner handling, controller variant, scenario."""
+
+    trajectory: str
+    corners: str
+    controller: str
+    scenario: Scenario
+
+    @property
+    def key(self) -> str:
+        """Run name, e.g. ``triangle_rounded_adaptive``."""
+        return self.scenario.name
+
+
+def make_scenario(trajectory: str, corners: str, controller: str,
+                  duration: float | None = None) -> Scenario:
+    """Return the paper scenario of one path × corners × controller variant."""
+    kind, options = CONTROLLERS[controller]
+    name = f"{trajectory}_{controller}" if corners == "rounded" else (
+        f"{trajectory}_{corners}_{controller}")
+    return Scenario(
+        name=name,
+        trajectory=TrajectorySpec(kind=trajectory, corners=corners, radius=50.0,
+                                  geometry=dict(GEOMETRY[trajectory])),
+        current=CurrentSpec(model="paper"),
+        controller=ControllerSpec(kind=kind, options=dict(options)),
+        duration=duration,
+        h=0.01,
+    )
+
+
+def paper_scenarios() -> list[Scenario]:
+    """Return the 8 main scenarios (rounded corners, PD and adaptive), as in results/scenarios."""
+    return [make_scenario(t, "rounded", c) for t in TRAJECTORIES for c in ("pd", "adaptive")]
+
+
+def regression_scenarios() -> list[Scenario]:
+    """Return the shortened (90 s) main runs of ``results/regression.json``."""
+    return [s.replace(duration=REGRESSION_DURATION_S) for s in paper_scenarios()]
+
+
+def paper_runs(*, quick: bool = False, main_only: bool = False) -> list[PaperRun]:
+    """Return every run of the experiment, the main 8 first."""
+    duration = QUICK_DURATION_S if quick else None
+    rows = [("rounded", c) for c in ("pd", "adaptive")]
+    if not main_only:
+        rows += [("sharp", c) for c in ("pd", "adaptive")]
+        rows += [("rounded", c) for c in ("adaptive_no_learning", "adaptive_tuned")]
+    return [
+        PaperRun(t, corners, c, make_scenario(t, corners, c, duration))
+        for corners, c in rows
+        for t in TRAJECTORIES
+    ]
+
+
+# -- worker side --------------------------------------------------------------------------
+
+
+def _decimate(data: RunData, every: int) -> RunData:
+    sl = slice(None, None, every)
+    return RunData(
+        t=data.t[sl].copy(),
+        signals={k: v[sl].copy() for k, v in data.signals.items()},
+        fields=dict(data.fields),
+        events=[],
+        metadata=data.metadata,
+        status=data.status,
+        message=data.message,
+    )
+
+
+def _run_one(task: tuple[Scenario, str | None, bool]) -> dict[str, Any]:
+    """Run one scenario in a worker process; return its metrics (and decimated data)."""
+    from cosim.master import run_scenario
+
+    scenario, out, keep = task
+    t_wall = time.perf_counter()
+    res = run_scenario(scenario, out=out)
+    return {
+        "name": scenario.name,
+        "status": res.status,
+        "message": res.message,
+        "metrics": res.metrics.as_dict(),
+        "wall_s": time.perf_counter() - t_wall,
+        "data": _decimate(res.data, DECIMATE) if keep else None,
+    }
+
+
+# -- writing results ----------------------------------------------------------------------
+
+
+def _fmt(v: float | None, digits: int = 2) -> str:
+    return "" if v is None else f"{v:.{digits}f}"
+
+
+def _write_csv(path: Path, runs: list[PaperRun], res: dict[str, dict[str, Any]]) -> None:
+    cols = ["trajectory", "corners", "controller", "rms_m", "max_m", "min_m",
+            "paper_rms_m", "paper_max_m", "paper_min_m"]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(cols)
+        for r in runs:
+            m = res[r.key]["metrics"]
+            paper = PAPER_TABLE1[r.trajectory] if r.corners == "rounded" and r.controller in (
+                "pd", "adaptive") else None
+            row = [r.trajectory, r.corners, r.controller,
+                   f"{m['rms_m']:.6g}", f"{m['max_m']:.6g}", f"{m['min_m']:.6g}"]
+            row += [f"{paper[(r.controller, s)]:g}" if paper else "" for s in ("rms", "max", "min")]
+            w.writerow(row)
+
+
+def _write_md(path: Path, runs: list[PaperRun], res: dict[str, dict[str, Any]],
+              quick: bool) -> None:
+    def m(traj: str, corners: str, ctrl: str) -> dict[str, float] | None:
+        for r in runs:
+            if (r.trajectory, r.corners, r.controller) == (traj, corners, ctrl):
+                return res[r.key]["metrics"]
+        return None
+
+    lines = ["# Table 1: position error norm ‖p_d − p‖ [m]", ""]
+    if quick:
+        lines += [f"**Quick mode: every run lasts {QUICK_DURATION_S:g} s; these are not the "
+                  "paper-length results.**", ""]
+    lines += [
+        "Generated by `auv-cosim paper`; do not edit. RMS and max over the whole run, min over "
+        "t ≥ 100 s. Ours: default vehicle (NPS AUV II), h = 0.01 s, 4 kn, the paper's current, "
+        "starting on the path at cruise. Paper: its Table 1 (vehicle, path sizes and step "
+        "unknown).",
+        "",
+    ]
+    for corners in ("rounded", "sharp"):
+        if m("triangle", corners, "pd") is None:
+            continue
+        title = ("Main table: rounded corners (50 m arcs)" if corners == "rounded"
+                 else "Sharp corners (the velocity reference jumps at the waypoints)")
+        lines += [f"## {title}", "",
+                  "| trajectory | RMS PD | RMS adaptive | PD/adaptive | paper RMS PD | "
+                  "paper RMS adaptive | paper ratio | max PD | max adaptive | paper max PD | "
+                  "paper max adaptive | min PD | min adaptive | paper min PD | "
+                  "paper min adaptive |",
+                  "|---|" + "---:|" * 14]
+        for traj in TRAJECTORIES:
+            pd, ad = m(traj, corners, "pd"), m(traj, corners, "adaptive")
+            if pd is None or ad is None:
+                continue
+            p = PAPER_TABLE1[traj]
+            lines.append(
+                f"| {traj} | {_fmt(pd['rms_m'], 3)} | {_fmt(ad['rms_m'], 3)} | "
+                f"{pd['rms_m'] / ad['rms_m']:.2f} | {p[('pd', 'rms')]:.2f} | "
+                f"{p[('adaptive', 'rms')]:.2f} | {p[('pd', 'rms')] / p[('adaptive', 'rms')]:.2f} | "
+                f"{_fmt(pd['max_m'], 3)} | {_fmt(ad['max_m'], 3)} | {p[('pd', 'max')]:.2f} | "
+                f"{p[('adaptive', 'max')]:.2f} | {_fmt(pd['min_m'], 4)} | {_fmt(ad['min_m'], 4)} | "
+                f"{p[('pd', 'min')]:.2f} | {p[('adaptive', 'min')]:.2f} |"
+            )
+        lines.append("")
+    if m("triangle", "rounded", "adaptive_no_learning") is not None:
+        lines += ["## Ablation (rounded corners): RMS [m] and ratio PD/variant", "",
+                  "| trajectory | PD | γ_w = 0 (no learning) | ratio | γ_w = 1000 (paper) | ratio "
+                  "| γ_w = 1e4 (tuned) | ratio | rules γ_w = 1000 | rules γ_w = 1e4 |",
+                  "|---|" + "---:|" * 9]
+        for traj in TRAJECTORIES:
+            pd = m(traj, "rounded", "pd")
+            nl = m(traj, "rounded", "adaptive_no_learning")
+            ad = m(traj, "rounded", "adaptive")
+            tu = m(traj, "rounded", "adaptive_tuned")
+            if None in (pd, nl, ad, tu):
+                continue
+            assert pd and nl and ad and tu
+            lines.append(
+                f"| {traj} | {pd['rms_m']:.3f} | {nl['rms_m']:.3f} | "
+                f"{pd['rms_m'] / nl['rms_m']:.2f} | {ad['rms_m']:.3f} | "
+                f"{pd['rms_m'] / ad['rms_m']:.2f} | {tu['rms_m']:.3f} | "
+                f"{pd['rms_m'] / tu['rms_m']:.2f} | {ad['final_rules']} | {tu['final_rules']} |"
+            )
+        lines.append("")
+    lines += ["## Runs", "", "| run | status | simulated [s] | samples | wall [s] |",
+              "|---|---|---:|---:|---:|"]
+    for r in runs:
+        x = res[r.key]
+        lines.append(f"| {r.key} | {x['status']} | {x['metrics']['duration_s']:.1f} | "
+                     f"{x['metrics']['n_samples']} | {x['wall_s']:.1f} |")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _write_figures(out_dir: Path, runs: list[PaperRun], res: dict[str, dict[str, Any]]) -> None:
+    from cosim.plots import plot_paper_figure, plot_rules
+
+    for corners in ("rounded", "sharp"):
+        for traj in TRAJECTORIES:
+            group = {r.controller: res[r.key]["data"] for r in runs
+                     if r.trajectory == traj and r.corners == corners
+                     and r.controller in ("pd", "adaptive") and res[r.key]["data"] is not None}
+            if len(group) < 2:
+                continue
+            suffix = "" if corners == "rounded" else "_sharp"
+            plot_paper_figure(traj, group, out_dir / f"fig_{traj}{suffix}.png",
+                              title=f"{traj}, {corners} corners")
+    rules = {f"{r.trajectory} {r.corners} {r.controller}": res[r.key]["data"] for r in runs
+             if r.controller in ("adaptive", "adaptive_tuned") and r.corners == "rounded"
+             and res[r.key]["data"] is not None}
+    if rules:
+        plot_rules(rules, out_dir / "rules.png")
+
+
+def regression_record(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Return the content of ``regression.json`` from the regression runs' results."""
+    return {
+        "description": "90 s of each main paper run (rounded corners, pd and adaptive); "
+                       "recomputed by tests/regression. Generated by `auv-cosim paper`.",
+        "duration_s": REGRESSION_DURATION_S,
+        "runs": {
+            r["name"]: {k: r["metrics"][k] for k in ("rms_m", "max_m", "min_m", "final_rules",
+                                                       "n_samples")}
+            for r in results
+        },
+    }
+
+
+def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: bool = False,
+              log: Callable[[str], None] = print) -> dict[str, dict[str, Any]]:
+    """Run the whole experiment and write every result file into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Output folder (created); recordings go to ``out_dir/runs``.
+    jobs : int
+        Worker processes.
+    quick : bool
+        Every run lasts 120 s (a smoke test of the pipeline, not the paper's numbers).
+    main_only : bool
+        Only the 8 main runs.
+    log : callable
+        Progress messages.
+
+    Returns
+    -------
+    dict
+        Run name -> result (status, metrics, wall time).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "runs").mkdir(exist_ok=True)
+    (out_dir / "scenarios").mkdir(exist_ok=True)
+    for s in paper_scenarios():
+        (out_dir / "scenarios" / f"{s.name}.toml").write_text(scenario_to_toml(s))
+    runs = paper_runs(quick=quick, main_only=main_only)
+    tasks: list[tuple[Scenario, str | None, bool]] = [
+        (r.scenario, str(out_dir / "runs" / f"{r.key}.mcap"), True) for r in runs
+    ]
+    reg = regression_scenarios()
+    tasks += [(s.replace(name=f"regression_{s.name}"), None, False) for s in reg]
+    t_start = time.perf_counter()
+    results: dict[str, dict[str, Any]] = {}
+    ctx = multiprocessing.get_context("spawn")
+    # longest runs first so the pool stays busy
+    order = sorted(range(len(tasks)), key=lambda i: -(tasks[i][0].duration or 1e9))
+    with ctx.Pool(processes=max(1, min(jobs, len(tasks)))) as pool:
+        for r in pool.imap_unordered(_run_one, [tasks[i] for i in order]):
+            results[r["name"]] = r
+            m = r["metrics"]
+            log(f"{r['name']}: {r['status']} RMS {m['rms_m']:.3f} m max {m['max_m']:.3f} m "
+                f"min {m['min_m']:.4f} m rules {m['final_rules']} ({r['wall_s']:.1f} s wall)")
+    log(f"all {len(tasks)} runs in {time.perf_counter() - t_start:.1f} s wall")
+    main = {r.key: results[r.key] for r in runs}
+    _write_csv(out_dir / "table1.csv", runs, main)
+    _write_md(out_dir / "table1.md", runs, main, quick)
+    _write_figures(out_dir, runs, main)
+    reg_results = [results[f"regression_{s.name}"] for s in reg]
+    for r, s in zip(reg_results, reg, strict=True):
+        r["name"] = s.name
+    (out_dir / "regression.json").write_text(
+        json.dumps(regression_record(reg_results), indent=2, sort_keys=True) + "\n")
+    failed = [k for k, v in results.items() if v["status"] != "completed"]
+    if failed:
+        log(f"runs that did not complete: {', '.join(failed)}")
+    return results

@@ -1,0 +1,156 @@
+"""Figures (matplotlib, Agg backend, PNG): one run, and the paper's Figs. 2–5 plus rule counts.
+
+Every function takes :class:`cosim.observer.RunData` (a live run, a decimated copy, or a
+recording read back), so figures come out the same from any of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from cosim.observer import STATE_TOPIC, RunData
+
+__all__ = ["plot_paper_figure", "plot_rules", "plot_run"]
+
+_LABELS = {"pd": "PD", "adaptive": "adaptive (FNN)", "adaptive_no_learning": "adaptive, γ_w = 0",
+           "adaptive_tuned": "adaptive, γ_w = 1e4"}
+_COLORS = {"pd": "tab:red", "adaptive": "tab:blue", "adaptive_no_learning": "tab:orange",
+           "adaptive_tuned": "tab:green"}
+
+
+def _plt():  # noqa: ANN202 - matplotlib's pyplot module
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _col(d: RunData, topic: str, name: str) -> np.ndarray:
+    return d.column(topic, name)
+
+
+def _ne(ax, runs: Mapping[str, RunData], path_ned: np.ndarray | None) -> None:  # noqa: ANN001
+    first = next(iter(runs.values()))
+    ax.plot(_col(first, "/auv/reference", "y_d"), _col(first, "/auv/reference", "x_d"),
+            "k--", lw=1.0, label="desired")
+    for key, d in runs.items():
+        ax.plot(_col(d, STATE_TOPIC, "y"), _col(d, STATE_TOPIC, "x"), lw=0.9,
+                color=_COLORS.get(key), label=_LABELS.get(key, key))
+    ax.set_xlabel("east y [m]")
+    ax.set_ylabel("north x [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7)
+
+
+def _depth_east(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
+    first = next(iter(runs.values()))
+    ax.plot(_col(first, "/auv/reference", "y_d"), _col(first, "/auv/reference", "z_d"),
+            "k--", lw=1.0, label="desired")
+    for key, d in runs.items():
+        ax.plot(_col(d, STATE_TOPIC, "y"), _col(d, STATE_TOPIC, "z"), lw=0.9,
+                color=_COLORS.get(key), label=_LABELS.get(key, key))
+    ax.invert_yaxis()
+    ax.set_xlabel("east y [m]")
+    ax.set_ylabel("depth z [m]")
+    ax.legend(fontsize=7)
+
+
+def _errors(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
+    for key, d in runs.items():
+        ax.semilogy(d.t, np.maximum(_col(d, "/auv/error", "position_error"), 1e-4), lw=0.8,
+                    color=_COLORS.get(key), label=_LABELS.get(key, key))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position error ‖p_d − p‖ [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def _tau_vs_fhat(ax, d: RunData, dof: str, unit: str) -> None:  # noqa: ANN001
+    ax.plot(d.t, _col(d, "/auv/control", f"tau_{dof}"), lw=0.8, label=f"τ_{dof} (controller)")
+    ax.plot(d.t, _col(d, "/auv/control", f"f_hat_{dof}"), lw=0.8, label=f"f̂_{dof} (FNN)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"{dof} [{unit}]")
+    ax.legend(fontsize=7)
+
+
+def plot_run(data: RunData, png: Path) -> None:
+    """Write a four-panel figure of one run: path, error, τ vs f̂ (sway), rule count."""
+    plt = _plt()
+    fig, axs = plt.subplots(2, 2, figsize=(11, 8))
+    kind = data.metadata.get("run", {}).get("controller", "run")
+    _ne(axs[0, 0], {kind: data}, None)
+    _errors(axs[0, 1], {kind: data})
+    _tau_vs_fhat(axs[1, 0], data, "Y", "N")
+    axs[1, 1].plot(data.t, _col(data, "/controller/fnn", "n_rules"), lw=0.9)
+    axs[1, 1].set_xlabel("t [s]")
+    axs[1, 1].set_ylabel("FNN rules")
+    name = data.metadata.get("scenario", {}).get("name", "")
+    fig.suptitle(f"{name} ({data.status})")
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def plot_paper_figure(trajectory: str, runs: Mapping[str, RunData], png: Path,
+                      title: str = "") -> None:
+    """Write the paper-style figure of one path: trajectories, tracking errors, τ vs f̂.
+
+    Parameters
+    ----------
+    trajectory : str
+        Path kind; "3d" adds the depth-east projection (the paper's Fig. 5).
+    runs : mapping of str to RunData
+        Controller key ("pd", "adaptive", ...) to its run.
+    png : Path
+        Output file.
+    title : str
+        Figure title (default: the trajectory).
+    """
+    plt = _plt()
+    three_d = trajectory == "3d"
+    fig, axs = plt.subplots(2, 3 if three_d else 2, figsize=(15 if three_d else 11, 8))
+    axs = axs.ravel()
+    _ne(axs[0], runs, None)
+    axs[0].set_title("(a) north-east")
+    i = 1
+    if three_d:
+        _depth_east(axs[1], runs)
+        axs[1].set_title("(b) depth-east")
+        i = 2
+    _errors(axs[i], runs)
+    axs[i].set_title("tracking error")
+    ad = runs.get("adaptive")
+    if ad is not None:
+        _tau_vs_fhat(axs[i + 1], ad, "Y", "N")
+        axs[i + 1].set_title("adaptive: controller vs FNN output (sway)")
+        _tau_vs_fhat(axs[i + 2], ad, "N", "N·m")
+        axs[i + 2].set_title("adaptive: controller vs FNN output (yaw)")
+    for ax in axs[i + 3:]:
+        ax.set_visible(False)
+    fig.suptitle(title or trajectory)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def plot_rules(runs: Mapping[str, RunData], png: Path) -> None:
+    """Write the FNN rule count over time of several runs (label → RunData)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for label, d in runs.items():
+        ax.plot(d.t, _col(d, "/controller/fnn", "n_rules"), lw=1.0, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("FNN rules")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)

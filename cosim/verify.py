@@ -1,0 +1,109 @@
+"""Replay verification: re-drive the FMU open loop with a recording's tau and current.
+
+The plant is deterministic, so feeding it the recorded inputs from the recorded initial
+state must reproduce the recorded motion (eta, nu, nu_dot of ``/auv/state``) to rounding:
+:data:`TOLERANCE` is 1e-9 (absolute, SI units), and exact equality is expected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import RecordingError
+from cosim.master import PlantFMU
+from cosim.observer import STATE_TOPIC, RunData
+
+__all__ = ["TOLERANCE", "Verification", "verify_run"]
+
+TOLERANCE = 1e-9
+_TAU = tuple(f"tau_{n}" for n in ("X", "Y", "Z", "K", "M", "N"))
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Result of :func:`verify_run`.
+
+    Attributes
+    ----------
+    max_deviation : float
+        max |recorded − re-driven| over every state field and sample (SI units).
+    worst_field : str
+        The ``/auv/state`` field where it occurs.
+    worst_t : float
+        Its time [s].
+    n_steps : int
+        Steps re-driven.
+    """
+
+    max_deviation: float
+    worst_field: str
+    worst_t: float
+    n_steps: int
+
+
+def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
+    """Re-drive the plant with the recorded inputs and compare the recorded states.
+
+    Sample k's control (``/auv/control`` tau) and current (``/environment/current``
+    speed, direction) are applied over [t_k, t_k+1) from the state of sample 0, with
+    the step h of the run's metadata (``run.dt``), exactly as the master did.
+
+    Parameters
+    ----------
+    data : RunData
+        A recording read back (or a live run).
+    fmu : str or Path, optional
+        The FMU; default :func:`cosim.fmu_path`.
+
+    Returns
+    -------
+    Verification
+
+    Raises
+    ------
+    RecordingError
+        If the recording lacks the channels or the step size needed.
+    """
+    try:
+        state = data.signals[STATE_TOPIC]
+        tau = np.column_stack([data.column("/auv/control", n) for n in _TAU])
+        speed = data.column("/environment/current", "speed")
+        direction = data.column("/environment/current", "direction")
+    except KeyError as exc:
+        raise RecordingError(f"cannot verify: the recording lacks {exc}") from None
+    try:
+        h = float(data.metadata["run"]["dt"])
+        t0 = float(data.metadata["run"].get("t0", "0.0"))
+    except (KeyError, ValueError):
+        raise RecordingError("cannot verify: the recording has no run.dt metadata") from None
+    fields = data.fields[STATE_TOPIC]
+    t = np.asarray(data.t, float)
+    k = np.rint((t - t0) / h).astype(np.int64)
+    n = t.size
+    worst = (0.0, fields[0], float(t[0]) if n else 0.0)
+    steps = 0
+    with PlantFMU(fmu) as plant:
+        plant.initialize(t0, state[0, 0:6], state[0, 6:12])
+        y = plant.read()
+        dev = np.abs(y - state[0])
+        j = int(np.argmax(dev))
+        worst = (float(dev[j]), fields[j], float(t[0]))
+        inputs = plant.inputs
+        for i in range(n - 1):
+            if k[i + 1] != k[i] + 1:
+                raise RecordingError(
+                    f"cannot verify: samples {int(k[i])} and {int(k[i + 1])} are not consecutive"
+                )
+            inputs[0:6] = tau[i]
+            inputs[6] = speed[i]
+            inputs[7] = direction[i]
+            y = plant.exchange_and_step(t0 + int(k[i]) * h, h)
+            steps += 1
+            dev = np.abs(y - state[i + 1])
+            j = int(np.argmax(dev))
+            if not dev[j] <= worst[0]:
+                worst = (float(dev[j]), fields[j], float(t[i + 1]))
+    return Verification(worst[0], worst[1], worst[2], steps)
