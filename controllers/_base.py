@@ -17,12 +17,7 @@ STEP_ARGS = ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
 
 def as_vec6(name: str, a: Any) -> NDArray[np.float64]:
     """Return ``a`` as a C-contiguous float64 (6,) array or raise MeasurementError naming it."""
-    if (
-        type(a) is np.ndarray
-        and a.dtype == np.float64
-        and a.shape == (6,)
-        and a.flags.c_contiguous
-    ):
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (6,) and a.flags.c_contiguous:
         return a
     try:
         arr = np.ascontiguousarray(a, dtype=np.float64)

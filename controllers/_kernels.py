@@ -270,9 +270,32 @@ def weight_update(W, n, psi, b, gain, Mk, wnorms):
 
 
 @njit(cache=True)
-def adaptive_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, rho, delta, robust_mode,
-                  input_mode, scale, C, inv_sig2, W, n, Mk, gain, k_e, k_md2, can_grow,
-                  out, xbar, psi):
+def adaptive_step(
+    eta,
+    nu,
+    eta_d,
+    eta_d_dot,
+    eta_d_ddot,
+    lam,
+    Kd,
+    rho,
+    delta,
+    robust_mode,
+    input_mode,
+    scale,
+    C,
+    inv_sig2,
+    W,
+    n,
+    Mk,
+    gain,
+    k_e,
+    k_md2,
+    can_grow,
+    out,
+    xbar,
+    psi,
+):
     """One adaptive step (controller.md section 3). Returns (status, ||b||, n_projected).
 
     Status GROW means the growth criteria hold: nothing of the FNN was changed, the caller adds
@@ -294,7 +317,7 @@ def adaptive_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, rho, delta, ro
             xbar[18 + i] = eta[i]
         xbar[23] = math.atan2(math.sin(eta[5]), math.cos(eta[5]))
     scale_clip(xbar, scale)
-    f = out[F_HAT:F_HAT + 6]
+    f = out[F_HAT : F_HAT + 6]
     dmin2 = fnn_forward(xbar, C, inv_sig2, W, n, psi, f)
     if can_grow:
         ee = 0.0
@@ -310,10 +333,10 @@ def adaptive_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, rho, delta, ro
 def adaptive_finish(C, inv_sig2, W, n, Mk, gain, out, xbar, psi, recompute):
     """Form tau = f_hat + tau_PD + alpha, then apply the weight law; return the projections."""
     if recompute:
-        fnn_forward(xbar, C, inv_sig2, W, n, psi, out[F_HAT:F_HAT + 6])
+        fnn_forward(xbar, C, inv_sig2, W, n, psi, out[F_HAT : F_HAT + 6])
     for i in range(6):
         out[TAU + i] = out[F_HAT + i] + out[TAU_PD + i] + out[ALPHA + i]
-    return weight_update(W, n, psi, out[B:B + 6], gain, Mk, out[W_NORMS:W_NORMS + 6])
+    return weight_update(W, n, psi, out[B : B + 6], gain, Mk, out[W_NORMS : W_NORMS + 6])
 
 
 @njit(cache=True)

@@ -219,8 +219,9 @@ class FNN:
                 f"got {len(wb)}"
             )
         self.weight_bound = (
-            np.full(self.n_outputs, np.inf) if wb is None else np.broadcast_to(
-                np.asarray(wb, dtype=float), (self.n_outputs,)).copy()
+            np.full(self.n_outputs, np.inf)
+            if wb is None
+            else np.broadcast_to(np.asarray(wb, dtype=float), (self.n_outputs,)).copy()
         )
         self.reset()
 
@@ -308,13 +309,13 @@ class FNN:
         j = self._n
         w = np.array(w, dtype=float).reshape(self.n_outputs)
         if np.any(np.isfinite(self.weight_bound)):
-            room = np.sqrt(
-                np.maximum(self.weight_bound**2 - np.sum(self._W[:j] ** 2, axis=0), 0.0)
-            )
+            room = np.sqrt(np.maximum(self.weight_bound**2 - np.sum(self._W[:j] ** 2, axis=0), 0.0))
             w = np.clip(w, -room, room)
         sig = self.config.sigma if sigma is None else sigma
         self._C[j] = c
-        self._inv_sig2[j] = 1.0 / np.broadcast_to(np.asarray(sig, dtype=float), (self.n_inputs,))**2
+        self._inv_sig2[j] = (
+            1.0 / np.broadcast_to(np.asarray(sig, dtype=float), (self.n_inputs,)) ** 2
+        )
         self._W[j] = w
         self._n = j + 1
         return w
@@ -513,9 +514,7 @@ class FNN:
         if x_arr.shape != (self.n_inputs,):
             raise MeasurementError(f"x must have shape ({self.n_inputs},), got {x_arr.shape}")
         if t_arr.shape != (self.n_outputs,):
-            raise MeasurementError(
-                f"target must have shape ({self.n_outputs},), got {t_arr.shape}"
-            )
+            raise MeasurementError(f"target must have shape ({self.n_outputs},), got {t_arr.shape}")
         if not (np.all(np.isfinite(x_arr)) and np.all(np.isfinite(t_arr))):
             raise MeasurementError("x or target contains a non-finite value")
         cfg = self.config

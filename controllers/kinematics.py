@@ -119,9 +119,7 @@ def J_inv(eta: ArrayLike) -> NDArray[np.float64]:
     cth, sth = np.cos(eta[4]), np.sin(eta[4])
     out = np.zeros((6, 6))
     out[:3, :3] = R_nb(eta[3], eta[4], eta[5]).T
-    out[3:, 3:] = np.array(
-        [[1.0, 0.0, -sth], [0.0, cphi, cth * sphi], [0.0, -sphi, cth * cphi]]
-    )
+    out[3:, 3:] = np.array([[1.0, 0.0, -sth], [0.0, cphi, cth * sphi], [0.0, -sphi, cth * cphi]])
     return out
 
 
