@@ -4,10 +4,10 @@ Two layers:
 
 - :class:`PlantFMU` owns one FMU instance (the unzipped folder, the shared library, the
   FMI state machine) behind a context manager, looks value references up once and moves
-  values through preallocated ctypes buffers with fmpy's low-level ``fmi2GetReal`` /
-  ``fmi2SetReal``. Every fmpy ``FMICallException`` is turned into
-  :class:`cosim.errors.FMUError` in :meth:`PlantFMU._fmi_error`, carrying the FMU's recent
-  log lines.
+  values through preallocated ctypes buffers with the low-level ``fmi2GetReal`` /
+  ``fmi2SetReal`` / ``fmi2DoStep`` functions fmpy loaded. Every failure (an fmpy
+  ``FMICallException`` or an error status) becomes :class:`cosim.errors.FMUError` in
+  :meth:`PlantFMU._to_fmu_error`, carrying the FMU's recent log lines.
 - :class:`Master` runs one closed loop at a time on a :class:`PlantFMU`, feeding the
   recorders (the observers of :mod:`cosim.observer`).
 """
@@ -271,6 +271,11 @@ class PlantFMU:
         except Exception as exc:
             raise FMUError(f"cannot load {self.path}: {exc}") from exc
         self._callbacks = self._make_callbacks()
+        # the per-step path calls the FMU's functions directly (fmpy loaded them with their
+        # argtypes); fmpy's Python wrapper adds about 1 us per call (benchmarks/bench_cosim.py)
+        self._c_get = self._fmu._functions["fmi2GetReal"]
+        self._c_set = self._fmu._functions["fmi2SetReal"]
+        self._c_do_step = self._fmu._functions["fmi2DoStep"]
         self._instantiate()
 
     def _make_callbacks(self) -> Any:
@@ -335,10 +340,17 @@ class PlantFMU:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             self._unzip_dir = None
 
-    # -- the one place where fmpy's exceptions become ours ----------------------------------
+    # -- the one place where FMI failures become FMUError ----------------------------------
     def _log_suffix(self) -> str:
         lines = [ln for ln in self._state.log if not ln.startswith("[OK]")][-5:]
         return ("; FMU log: " + " | ".join(lines)) if lines else ""
+
+    def _to_fmu_error(self, what: str, function: str, status: int) -> FMUError:
+        """Return the :class:`FMUError` of an FMI call that returned ``status`` > warning."""
+        labels = ("ok", "warning", "discard", "error", "fatal", "pending")
+        label = labels[status] if 0 <= status < len(labels) else "illegal status"
+        self._state.broken = True
+        return FMUError(f"{what}: {function} returned {label} ({status}){self._log_suffix()}")
 
     @contextlib.contextmanager
     def _fmi_error(self, what: str) -> Iterator[None]:
@@ -348,8 +360,7 @@ class PlantFMU:
         try:
             yield
         except FMICallException as exc:
-            self._state.broken = True
-            raise FMUError(f"{what}: {str(exc).rstrip('.')}{self._log_suffix()}") from exc
+            raise self._to_fmu_error(what, exc.function, exc.status) from exc
 
     # -- experiment -----------------------------------------------------------------------
     def initialize(self, t0: float, eta0: np.ndarray, nu0: np.ndarray) -> None:
@@ -389,34 +400,29 @@ class PlantFMU:
 
     def read(self) -> np.ndarray:
         """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
-        with self._fmi_error("fmi2GetReal"):
-            self._fmu.fmi2GetReal(self._fmu.component, self._vr_out, self._n_out, self._buf_out)
+        status = self._c_get(self._fmu.component, self._vr_out, self._n_out, self._buf_out)
+        if status > 1:
+            raise self._to_fmu_error("reading the outputs", "fmi2GetReal", status)
         return self.outputs
-
-    def write(self) -> None:
-        """Send :attr:`inputs` (8,) = (tau [N, N·m], current speed [m/s], direction [rad])."""
-        with self._fmi_error("fmi2SetReal"):
-            self._fmu.fmi2SetReal(self._fmu.component, self._vr_in, self._n_in, self._buf_in)
-
-    def do_step(self, t: float, h: float) -> None:
-        """Advance from communication point ``t`` [s] by ``h`` [s]."""
-        with self._fmi_error(f"fmi2DoStep(t = {t:.6g} s, h = {h:g} s)"):
-            self._fmu.fmi2DoStep(self._fmu.component, t, h, 1)
 
     def exchange_and_step(self, t: float, h: float) -> np.ndarray:
-        """Write :attr:`inputs`, step from t by h, read :attr:`outputs` (the per-step path)."""
-        fmu = self._fmu
-        c = fmu.component
-        with self._fmi_error(f"step at t = {t:.6g} s"):
-            fmu.fmi2SetReal(c, self._vr_in, self._n_in, self._buf_in)
-            fmu.fmi2DoStep(c, t, h, 1)
-            fmu.fmi2GetReal(c, self._vr_out, self._n_out, self._buf_out)
+        """Write :attr:`inputs`, step from ``t`` by ``h`` [s], read :attr:`outputs`.
+
+        This is the per-step path: three calls of the FMU's own ``fmi2SetReal``,
+        ``fmi2DoStep`` and ``fmi2GetReal`` (the ctypes functions fmpy loaded, called
+        directly on the preallocated buffers, statuses checked here).
+        """
+        c = self._fmu.component
+        status = self._c_set(c, self._vr_in, self._n_in, self._buf_in)
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2SetReal", status)
+        status = self._c_do_step(c, t, h, 1)
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2DoStep", status)
+        status = self._c_get(c, self._vr_out, self._n_out, self._buf_out)
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2GetReal", status)
         return self.outputs
-
-
-def _diag_vector(diag: dict[str, Any], key: str) -> np.ndarray | None:
-    v = diag.get(key)
-    return None if v is None else np.asarray(v, dtype=np.float64)
 
 
 class Master:
@@ -532,8 +538,18 @@ class Master:
         )
         rows = [np.zeros(len(ch.fields)) for ch in CHANNELS]
         state, ref, ctrl, err, fnn, cur = rows
-        ref3 = ref.reshape(3, 6)  # a view: trajectory.evaluate fills ref in place
+        # views created once: the per-step path only fills them
+        ref3 = ref.reshape(3, 6)  # trajectory.evaluate fills ref in place
+        eta, nu = state[0:6], state[6:12]
+        eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
+        ctrl_tau, ctrl_pd, ctrl_f, ctrl_alpha = ctrl[0:6], ctrl[6:12], ctrl[12:18], ctrl[18:24]
+        err6 = err[0:6]
+        w_norms = fnn[2:8]
         inputs = plant.inputs
+        tau_in = inputs[0:6]
+        sqrt, cos, sin, isfinite = math.sqrt, math.cos, math.sin, math.isfinite
+        subtract, dot = np.subtract, np.dot
+        sample_fns = [rec.sample for rec in recorders]
         controller.reset()
         for rec in recorders:
             rec.start(info)
@@ -545,44 +561,67 @@ class Master:
             plant.initialize(t0, np.asarray(eta0, float), np.asarray(nu0, float))
             y = plant.read()
             stop = self._stop
+            step = plant.exchange_and_step
+            evaluate_r = trajectory.evaluate
+            evaluate_c = current.evaluate
+            control = controller.step
+            diagnostics = controller.diagnostics
             while True:
                 t = t0 + k * h
                 state[:] = y
-                eta = state[0:6]
-                nu = state[6:12]
-                trajectory.evaluate(t, ref3)
-                speed, direction = current.evaluate(t)
+                evaluate_r(t, ref3)
+                speed, direction = evaluate_c(t)
                 try:
-                    tau = controller.step(t, eta, nu, ref3[0], ref3[1], ref3[2])
+                    tau = control(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
                 except (ValueError, ArithmeticError) as exc:
                     raise _ControllerError(
                         f"controller refused the step at t = {t:.6g} s: {exc}"
                     ) from exc
-                diag = controller.diagnostics()
-                self._fill(tau, diag, state, ref, ctrl, err, fnn)
+                diag = diagnostics()
+                # /auv/control: tau and its parts (absent parts are 0, e.g. PD's f_hat)
+                ctrl_tau[:] = tau
+                part = diag.get("tau_pd")
+                ctrl_pd[:] = 0.0 if part is None else part
+                part = diag.get("f_hat")
+                ctrl_f[:] = 0.0 if part is None else part
+                part = diag.get("alpha")
+                ctrl_alpha[:] = 0.0 if part is None else part
+                # /auv/error: eta_d - eta, position error norm, |s|
+                subtract(eta_d, eta, out=err6)
+                err[6] = sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+                part = diag.get("s")
+                err[7] = math.nan if part is None else sqrt(float(dot(part, part)))
+                # /controller/fnn
+                added = diag.get("rules_added", 0)
+                fnn[0] = diag.get("n_rules", 0)
+                fnn[1] = diag.get("b_norm", math.nan)
+                part = diag.get("w_norms")
+                w_norms[:] = 0.0 if part is None else part
+                fnn[8] = added
+                fnn[9] = diag.get("projection_active", 0)
+                # /environment/current
                 cur[0] = speed
                 cur[1] = direction
-                cur[2] = speed * math.cos(direction)
-                cur[3] = speed * math.sin(direction)
-                for rec in recorders:
-                    rec.sample(k, rows)
+                cur[2] = speed * cos(direction)
+                cur[3] = speed * sin(direction)
+                for sample in sample_fns:
+                    sample(k, rows)
                 n_samples += 1
-                added = int(diag.get("rules_added", 0) or 0)
                 if added:
-                    ev = Event(k, t, "info", f"{added} rule(s) added: {int(fnn[0])} rules")
+                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {int(fnn[0])} rules")
                     for rec in recorders:
                         rec.event(ev)
                 if k == n_steps:
                     break
-                if not np.all(np.isfinite(tau)):
+                if not isfinite(float(ctrl_tau.sum())):
                     raise _ControllerError(f"controller returned a non-finite tau at t = {t:.6g} s")
                 if stop.is_set():
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
                     break
-                inputs[0:6] = tau
+                tau_in[:] = ctrl_tau
                 inputs[6] = speed
                 inputs[7] = direction
-                y = plant.exchange_and_step(t, h)
+                y = step(t, h)
                 steps_done += 1
                 k += 1
                 if progress is not None and k % progress_every == 0:
@@ -604,39 +643,6 @@ class Master:
         if progress is not None:
             progress(k, n_steps)
         return RunOutcome(status, message, n_samples, steps_done)
-
-    @staticmethod
-    def _fill(
-        tau: np.ndarray,
-        diag: dict[str, Any],
-        state: np.ndarray,
-        ref: np.ndarray,
-        ctrl: np.ndarray,
-        err: np.ndarray,
-        fnn: np.ndarray,
-    ) -> None:
-        """Fill the control, error and FNN rows from tau and the controller's diagnostics."""
-        ctrl[0:6] = tau
-        for j, key in ((6, "tau_pd"), (12, "f_hat"), (18, "alpha")):
-            v = diag.get(key)
-            if v is None:
-                ctrl[j : j + 6] = 0.0
-            else:
-                ctrl[j : j + 6] = v
-        err[0:6] = ref[0:6] - state[0:6]
-        e = err
-        err[6] = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-        s = diag.get("s")
-        err[7] = float(np.linalg.norm(s)) if s is not None else math.nan
-        fnn[0] = diag.get("n_rules", 0)
-        fnn[1] = diag.get("b_norm", math.nan)
-        w = diag.get("w_norms")
-        if w is None:
-            fnn[2:8] = 0.0
-        else:
-            fnn[2:8] = w
-        fnn[8] = diag.get("rules_added", 0)
-        fnn[9] = diag.get("projection_active", 0)
 
 
 class _ControllerError(Exception):

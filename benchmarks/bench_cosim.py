@@ -1,0 +1,212 @@
+"""Per-step cost of the co-simulation master, split into FMU exchange, controller, recording.
+
+Prints figures and ratios measured in the same run, beside fmpy.simulate_fmu's per-step cost
+on the same FMU. Not a test: nothing here asserts a time.
+
+    python benchmarks/bench_cosim.py            # per-step figures (about a minute)
+    python benchmarks/bench_cosim.py --paper    # also time `auv-cosim paper --main-only`
+
+Targets (issue 4): master's own overhead (FMU exchange, no controller, no recording) at most
+simulate_fmu's per-step cost; adaptive loop with MCAP recording <= 40 us/step; the 8 main
+paper runs <= 60 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cosim import fmu_path
+from cosim.master import CHANNELS, Master, PlantFMU, run_scenario
+from cosim.observer import RunInfo
+from cosim.paper import make_scenario
+from cosim.recording import InMemoryRecorder, McapRecorder
+from cosim.scenario import build_controller, build_current, build_trajectory
+
+
+def best_of(fn, repeat: int = 3) -> float:
+    return min(fn() for _ in range(repeat))
+
+
+class ZeroController:
+    def reset(self) -> None:
+        pass
+
+    def step(self, t, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
+        return np.zeros(6)
+
+    def diagnostics(self):
+        return {}
+
+
+class StillReference:
+    duration = 1e9
+
+    def evaluate(self, t, out):
+        out[:] = 0.0
+        return out
+
+
+class NoCurrent:
+    def evaluate(self, t):
+        return 0.0, 0.0
+
+
+def bench_simulate_fmu(fmu: Path, n: int) -> float:
+    from fmpy import simulate_fmu
+
+    def run(steps: int) -> float:
+        t = time.perf_counter()
+        simulate_fmu(str(fmu), stop_time=steps * 0.01, step_size=0.01, output_interval=0.01,
+                     fmi_type="CoSimulation")
+        return time.perf_counter() - t
+
+    # slope between two lengths: the per-step cost without the fixed start-up
+    a = best_of(lambda: run(n // 5))
+    b = best_of(lambda: run(n))
+    return (b - a) / (n - n // 5), b / n
+
+
+def bench_exchange(plant: PlantFMU, n: int) -> tuple[float, float]:
+    """Raw exchange_and_step loop, and the doStep alone."""
+    def loop() -> float:
+        plant.initialize(0.0, np.zeros(6), np.zeros(6))
+        t = time.perf_counter()
+        for k in range(n):
+            plant.exchange_and_step(k * 0.01, 0.01)
+        return (time.perf_counter() - t) / n
+
+    def dostep_only() -> float:
+        plant.initialize(0.0, np.zeros(6), np.zeros(6))
+        fmu = plant._fmu
+        f = fmu._functions["fmi2DoStep"]  # the bare ctypes function (no fmpy wrapper)
+        c = fmu.component
+        t = time.perf_counter()
+        for k in range(n):
+            f(c, k * 0.01, 0.01, 1)
+        return (time.perf_counter() - t) / n
+
+    return best_of(loop), best_of(dostep_only)
+
+
+def bench_master_loop(plant: PlantFMU, n: int, recorders_factory=lambda: []) -> float:
+    m = Master(plant)
+
+    def run() -> float:
+        recs = recorders_factory()
+        t = time.perf_counter()
+        m.run(controller=ZeroController(), trajectory=StillReference(), current=NoCurrent(),
+              h=0.01, n_steps=n, eta0=np.zeros(6), nu0=np.zeros(6), recorders=recs)
+        return (time.perf_counter() - t) / n
+
+    return best_of(run)
+
+
+def bench_controller(n: int) -> tuple[float, float, int]:
+    """Adaptive and PD step cost on the inputs of a recorded closed-loop run."""
+    scenario = make_scenario("triangle", "rounded", "adaptive", duration=n * 0.01)
+    res = run_scenario(scenario)
+    d = res.data
+    eta = d.signals["/auv/state"][:, 0:6].copy()
+    nu = d.signals["/auv/state"][:, 6:12].copy()
+    ref = d.signals["/auv/reference"].copy()
+    out = {}
+    for kind in ("adaptive", "pd"):
+        ctrl = build_controller(make_scenario("triangle", "rounded", kind).controller)
+
+        def run(ctrl=ctrl) -> float:
+            ctrl.reset()
+            t0 = time.perf_counter()
+            for k in range(d.t.size):
+                r = ref[k]
+                ctrl.step(d.t[k], eta[k], nu[k], r[0:6], r[6:12], r[12:18])
+                ctrl.diagnostics()
+            return (time.perf_counter() - t0) / d.t.size
+
+        out[kind] = best_of(run)
+    return out["adaptive"], out["pd"], res.metrics.final_rules
+
+
+def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
+    rows = [np.random.default_rng(0).normal(size=len(ch.fields)) for ch in CHANNELS]
+    info = RunInfo(name="bench", t0=0.0, dt=0.01, n_steps=n, epoch_ns=0, channels=CHANNELS)
+
+    def run(rec) -> float:
+        rec.start(info)
+        t = time.perf_counter()
+        for k in range(n + 1):
+            rec.sample(k, rows)
+        dt = (time.perf_counter() - t) / (n + 1)
+        rec.finish("completed")
+        return dt
+
+    mem = best_of(lambda: run(InMemoryRecorder()))
+    mcap = best_of(lambda: run(McapRecorder(tmp / "bench.mcap")))
+    return mem, mcap
+
+
+def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> tuple[float, float]:
+    scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
+    n = int(round(seconds / 0.01))
+
+    def run(out) -> float:
+        t = time.perf_counter()
+        run_scenario(scenario, out=out, plant=plant)
+        return (time.perf_counter() - t) / n
+
+    return best_of(lambda: run(tmp / "full.mcap")), best_of(lambda: run(None))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--paper", action="store_true", help="also time the 8 main paper runs")
+    args = ap.parse_args()
+    n = args.steps
+    fmu = fmu_path()
+    print(f"FMU: {fmu.name}; {n} steps of h = 0.01 s per figure, best of 3; "
+          f"{os.cpu_count()} CPUs (shared)")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        sim_slope, sim_raw = bench_simulate_fmu(fmu, n)
+        with PlantFMU(fmu) as plant:
+            exch, dostep = bench_exchange(plant, n)
+            loop = bench_master_loop(plant, n)
+            loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
+            ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
+            rec_mem, rec_mcap = bench_recorders(n, tmp)
+            full_mcap, full_mem = bench_full(plant, min(n, 6000) * 0.01, tmp)
+        us = 1e6
+        print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
+              f"(slope; {sim_raw * us:.2f} incl. start-up)")
+        print(f"FMU doStep alone (bare ctypes)        {dostep * us:8.2f} us/step")
+        print(f"exchange: setReal + doStep + getReal  {exch * us:8.2f} us/step "
+              f"(interface overhead {max(exch - dostep, 0) * us:.2f})")
+        print(f"master loop, zero controller, no rec. {loop * us:8.2f} us/step "
+              f"-> ratio to simulate_fmu {loop / sim_slope:.2f} (target <= 1)")
+        print(f"  + in-memory recorder                {loop_mem * us:8.2f} us/step")
+        print(f"controller: adaptive step+diagnostics {ctrl_ad * us:8.2f} us/step "
+              f"({rules} rules at the end of {min(n, 6000) * 0.01:g} s)")
+        print(f"controller: PD step+diagnostics       {ctrl_pd * us:8.2f} us/step")
+        print(f"recording: in-memory sample           {rec_mem * us:8.2f} us/step")
+        print(f"recording: MCAP sample                {rec_mcap * us:8.2f} us/step")
+        print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
+              f"(target <= 40)")
+        print(f"full loop adaptive, memory only       {full_mem * us:8.2f} us/step")
+        if args.paper:
+            from cosim.paper import run_paper
+
+            t = time.perf_counter()
+            run_paper(tmp / "paper", jobs=os.cpu_count() or 1, main_only=True,
+                      log=lambda m: None)
+            print(f"auv-cosim paper --main-only (8 runs + 8 regression runs, "
+                  f"{os.cpu_count()} processes): {time.perf_counter() - t:.1f} s (target <= 60)")
+
+
+if __name__ == "__main__":
+    main()
