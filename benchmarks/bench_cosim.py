@@ -26,7 +26,7 @@ from cosim.master import CHANNELS, Master, PlantFMU, run_scenario
 from cosim.observer import RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder
-from cosim.scenario import build_controller, build_current, build_trajectory
+from cosim.scenario import build_controller
 
 
 def best_of(fn, repeat: int = 3) -> float:
