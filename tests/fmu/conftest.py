@@ -1,0 +1,44 @@
+"""Fixtures of the FMU-level tests: the extracted FMU and a factory of fmpy-driven instances."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:  # the helper modules next to the tests, whatever the import mode
+    sys.path.insert(0, str(HERE))
+
+from fmi_harness import Slave  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(fmu_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMU under test, extracted once per session."""
+    target = tmp_path_factory.mktemp("auv6dof_fmu")
+    extract(str(fmu_file), unzipdir=str(target))
+    return target
+
+
+@pytest.fixture(scope="session")
+def model_description(fmu_dir: Path):
+    return read_model_description(str(fmu_dir))
+
+
+@pytest.fixture
+def make_slave(fmu_dir: Path) -> Iterator[Callable[..., Slave]]:
+    """Factory of :class:`fmi_harness.Slave` instances, all freed at teardown."""
+    made: list[Slave] = []
+
+    def factory(name: str = "auv") -> Slave:
+        slave = Slave(fmu_dir, instance_name=name)
+        made.append(slave)
+        return slave
+
+    yield factory
+    for slave in reversed(made):
+        slave.free()
