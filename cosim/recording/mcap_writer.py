@@ -108,33 +108,52 @@ def _record(opcode: int, content: bytes) -> bytes:
 
 
 class _Template:
-    """The frame of one sample for one timestamp length (see module docstring)."""
+    """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
+
+    A frame is ``var.join(items)``: ``var`` holds what changes with every message of a
+    sample (sequence, log time, publish time, the encoded timestamp), ``items`` are
+    the constant record heads and the message bodies, whose doubles are written in
+    place through strided float64 views.
+    """
 
     def __init__(self, layouts: list[FixedLayout], channel_ids: list[int], ts_len: int) -> None:
-        parts, var_starts, rel, self_runs = [], [], [], []
-        pos = 0
+        heads, bodies = [], []
+        rel, pos = [], 0
         for layout, cid in zip(layouts, channel_ids, strict=True):
             data_len = ts_len + len(layout.body)
-            head = _MSG_HEAD.pack(OP_MESSAGE, 22 + data_len, cid, 0, 0, 0)
+            heads.append(struct.pack("<BQH", OP_MESSAGE, 22 + data_len, cid))
+            bodies.append(layout.body)
             rel.append(pos)
-            var_starts.append(pos + 11)  # sequence, log, publish, then the timestamp
-            parts.append(head + bytes(ts_len) + layout.body)
-            self_runs.append(layout.runs(pos + len(head) + ts_len))
-            pos += len(head) + data_len
-        self.buf = bytearray(b"".join(parts))
-        u8 = np.frombuffer(self.buf, dtype=np.uint8)
-        self.u8 = u8
-        width = 20 + ts_len
-        self.var_idx = (np.asarray(var_starts)[:, None] + np.arange(width)[None, :]).astype(np.intp)
+            pos += 31 + data_len
+        self.size = pos
+        #: offset of each message record within the frame
         self.rel = np.asarray(rel, dtype=np.int64)
-        # (message j, value slice, strided float64 view into buf)
-        self.views: list[tuple[int, slice, np.ndarray]] = []
-        for j, runs in enumerate(self_runs):
-            for a, b, off, stride in runs:
-                view = np.ndarray(
-                    (b - a,), dtype="<f8", buffer=self.buf, offset=off, strides=(stride,)
-                )
-                self.views.append((j, slice(a, b), view))
+        # items[0] = head 0; items[j + 1] = body j + head j+1 (a bytearray with views)
+        self.items: list[bytes | bytearray] = [heads[0]]
+        self.views: list[tuple[int, slice | None, np.ndarray]] = []
+        n_msg = len(layouts)
+        for j, layout in enumerate(layouts):
+            item = bytearray(layout.body + (heads[j + 1] if j + 1 < n_msg else b""))
+            self.items.append(item)
+            if j + 1 < n_msg:  # signal channel
+                for a, b, off, stride in layout.runs(0):
+                    view = np.ndarray(
+                        (b - a,), dtype="<f8", buffer=item, offset=off, strides=(stride,)
+                    )
+                    whole = (a, b) == (0, layout.n_values)
+                    self.views.append((j, None if whole else slice(a, b), view))
+        # the ned -> auv transform (last message): one struct.pack_into of its 7
+        # doubles with the constant bytes between them passed back unchanged
+        tf_layout = layouts[-1]
+        offs = tf_layout.offsets.tolist()
+        fmt, self.tf_consts = "<d", []
+        for a, b in zip(offs[:-1], offs[1:], strict=True):
+            gap = tf_layout.body[a + 8 : b]
+            fmt += f"{len(gap)}sd"
+            self.tf_consts.append(gap)
+        self.tf_struct = struct.Struct(fmt)
+        self.tf_buf = self.items[-1]
+        self.tf_offset = offs[0]
 
 
 class McapRecorder:
@@ -365,7 +384,6 @@ class McapRecorder:
         self._frame_cids = frame_cids
         self._templates: dict[int, _Template] = {}
         self._n_channels = len(info.channels)
-        self._tf_values = [0.0] * 7
         self._path_msg = scene.planned_path(info.path_ned, self.max_path_poses)
         self._republish_every = max(1, round(self.republish_period_s / info.dt))
         self._path_every = max(1, round(self.path_period_s / info.dt))
@@ -407,20 +425,26 @@ class McapRecorder:
         if not self._chunk:
             return
         raw = bytes(self._chunk)
-        # message indexes: frame messages (derived) merged with loose ones, by offset
-        per_channel: dict[int, list[tuple[int, int]]] = {
-            cid: list(v) for cid, v in self._loose.items()
+        # message indexes: (log_time, offset) per channel; frame messages are derived
+        # from the frame offsets, loose ones recorded as written; sorted by offset
+        per_channel: dict[int, np.ndarray] = {
+            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in self._loose.items()
         }
         if self._frames_t:
             t = np.asarray(self._frames_t, dtype=np.uint64)
-            off = np.asarray(self._frames_off, dtype=np.int64)
+            off = np.asarray(self._frames_off, dtype=np.uint64)
             lens = np.asarray(self._frames_len, dtype=np.int64)
-            for L in np.unique(lens).tolist():
-                sel = lens == L
-                rel = self._templates[L].rel
-                for j, cid in enumerate(self._frame_cids):
-                    offs = (off[sel] + rel[j]).tolist()
-                    per_channel[cid].extend(zip(t[sel].tolist(), offs, strict=True))
+            rel_by_len = np.zeros((max(self._templates) + 1, len(self._frame_cids)), np.uint64)
+            for L, tpl in self._templates.items():
+                rel_by_len[L] = tpl.rel
+            rel = rel_by_len[lens]
+            for j, cid in enumerate(self._frame_cids):
+                frame_entries = np.column_stack([t, off + rel[:, j]])
+                if len(per_channel[cid]):
+                    both = np.concatenate([per_channel[cid], frame_entries])
+                    per_channel[cid] = both[np.argsort(both[:, 1], kind="stable")]
+                else:
+                    per_channel[cid] = frame_entries
         compressed = self._zstd.compress(raw)
         content = (
             struct.pack("<QQQI", self._chunk_t0 or 0, self._chunk_t1, len(raw), zlib.crc32(raw))
@@ -435,10 +459,9 @@ class McapRecorder:
         idx_start = self._pos
         for cid in sorted(per_channel):
             entries = per_channel[cid]
-            if not entries:
+            if not len(entries):
                 continue
-            entries.sort(key=lambda e: e[1])
-            arr = np.asarray(entries, dtype="<u8").tobytes()
+            arr = np.ascontiguousarray(entries, dtype="<u8").tobytes()
             index_offsets.append((cid, idx_start + len(index_bytes)))
             index_bytes += _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(arr)) + arr)
         self._write(index_bytes)
@@ -487,28 +510,39 @@ class McapRecorder:
             self._republish(k, t_ns)
         ts = self._ts(t_ns)
         tpl = self._templates.get(len(ts)) or self._template(len(ts))
-        tpl.u8[tpl.var_idx] = np.frombuffer(
-            _SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts, np.uint8
-        )
-        tf = self._tf_values
-        nch = self._n_channels
+        var = _SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts
         try:
             x, y, z, phi, theta, psi = values[0][:6].tolist()
-            tf[0], tf[1], tf[2] = x, y, z
-            tf[3], tf[4], tf[5], tf[6] = scene.euler_to_quaternion(phi, theta, psi)
+            # ZYX Euler -> quaternion, as scene.euler_to_quaternion (inlined: hot path)
+            cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+            cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+            cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+            c = tpl.tf_consts
+            tpl.tf_struct.pack_into(
+                tpl.tf_buf, tpl.tf_offset,
+                x, c[0], y, c[1], z, c[2],
+                sr * cp * cy - cr * sp * sy, c[3],
+                cr * sp * cy + sr * cp * sy, c[4],
+                cr * cp * sy - sr * sp * cy, c[5],
+                cr * cp * cy + sr * sp * sy,
+            )  # fmt: skip
             for j, sl, view in tpl.views:
-                view[:] = values[j][sl] if j < nch else tf[sl]
+                view[...] = values[j] if sl is None else values[j][sl]
         except (ValueError, IndexError, TypeError) as exc:
             self._check_values(values)
             raise RecordingError(f"{self.path}: bad sample k={k}: {exc}") from exc
+        chunk = self._chunk
         self._frames_t.append(t_ns)
-        self._frames_off.append(len(self._chunk))
+        self._frames_off.append(len(chunk))
         self._frames_len.append(len(ts))
-        self._chunk += tpl.buf
-        self._note_time(t_ns)
+        chunk += var.join(tpl.items)
+        if self._chunk_t0 is None or t_ns < self._chunk_t1:
+            self._note_time(t_ns)
+        else:
+            self._chunk_t1 = self._last_time = t_ns
         self._n_samples += 1
         self._last_k = k
-        if len(self._chunk) >= self.chunk_size:
+        if len(chunk) >= self.chunk_size:
             self._close_chunk()
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
