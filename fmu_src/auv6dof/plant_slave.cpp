@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 namespace auv6dof {
@@ -9,9 +10,13 @@ namespace {
 
 const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
 
+// shortest decimal form that reads back as the same double
 std::string g17(double x) {
     char b[40];
-    std::snprintf(b, sizeof b, "%.17g", x);
+    for (int prec = 1; prec <= 17; ++prec) {
+        std::snprintf(b, sizeof b, "%.*g", prec, x);
+        if (std::strtod(b, nullptr) == x) break;
+    }
     return b;
 }
 

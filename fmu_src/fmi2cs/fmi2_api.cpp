@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <new>
@@ -168,6 +169,16 @@ fmi2Status fail(const Instance& in, const char* fn, const std::string& what) {
 std::string fmt(const char* f, double a) {
     char buf[64];
     std::snprintf(buf, sizeof buf, f, a);
+    return buf;
+}
+
+// Shortest decimal form that reads back as the same double (like Python's repr).
+std::string repr(double x) {
+    char buf[40];
+    for (int prec = 1; prec <= 17; ++prec) {
+        std::snprintf(buf, sizeof buf, "%.*g", prec, x);
+        if (std::strtod(buf, nullptr) == x) break;
+    }
     return buf;
 }
 
@@ -433,7 +444,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean /*toleranceDefined*/
         if (stopTimeDefined) {
             if (!std::isfinite(stopTime)) return fail(in, fn, "stopTime = " + fmt("%g", stopTime) + " is not finite");
             if (stopTime < startTime)
-                return fail(in, fn, "stopTime = " + fmt("%.17g", stopTime) + " is before startTime = " + fmt("%.17g", startTime));
+                return fail(in, fn, "stopTime = " + repr(stopTime) + " is before startTime = " + repr(startTime));
         }
         in.start_time = startTime;
         in.time = startTime;
@@ -715,16 +726,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         const double t_c = currentCommunicationPoint;
         const double h = communicationStepSize;
         if (!std::isfinite(h) || h <= 0.0)
-            return fail(in, fn, "communicationStepSize h = " + fmt("%.17g", h) + " must be finite and > 0");
+            return fail(in, fn, "communicationStepSize h = " + repr(h) + " must be finite and > 0");
         if (!std::isfinite(t_c))
             return fail(in, fn, "currentCommunicationPoint = " + fmt("%g", t_c) + " is not finite");
         const double tol = 1e-9 * std::fmax(1.0, std::fabs(in.time));
         if (std::fabs(t_c - in.time) > tol)
-            return fail(in, fn, "currentCommunicationPoint = " + fmt("%.17g", t_c) + " s does not match the FMU time " +
-                                    fmt("%.17g", in.time) + " s (tolerance " + fmt("%g", tol) + " s)");
+            return fail(in, fn, "currentCommunicationPoint = " + repr(t_c) + " s does not match the FMU time " +
+                                    repr(in.time) + " s (tolerance " + fmt("%g", tol) + " s)");
         if (in.stop_defined && t_c + h > in.stop_time + 1e-9 * std::fmax(1.0, std::fabs(in.stop_time)))
-            return fail(in, fn, "the step would end at " + fmt("%.17g", t_c + h) + " s, beyond stopTime = " +
-                                    fmt("%.17g", in.stop_time) + " s");
+            return fail(in, fn, "the step would end at " + repr(t_c + h) + " s, beyond stopTime = " +
+                                    repr(in.stop_time) + " s");
         std::string e;
         if (!in.slave->do_step(t_c, h, e)) return fail(in, fn, e);
         in.time = t_c + h;

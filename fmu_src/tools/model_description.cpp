@@ -1,23 +1,57 @@
-// Build-time tool: writes modelDescription.xml from the variable table that the .so uses.
-// Usage: auv6dof_model_description OUTPUT.xml
+// Build-time tool: writes modelDescription.xml from the variable table that the .so uses, or
+// (with --markdown) the variable table as Markdown for the docs (checked current by ctest).
+// Usage: auv6dof_model_description OUTPUT.xml | --markdown OUTPUT.md
 #include <cstdio>
 #include <exception>
 #include <fstream>
+#include <string>
 
 #include "../auv6dof/variables.hpp"
 
+namespace {
+
+std::string num(double x) {
+    char b[40];
+    std::snprintf(b, sizeof b, "%.10g", x);
+    return b;
+}
+
+std::string markdown(const fmi2cs::ModelInfo& info) {
+    std::string s = "# AUV6DOF variables\n\n"
+                    "Generated from the variable table in `auv6dof/variables.cpp` by "
+                    "`auv6dof_model_description --markdown`; ctest (`variables_md_current`) checks that it is "
+                    "current. GUID of this interface: `" + fmi2cs::interface_guid(info) + "`.\n\n"
+                    "| vr | name | type | causality | variability | unit | start | description |\n"
+                    "|---:|---|---|---|---|---|---:|---|\n";
+    for (const fmi2cs::Variable& v : info.variables) {
+        std::string unit = v.unit;
+        if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
+        std::string start;
+        if (v.has_start()) start = v.type == fmi2cs::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : num(v.start);
+        s += "| " + std::to_string(v.vr) + " | `" + v.name + "` | " + fmi2cs::to_string(v.type) + " | " +
+             fmi2cs::to_string(v.causality) + " | " + fmi2cs::to_string(v.variability) + " | " + unit + " | " +
+             start + " | " + v.description + " |\n";
+    }
+    return s;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: %s OUTPUT.xml\n", argv[0]);
+    const bool md = argc == 3 && std::string(argv[1]) == "--markdown";
+    if (argc != 2 && !md) {
+        std::fprintf(stderr, "usage: %s OUTPUT.xml | --markdown OUTPUT.md\n", argv[0]);
         return 2;
     }
+    const char* path = argv[argc - 1];
     try {
-        const std::string xml = fmi2cs::model_description_xml(auv6dof::table());
-        std::ofstream out(argv[1], std::ios::binary);
-        out << xml;
+        const fmi2cs::ModelInfo& info = auv6dof::table();
+        const std::string text = md ? markdown(info) : fmi2cs::model_description_xml(info);
+        std::ofstream out(path, std::ios::binary);
+        out << text;
         out.close();
         if (!out) {
-            std::fprintf(stderr, "cannot write %s\n", argv[1]);
+            std::fprintf(stderr, "cannot write %s\n", path);
             return 1;
         }
     } catch (const std::exception& e) {

@@ -1,0 +1,487 @@
+// Native harness: dlopens the built AUV6DOF.so and drives the whole FMI 2.0 CS API, including
+// every bad call of plant.md section 4. Built and run under ASan/UBSan with -DAUV_SANITIZE=ON.
+// Usage: fmi2_harness path/to/AUV6DOF.so path/to/modelDescription.xml
+#include <dlfcn.h>
+#include <fmi2FunctionTypes.h>
+
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+int g_failures = 0, g_checks = 0;
+#define CHECK(cond, ...)                                                \
+    do {                                                                \
+        ++g_checks;                                                     \
+        if (!(cond)) {                                                  \
+            ++g_failures;                                               \
+            std::printf("FAIL line %d: %s: ", __LINE__, #cond);         \
+            std::printf(__VA_ARGS__);                                   \
+            std::printf("\n");                                          \
+        }                                                               \
+    } while (0)
+
+std::string g_last;  // last logged message, after printf formatting (as an importer would do)
+int g_logged = 0;
+
+void logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String message, ...) {
+    char buf[4096];
+    va_list ap;
+    va_start(ap, message);
+    std::vsnprintf(buf, sizeof buf, message, ap);  // the FMU passes no arguments: every '%' is doubled
+    va_end(ap);
+    g_last = buf;
+    ++g_logged;
+}
+
+struct Api {
+    void* lib = nullptr;
+#define FMI2_FUNCS(X)                                                                                    \
+    X(GetTypesPlatform) X(GetVersion) X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) \
+    X(EnterInitializationMode) X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger)    \
+    X(GetBoolean) X(GetString) X(SetReal) X(SetInteger) X(SetBoolean) X(SetString) X(GetFMUstate)          \
+    X(SetFMUstate) X(FreeFMUstate) X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate)   \
+    X(GetDirectionalDerivative) X(SetRealInputDerivatives) X(GetRealOutputDerivatives) X(DoStep)           \
+    X(CancelStep) X(GetStatus) X(GetRealStatus) X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
+#define DECL(n) fmi2##n##TYPE* n = nullptr;
+    FMI2_FUNCS(DECL)
+#undef DECL
+};
+
+Api api;
+std::string guid;
+fmi2CallbackFunctions callbacks = {logger, nullptr, nullptr, nullptr, nullptr};
+
+// value references (from VARIABLES.md / the variable table)
+constexpr fmi2ValueReference TAU = 0, CUR_SPEED = 6, CUR_DIR = 7, ETA = 8, NU = 14, NU_DOT = 20, ETA0 = 26,
+                             NU0 = 32, M = 38, I_O = 47, M_A = 56, D_0 = 92, H_MAX = 110, MUNK = 111;
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+fmi2Component make(const char* name = "h", const char* g = nullptr) {
+    return api.Instantiate(name, fmi2CoSimulation, g ? g : guid.c_str(), "", &callbacks, fmi2False, fmi2False);
+}
+
+fmi2Component ready(double start = 0.0, bool stop = false, double stop_time = 0.0) {
+    fmi2Component c = make();
+    api.SetupExperiment(c, fmi2False, 0.0, start, stop ? fmi2True : fmi2False, stop_time);
+    api.EnterInitializationMode(c);
+    api.ExitInitializationMode(c);
+    return c;
+}
+
+std::vector<double> outputs(fmi2Component c) {
+    std::vector<fmi2ValueReference> vr;
+    for (unsigned k = ETA; k < ETA0; ++k) vr.push_back(k);
+    std::vector<double> y(vr.size());
+    CHECK(api.GetReal(c, vr.data(), vr.size(), y.data()) == fmi2OK, "GetReal outputs");
+    return y;
+}
+
+double get1(fmi2Component c, fmi2ValueReference vr) {
+    double v = NAN;
+    api.GetReal(c, &vr, 1, &v);
+    return v;
+}
+
+void set_inputs(fmi2Component c, int k) {
+    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    const double v[8] = {300.0 + 50.0 * std::sin(0.1 * k), 100.0 * std::cos(0.07 * k), -50.0, 20.0, 300.0,
+                         1500.0 * std::sin(0.05 * k), 0.3, 0.9 + 0.001 * k};
+    api.SetReal(c, vr, 8, v);
+}
+
+void run(fmi2Component c, double& t, int steps, double h = 0.01, int k0 = 0) {
+    for (int k = 0; k < steps; ++k) {
+        set_inputs(c, k0 + k);
+        CHECK(api.DoStep(c, t, h, fmi2True) == fmi2OK, "DoStep at t=%g: %s", t, g_last.c_str());
+        t += h;
+    }
+}
+
+void test_normal_run() {
+    fmi2Component c = ready();
+    CHECK(c != nullptr, "instantiate");
+    double t = 0.0;
+    run(c, t, 2000);
+    const std::vector<double> y = outputs(c);
+    bool finite = true;
+    for (double v : y) finite = finite && std::isfinite(v);
+    CHECK(finite, "outputs finite");
+    double last = -1;
+    CHECK(api.GetRealStatus(c, fmi2LastSuccessfulTime, &last) == fmi2OK && std::fabs(last - 20.0) < 1e-9,
+          "last successful time %g", last);
+    fmi2Boolean term = fmi2True;
+    CHECK(api.GetBooleanStatus(c, fmi2Terminated, &term) == fmi2OK && term == fmi2False, "terminated status");
+    CHECK(std::fabs(y[5]) > 1e-3, "yaw moved");
+    CHECK(api.Terminate(c) == fmi2OK, "terminate");
+    CHECK(api.DoStep(c, t, 0.01, fmi2True) == fmi2Error && contains(g_last, "illegal call in state Terminated"),
+          "step after terminate: %s", g_last.c_str());
+    api.FreeInstance(c);
+}
+
+void expect_error(fmi2Status s, const char* what, const std::string& must_contain) {
+    CHECK(s == fmi2Error, "%s returned %d", what, s);
+    CHECK(contains(g_last, must_contain), "%s: log '%s' lacks '%s'", what, g_last.c_str(), must_contain.c_str());
+}
+
+void test_state_machine() {
+    fmi2Component c = make();
+    double v = 0;
+    fmi2ValueReference vr = ETA;
+    expect_error(api.DoStep(c, 0.0, 0.01, fmi2True), "DoStep in Instantiated", "fmi2DoStep: illegal call in state Instantiated");
+    expect_error(api.ExitInitializationMode(c), "Exit before Enter", "illegal call in state Instantiated");
+    expect_error(api.GetReal(c, &vr, 1, &v), "GetReal in Instantiated", "illegal call in state Instantiated");
+    expect_error(api.Terminate(c), "Terminate in Instantiated", "illegal call");
+    CHECK(api.EnterInitializationMode(c) == fmi2OK, "enter");
+    expect_error(api.SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0), "Setup in Init", "illegal call in state InitializationMode");
+    expect_error(api.EnterInitializationMode(c), "Enter twice", "illegal call");
+    CHECK(api.GetReal(c, &vr, 1, &v) == fmi2OK && v == 0.0, "outputs in Init mode");
+    CHECK(api.ExitInitializationMode(c) == fmi2OK, "exit");
+    expect_error(api.ExitInitializationMode(c), "Exit twice", "illegal call in state StepComplete");
+    expect_error(api.EnterInitializationMode(c), "Enter after init", "illegal call in state StepComplete");
+    CHECK(api.Reset(c) == fmi2OK, "reset");
+    expect_error(api.DoStep(c, 0.0, 0.01, fmi2True), "DoStep after Reset", "illegal call in state Instantiated");
+    api.FreeInstance(c);
+    // null component: an error, no crash
+    CHECK(api.DoStep(nullptr, 0, 0.01, fmi2True) == fmi2Error, "null component");
+    CHECK(api.SetReal(nullptr, &vr, 1, &v) == fmi2Error, "null component");
+    api.FreeInstance(nullptr);
+}
+
+void test_set_real_checks() {
+    fmi2Component c = ready();
+    double t = 0.0;
+    run(c, t, 10);
+    const std::vector<double> before = outputs(c);
+    const double tau_before = get1(c, TAU);
+    fmi2ValueReference vr2[2] = {TAU, 9999};
+    double v2[2] = {123.0, 1.0};
+    expect_error(api.SetReal(c, vr2, 2, v2), "unknown vr", "9999");
+    CHECK(get1(c, TAU) == tau_before, "partial SetReal applied");
+    fmi2ValueReference vr = TAU + 1;
+    double nan = std::nan("");
+    expect_error(api.SetReal(c, &vr, 1, &nan), "NaN input", "tau.Y");
+    double inf = INFINITY;
+    vr = CUR_SPEED;
+    expect_error(api.SetReal(c, &vr, 1, &inf), "Inf input", "current.speed");
+    vr = ETA;
+    double one = 1.0;
+    expect_error(api.SetReal(c, &vr, 1, &one), "set output", "eta.x");
+    vr = M;
+    expect_error(api.SetReal(c, &vr, 1, &one), "fixed parameter after init", "fixed parameter m");
+    fmi2Boolean b = fmi2True;
+    fmi2ValueReference bvr = MUNK;
+    expect_error(api.SetBoolean(c, &bvr, 1, &b), "munk after init", "munk");
+    bvr = 5;
+    expect_error(api.GetBoolean(c, &bvr, 1, &b), "unknown Boolean vr", "5");
+    fmi2Integer i = 0;
+    expect_error(api.GetInteger(c, &bvr, 1, &i), "Integer vr", "unknown value reference");
+    fmi2String s = nullptr;
+    expect_error(api.GetString(c, &bvr, 1, &s), "String vr", "unknown value reference");
+    CHECK(api.GetReal(c, nullptr, 0, nullptr) == fmi2OK, "nvr = 0 is fine");
+    const std::vector<double> after = outputs(c);
+    CHECK(before == after, "outputs changed by refused calls");
+    const char* bad_cat = "noSuchCategory";
+    expect_error(api.SetDebugLogging(c, fmi2True, 1, &bad_cat), "bad category", "noSuchCategory");
+    const char* good_cat = "logCalls";
+    CHECK(api.SetDebugLogging(c, fmi2True, 1, &good_cat) == fmi2OK, "debug logging on");
+    const int n0 = g_logged;
+    run(c, t, 1);
+    CHECK(g_logged > n0, "logCalls logs calls");
+    CHECK(api.SetDebugLogging(c, fmi2False, 0, nullptr) == fmi2OK, "debug logging off");
+    api.FreeInstance(c);
+}
+
+void test_do_step_checks() {
+    fmi2Component c = ready(0.0, true, 1.0);
+    double t = 0.0;
+    run(c, t, 10);
+    const std::vector<double> before = outputs(c);
+    expect_error(api.DoStep(c, t, 0.0, fmi2True), "h = 0", "must be finite and > 0");
+    expect_error(api.DoStep(c, t, -0.01, fmi2True), "h < 0", "> 0");
+    expect_error(api.DoStep(c, t + 0.5, 0.01, fmi2True), "wrong communication point", "does not match the FMU time");
+    CHECK(contains(g_last, "= 0.6 s") && contains(g_last, "FMU time 0.09999999999999999 s"), "both times in '%s'", g_last.c_str());
+    expect_error(api.DoStep(c, t, 5.0, fmi2True), "beyond stopTime", "beyond stopTime");
+    CHECK(outputs(c) == before, "state changed by refused steps");
+    double last = 0;
+    api.GetRealStatus(c, fmi2LastSuccessfulTime, &last);
+    CHECK(std::fabs(last - 0.1) < 1e-12, "time changed by refused steps: %g", last);
+    // drift within the tolerance is accepted
+    CHECK(api.DoStep(c, t + 1e-12, 0.01, fmi2True) == fmi2OK, "tolerated drift: %s", g_last.c_str());
+    t += 0.01;
+    // a step ending exactly at stopTime is fine, with float sums
+    while (t < 1.0 - 0.005) {
+        CHECK(api.DoStep(c, t, 0.01, fmi2True) == fmi2OK, "step to stop: %s", g_last.c_str());
+        t += 0.01;
+    }
+    expect_error(api.DoStep(c, t, 0.01, fmi2True), "past stopTime", "beyond stopTime");
+    api.FreeInstance(c);
+}
+
+void test_divergence_rollback() {
+    fmi2Component c = ready();
+    double t = 0.0;
+    run(c, t, 100);
+    const std::vector<double> before = outputs(c);
+    fmi2ValueReference vr = TAU;
+    double huge = 1e12;
+    CHECK(api.SetReal(c, &vr, 1, &huge) == fmi2OK, "huge tau accepted as input");
+    expect_error(api.DoStep(c, t, 0.05, fmi2True), "diverging step", "step rolled back");
+    CHECK(contains(g_last, "nu.u = ") && contains(g_last, "at t = 1.01 s"), "names component and sub-step time: %s",
+          g_last.c_str());
+    CHECK(outputs(c) == before, "rolled back state differs");
+    double last = 0;
+    api.GetRealStatus(c, fmi2LastSuccessfulTime, &last);
+    CHECK(last == t, "time after rollback %g", last);
+    double ok = 0.0;
+    api.SetReal(c, &vr, 1, &ok);
+    CHECK(api.DoStep(c, t, 0.05, fmi2True) == fmi2OK, "retry after rollback: %s", g_last.c_str());
+    api.FreeInstance(c);
+}
+
+void expect_exit_error(fmi2ValueReference vr, double value, const std::string& must, fmi2ValueReference vr2 = 0,
+                       double value2 = 0.0, bool two = false) {
+    fmi2Component c = make();
+    api.EnterInitializationMode(c);
+    CHECK(api.SetReal(c, &vr, 1, &value) == fmi2OK, "set parameter %u", vr);
+    if (two) api.SetReal(c, &vr2, 1, &value2);
+    expect_error(api.ExitInitializationMode(c), "invalid parameter", must);
+    // still in Initialization Mode: fixing the value lets initialization finish
+    api.FreeInstance(c);
+}
+
+void test_parameter_validation() {
+    expect_exit_error(M, -1.0, "m = -1");
+    expect_exit_error(M + 1, -5.0, "W = -5");
+    expect_exit_error(I_O + 1, 99.0, "I_o[1,2] = 99 and I_o[2,1] = 13.58");
+    expect_exit_error(M_A + 5, 1.0, "M_A[1,6]");
+    expect_exit_error(M_A, -1e5, "positive definite");
+    expect_exit_error(D_0 + 2, -1.0, "D_0[3]");
+    expect_exit_error(H_MAX, 0.0, "h_max");
+    expect_exit_error(ETA0 + 4, 1.6, "eta0.theta");
+    // setting both mirror entries is accepted
+    fmi2Component c = make();
+    api.EnterInitializationMode(c);
+    const fmi2ValueReference pair[2] = {I_O + 1, I_O + 3};
+    const double vals[2] = {20.0, 20.0};
+    CHECK(api.SetReal(c, pair, 2, vals) == fmi2OK, "set pair");
+    // Init-mode outputs: eta0, nu0 and nu_dot(x0) with the current inputs
+    const fmi2ValueReference e0[2] = {ETA0 + 5, NU0};
+    const double e0v[2] = {2.5, 1.0};
+    api.SetReal(c, e0, 2, e0v);
+    CHECK(get1(c, ETA + 5) == 2.5 && get1(c, NU) == 1.0, "Init-mode outputs are eta0/nu0");
+    CHECK(get1(c, NU_DOT) < 0.0, "nu_dot(x0) decelerates: %g", get1(c, NU_DOT));
+    CHECK(api.ExitInitializationMode(c) == fmi2OK, "valid pair: %s", g_last.c_str());
+    CHECK(get1(c, ETA + 5) == 2.5, "eta.psi = eta0.psi exactly at t0");
+    api.FreeInstance(c);
+}
+
+void test_instantiate_checks() {
+    g_last.clear();
+    CHECK(make("x", "{00000000-0000-0000-0000-000000000000}") == nullptr, "wrong GUID accepted");
+    CHECK(contains(g_last, "GUID"), "GUID message: %s", g_last.c_str());
+    CHECK(api.Instantiate("x", fmi2ModelExchange, guid.c_str(), "", &callbacks, fmi2False, fmi2False) == nullptr,
+          "ModelExchange accepted");
+    CHECK(contains(g_last, "Co-Simulation"), "type message: %s", g_last.c_str());
+    CHECK(api.Instantiate("", fmi2CoSimulation, guid.c_str(), "", &callbacks, fmi2False, fmi2False) == nullptr,
+          "empty name accepted");
+    CHECK(api.Instantiate("x", fmi2CoSimulation, guid.c_str(), "", nullptr, fmi2False, fmi2False) == nullptr,
+          "null callbacks accepted");
+    CHECK(std::string(api.GetVersion()) == "2.0", "version");
+    CHECK(std::string(api.GetTypesPlatform()) == "default", "types platform");
+}
+
+void test_unsupported() {
+    fmi2Component c = ready();
+    fmi2ValueReference vr = ETA;
+    double v = 0;
+    fmi2Integer order = 1;
+    expect_error(api.GetDirectionalDerivative(c, &vr, 1, &vr, 1, &v, &v), "dir der", "not supported");
+    expect_error(api.SetRealInputDerivatives(c, &vr, 1, &order, &v), "input der", "not supported");
+    expect_error(api.GetRealOutputDerivatives(c, &vr, 1, &order, &v), "output der", "not supported");
+    expect_error(api.CancelStep(c), "cancel", "not supported");
+    fmi2Status st;
+    expect_error(api.GetStatus(c, fmi2DoStepStatus, &st), "status", "not supported");
+    fmi2Integer iv;
+    expect_error(api.GetIntegerStatus(c, fmi2DoStepStatus, &iv), "int status", "not supported");
+    fmi2String sv;
+    expect_error(api.GetStringStatus(c, fmi2PendingStatus, &sv), "string status", "not supported");
+    expect_error(api.GetRealStatus(c, fmi2DoStepStatus, &v), "real status kind", "not supported");
+    api.FreeInstance(c);
+}
+
+std::vector<fmi2Byte> serialize(fmi2Component c, fmi2FMUstate s) {
+    size_t n = 0;
+    CHECK(api.SerializedFMUstateSize(c, s, &n) == fmi2OK, "size");
+    std::vector<fmi2Byte> b(n);
+    CHECK(api.SerializeFMUstate(c, s, b.data(), n) == fmi2OK, "serialize");
+    return b;
+}
+
+void test_states() {
+    fmi2Component c = ready();
+    double t = 0.0;
+    run(c, t, 150);
+    fmi2FMUstate s = nullptr;
+    CHECK(api.GetFMUstate(c, &s) == fmi2OK && s, "get state");
+    const double t_saved = t;
+    run(c, t, 300, 0.01, 150);
+    const std::vector<double> y1 = outputs(c);
+    CHECK(api.SetFMUstate(c, s) == fmi2OK, "set state: %s", g_last.c_str());
+    t = t_saved;
+    run(c, t, 300, 0.01, 150);
+    CHECK(outputs(c) == y1, "replay after set state not bit-identical");
+
+    // serialize, deserialize into a fresh instance, replay there
+    const std::vector<fmi2Byte> blob = serialize(c, s);
+    fmi2Component d = make("other");
+    fmi2FMUstate ds = nullptr;
+    CHECK(api.DeSerializeFMUstate(d, blob.data(), blob.size(), &ds) == fmi2OK, "deserialize: %s", g_last.c_str());
+    CHECK(api.SetFMUstate(d, ds) == fmi2OK, "set deserialized: %s", g_last.c_str());
+    t = t_saved;
+    run(d, t, 300, 0.01, 150);
+    CHECK(outputs(d) == y1, "replay of a deserialized state not bit-identical");
+
+    // corrupt blobs: each names its check and leaves *state untouched
+    auto refused = [&](std::vector<fmi2Byte> b, const char* check) {
+        fmi2FMUstate x = nullptr;
+        expect_error(api.DeSerializeFMUstate(d, b.data(), b.size(), &x), check, check);
+        CHECK(x == nullptr, "state allocated for a corrupt blob");
+    };
+    std::vector<fmi2Byte> b = blob;
+    b[b.size() - 20] ^= 0x5a;
+    refused(b, "checksum");
+    b = blob;
+    b[0] = 'X';
+    refused(b, "magic");
+    b = blob;
+    b[8] = 99;
+    refused(b, "version");
+    b = blob;
+    b.resize(b.size() - 7);
+    refused(b, "size");
+    b = blob;
+    b.resize(10);
+    refused(b, "size");
+    b = blob;
+    b[32 + 3] ^= 0x01;  // inside the GUID field (header: magic 8, version 4, size 4, payload 8, guid)
+    refused(b, "GUID");
+    CHECK(api.SetFMUstate(d, reinterpret_cast<fmi2FMUstate>(&b)) == fmi2Error, "foreign pointer accepted");
+
+    // a state taken in Instantiated restores Instantiated
+    fmi2Component e = make("e");
+    fmi2FMUstate es = nullptr;
+    api.GetFMUstate(e, &es);
+    api.EnterInitializationMode(e);
+    api.ExitInitializationMode(e);
+    CHECK(api.SetFMUstate(e, es) == fmi2OK, "set early state");
+    expect_error(api.DoStep(e, 0.0, 0.01, fmi2True), "state machine restored", "illegal call in state Instantiated");
+    api.FreeFMUstate(e, &es);
+    CHECK(es == nullptr, "free sets NULL");
+    api.FreeInstance(e);
+
+    // two instances are independent
+    fmi2Component a = ready(), a2 = ready();
+    double ta = 0, tb = 0;
+    run(a, ta, 100);
+    const std::vector<double> ya = outputs(a);
+    run(a2, tb, 50);
+    fmi2ValueReference vr = TAU;
+    double big = 5000;
+    api.SetReal(a2, &vr, 1, &big);
+    api.DoStep(a2, tb, 0.01, fmi2True);
+    CHECK(outputs(a) == ya, "instances interfere");
+    api.FreeInstance(a);
+    api.FreeInstance(a2);
+
+    api.FreeFMUstate(c, &s);
+    api.FreeFMUstate(d, &ds);
+    api.FreeInstance(c);
+    api.FreeInstance(d);
+}
+
+void test_reset_repeats() {
+    fmi2Component c = ready();
+    double t = 0.0;
+    run(c, t, 200);
+    const std::vector<double> y1 = outputs(c);
+    CHECK(api.Reset(c) == fmi2OK, "reset");
+    api.SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0);
+    api.EnterInitializationMode(c);
+    api.ExitInitializationMode(c);
+    t = 0.0;
+    run(c, t, 200);
+    CHECK(outputs(c) == y1, "run after reset differs");
+    api.FreeInstance(c);
+}
+
+void test_cycles() {
+    for (int k = 0; k < 1000; ++k) {
+        fmi2Component c = ready();
+        double t = 0.0;
+        run(c, t, 2);
+        fmi2FMUstate s = nullptr;
+        api.GetFMUstate(c, &s);  // left for FreeInstance to release
+        api.FreeInstance(c);
+    }
+    CHECK(true, "cycles");
+}
+
+std::string read_guid(const char* xml_path) {
+    std::ifstream f(xml_path);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const std::string x = ss.str();
+    const std::size_t p = x.find("guid=\"");
+    if (p == std::string::npos) return "";
+    const std::size_t e = x.find('"', p + 6);
+    return x.substr(p + 6, e - p - 6);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc != 3) {
+        std::fprintf(stderr, "usage: %s AUV6DOF.so modelDescription.xml\n", argv[0]);
+        return 2;
+    }
+    guid = read_guid(argv[2]);
+    api.lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!api.lib || guid.empty()) {
+        std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], dlerror(), argv[2]);
+        return 2;
+    }
+#define LOAD(n)                                                                        \
+    api.n = reinterpret_cast<fmi2##n##TYPE*>(dlsym(api.lib, "fmi2" #n));               \
+    if (!api.n) {                                                                      \
+        std::fprintf(stderr, "missing export fmi2" #n "\n");                           \
+        return 1;                                                                      \
+    }
+    FMI2_FUNCS(LOAD)
+#undef LOAD
+    const struct {
+        const char* name;
+        void (*fn)();
+    } tests[] = {{"normal_run", test_normal_run},       {"state_machine", test_state_machine},
+                 {"set_real_checks", test_set_real_checks}, {"do_step_checks", test_do_step_checks},
+                 {"divergence_rollback", test_divergence_rollback},
+                 {"parameter_validation", test_parameter_validation},
+                 {"instantiate_checks", test_instantiate_checks}, {"unsupported", test_unsupported},
+                 {"states", test_states},               {"reset_repeats", test_reset_repeats},
+                 {"instantiate_free_1000", test_cycles}};
+    for (const auto& t : tests) {
+        const int before = g_failures;
+        t.fn();
+        std::printf("%s %s\n", g_failures == before ? "ok  " : "FAIL", t.name);
+    }
+    std::printf("%d checks, %d failures\n", g_checks, g_failures);
+    dlclose(api.lib);
+    return g_failures == 0 ? 0 : 1;
+}
