@@ -380,6 +380,12 @@ def wrong_guid() -> dict[str, Any]:
     wrong = guid[:inner] + ("0" if guid[inner] != "0" else "1") + guid[inner + 1:]
     created = slave.instantiate(guid=wrong)
     out = {"created": created, "log": records(slave, 0), "wrong": wrong, "guid": guid}
+    # printf directives in a string the FMU echoes must come out literally ('%' doubled by the
+    # FMU before the importer's printf-style logger sees it; an undoubled "%s%n" would crash).
+    nasty = Slave(UNZIP_DIR, "nasty_guid")
+    out["nasty_guid"] = "{%s%n%s%d%%-0000}"
+    out["nasty_created"] = nasty.instantiate(guid=out["nasty_guid"])
+    out["nasty_log"] = records(nasty, 0)
     # The right GUID still works in the same process.
     good = Slave(UNZIP_DIR, "right_guid")
     out["right_created"] = good.instantiate()

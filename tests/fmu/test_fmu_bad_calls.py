@@ -171,6 +171,9 @@ def test_wrong_guid_is_refused_at_instantiate(fmu_dir):
     messages = [r["message"] for r in result["log"]]
     assert any("guid" in m.lower() for m in messages), messages
     assert result["right_created"] is True
+    assert result["nasty_created"] is False
+    nasty = [r["message"] for r in result["nasty_log"]]
+    assert any(result["nasty_guid"] in m for m in nasty), nasty
 
 
 @pytest.mark.parametrize("fn", UNSUPPORTED)

@@ -11,38 +11,15 @@ error line.
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-from fmi_harness import ETA0, INPUTS, NU0, OK, OUTPUTS, Slave
-from reference_model import VehicleParameters
+from fmi_harness import INPUTS, OK, OUTPUTS, Slave
+from fmu_scenarios import N_STEPS, STEP_NS, scenario
 
 PROBE = Path(__file__).with_name("libcosim_probe.py")
-STEP_NS = 50_000_000
-N_STEPS = 200
-
-
-def scenario():
-    params = VehicleParameters().with_(munk=True, W=53700.0, r_g=[0.03, -0.02, 0.061])
-    values = dict(params.fmi_values())
-    values.update(zip(ETA0, [5.0, -3.0, 4.0, 0.0, 0.05, 3.0], strict=True))
-    values.update(zip(NU0, [1.2, 0.0, 0.0, 0.0, 0.0, 0.05], strict=True))
-    rng = np.random.default_rng(21)
-    steps = []
-    tau = np.zeros(6)
-    for k in range(N_STEPS):
-        if k % 20 == 0:
-            tau = np.array([300, 0, 0, 0, 0, 1500.0]) + np.array(
-                [100, 200, 200, 80, 250, 400.0]) * rng.standard_normal(6)
-        t = k * STEP_NS / 1e9
-        steps.append([*tau, 0.26 + 0.05 * math.sin(0.05 * t),
-                      math.radians(50 + 10 * math.sin(0.05 * t))])
-    return values, steps
-
-
 def test_libcosim_agrees_with_fmpy(fmu_file, fmu_dir, tmp_path):
     values, steps = scenario()
     ref = Slave(fmu_dir, "libcosim_vr")
