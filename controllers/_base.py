@@ -13,11 +13,14 @@ from controllers.errors import MeasurementError
 from controllers.kinematics import THETA_LIMIT, J, J_dot, J_inv
 
 STEP_ARGS = ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
+_F8 = np.dtype(np.float64)
+_SHAPE6 = (6,)
+_STRIDE = (8,)
 
 
 def as_vec6(name: str, a: Any) -> NDArray[np.float64]:
     """Return ``a`` as a C-contiguous float64 (6,) array or raise MeasurementError naming it."""
-    if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (6,) and a.flags.c_contiguous:
+    if type(a) is np.ndarray and a.dtype is _F8 and a.shape == _SHAPE6 and a.strides == _STRIDE:
         return a
     try:
         arr = np.ascontiguousarray(a, dtype=np.float64)

@@ -12,6 +12,8 @@ Layout of the ``out`` buffer filled by :func:`adaptive_front` (all (6,) blocks):
     out[0:6] s, out[6:12] b, out[12:18] tau_PD, out[18:24] alpha, out[24:30] f_hat,
     out[30:36] tau, out[36:42] ||w_k||, out[42:48] nu_r, out[48:54] nu_r_dot
 
+The adaptive controller's buffer continues with x_bar at ``out[X_BAR:]``.
+
 Status codes returned by the kernels: 0 ok, 1 a rule should be added (nothing updated yet),
 2 a non-finite input, 3 |theta| beyond the kinematic limit.
 """
@@ -21,7 +23,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
+        """Stand-in without numba: the kernels run as plain (slow, identical) Python."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+else:
+    HAVE_NUMBA = True
 
 OUT_LEN = 54
 S, B, TAU_PD, ALPHA, F_HAT, TAU, W_NORMS, NU_R, NU_R_DOT = (0, 6, 12, 18, 24, 30, 36, 42, 48)
@@ -29,6 +43,11 @@ OK, GROW, NONFINITE, SINGULAR = 0, 1, 2, 3
 COS_THETA_MIN = 1e-6
 INPUT_BODY, INPUT_ETA = 0, 1
 ROBUST_BOUNDARY, ROBUST_TANH = 0, 1
+#: x_bar follows the fixed blocks of ``out`` in the adaptive controller's buffer.
+X_BAR = OUT_LEN
+#: Offsets in the packed parameter vector P of :func:`adaptive_step`.
+P_LAM, P_KD, P_MK, P_RHO, P_DELTA, P_KE, P_KMD2, P_SCALE = 0, 6, 42, 48, 49, 50, 51, 52
+FLAG_TANH, FLAG_ETA, FLAG_GROW = 1, 2, 4
 
 
 @njit(cache=True)
@@ -43,7 +62,8 @@ def _all_finite(a):
 def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     """Kinematics, s, eta_r_dot, nu_r, nu_r_dot, b and tau_PD (controller.md sections 1-2).
 
-    Writes out[S], out[B], out[TAU_PD], out[NU_R], out[NU_R_DOT]; returns a status code.
+    ``lam`` holds lambda (6,) and ``Kd`` the gain K_d flattened row-major (36,). Writes
+    out[S], out[B], out[TAU_PD], out[NU_R], out[NU_R_DOT]; returns a status code.
     """
     if not (
         _all_finite(eta)
@@ -161,7 +181,7 @@ def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     for i in range(6):
         a = 0.0
         for j in range(6):
-            a += Kd[i, j] * out[S + j]
+            a += Kd[6 * i + j] * out[S + j]
         ks[i] = a
     for i in range(3):
         a = 0.0
@@ -203,10 +223,11 @@ def scale_clip(xbar, scale):
 
 
 @njit(cache=True)
-def fnn_forward(xbar, C, inv_sig2, W, n, psi, f):
+def fnn_forward(xbar, C, inv_sig2, W, n, psi, f, isotropic):
     """Softmax-normalized firing psi (log-sum-exp) and f = W^T psi; returns min ||x_bar - c_j||^2.
 
-    O(n * n_inputs + n * n_outputs). With n = 0, f = 0 and the distance is +inf.
+    O(n * n_inputs + n * n_outputs). With n = 0, f = 0 and the distance is +inf. With
+    ``isotropic`` only inv_sig2[j, 0] is read (one width per rule).
     """
     n_in = xbar.shape[0]
     n_out = f.shape[0]
@@ -214,32 +235,55 @@ def fnn_forward(xbar, C, inv_sig2, W, n, psi, f):
     lmax = -np.inf
     for j in range(n):
         d2 = 0.0
-        z = 0.0
-        for i in range(n_in):
-            dx = xbar[i] - C[j, i]
-            dd = dx * dx
-            d2 += dd
-            z += dd * inv_sig2[j, i]
+        if isotropic:
+            # four partial sums break the add-latency chain (the order differs from numpy's
+            # pairwise sum only by roundoff)
+            a0 = a1 = a2 = a3 = 0.0
+            i = 0
+            while i + 4 <= n_in:
+                d0 = xbar[i] - C[j, i]
+                d1 = xbar[i + 1] - C[j, i + 1]
+                d2_ = xbar[i + 2] - C[j, i + 2]
+                d3 = xbar[i + 3] - C[j, i + 3]
+                a0 += d0 * d0
+                a1 += d1 * d1
+                a2 += d2_ * d2_
+                a3 += d3 * d3
+                i += 4
+            while i < n_in:
+                d0 = xbar[i] - C[j, i]
+                a0 += d0 * d0
+                i += 1
+            d2 = (a0 + a1) + (a2 + a3)
+            z = d2 * inv_sig2[j, 0]
+        else:
+            z = 0.0
+            for i in range(n_in):
+                dx = xbar[i] - C[j, i]
+                dd = dx * dx
+                d2 += dd
+                z += dd * inv_sig2[j, i]
         if d2 < dmin2:
             dmin2 = d2
         psi[j] = -z
         if -z > lmax:
             lmax = -z
+    for k in range(n_out):
+        f[k] = 0.0
+    if n == 0:
+        return dmin2
     tot = 0.0
     for j in range(n):
         e = math.exp(psi[j] - lmax)
         psi[j] = e
         tot += e
-    for k in range(n_out):
-        f[k] = 0.0
-    if n == 0:
-        return dmin2
+        for k in range(n_out):
+            f[k] += W[j, k] * e
     inv = 1.0 / tot
     for j in range(n):
-        pj = psi[j] * inv
-        psi[j] = pj
-        for k in range(n_out):
-            f[k] += W[j, k] * pj
+        psi[j] *= inv
+    for k in range(n_out):
+        f[k] *= inv
     return dmin2
 
 
@@ -250,15 +294,19 @@ def weight_update(W, n, psi, b, gain, Mk, wnorms):
     Returns the number of outputs projected. ``wnorms`` receives ||w_k|| after the step.
     """
     n_out = W.shape[1]
+    ss = np.zeros(n_out)
+    gb = np.empty(n_out)
+    for k in range(n_out):
+        gb[k] = gain * b[k]
+    for j in range(n):
+        pj = psi[j]
+        for k in range(n_out):
+            w = W[j, k] + gb[k] * pj
+            W[j, k] = w
+            ss[k] += w * w
     nproj = 0
     for k in range(n_out):
-        gk = gain * b[k]
-        ss = 0.0
-        for j in range(n):
-            w = W[j, k] + gk * psi[j]
-            W[j, k] = w
-            ss += w * w
-        nrm = math.sqrt(ss)
+        nrm = math.sqrt(ss[k])
         if nrm > Mk[k]:
             c = Mk[k] / nrm
             for j in range(n):
@@ -271,72 +319,54 @@ def weight_update(W, n, psi, b, gain, Mk, wnorms):
 
 @njit(cache=True)
 def adaptive_step(
-    eta,
-    nu,
-    eta_d,
-    eta_d_dot,
-    eta_d_ddot,
-    lam,
-    Kd,
-    rho,
-    delta,
-    robust_mode,
-    input_mode,
-    scale,
-    C,
-    inv_sig2,
-    W,
-    n,
-    Mk,
-    gain,
-    k_e,
-    k_md2,
-    can_grow,
-    out,
-    xbar,
-    psi,
+    eta, nu, eta_d, eta_d_dot, eta_d_ddot, P, C, inv_sig2, W, psi, out, n, flags, gain
 ):
     """One adaptive step (controller.md section 3). Returns (status, ||b||, n_projected).
 
-    Status GROW means the growth criteria hold: nothing of the FNN was changed, the caller adds
-    the rule and calls :func:`adaptive_finish`.
+    ``P`` packs the parameters (see the P_* offsets), ``flags`` the modes (FLAG_*), ``out``
+    ends with x_bar (from X_BAR). Status GROW means the growth criteria hold: nothing of the FNN
+    was changed; the caller adds the rule at x_bar and calls :func:`adaptive_finish`.
     """
-    status = tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)
+    status = tracking_front(
+        eta, nu, eta_d, eta_d_dot, eta_d_ddot, P[P_LAM : P_LAM + 6], P[P_KD : P_KD + 36], out
+    )
     if status != OK:
         return status, 0.0, 0
-    nb = robust_term(out, rho, delta, robust_mode)
+    nb = robust_term(out, P[P_RHO], P[P_DELTA], ROBUST_TANH if flags & FLAG_TANH else 0)
+    xbar = out[X_BAR:]
     for i in range(6):
         xbar[i] = out[NU_R_DOT + i]
         xbar[6 + i] = out[NU_R + i]
         xbar[12 + i] = nu[i]
-    if input_mode == INPUT_BODY:
-        xbar[18] = eta[3]
-        xbar[19] = eta[4]
-    else:
+    if flags & FLAG_ETA:
         for i in range(5):
             xbar[18 + i] = eta[i]
         xbar[23] = math.atan2(math.sin(eta[5]), math.cos(eta[5]))
-    scale_clip(xbar, scale)
-    f = out[F_HAT : F_HAT + 6]
-    dmin2 = fnn_forward(xbar, C, inv_sig2, W, n, psi, f)
-    if can_grow:
+    else:
+        xbar[18] = eta[3]
+        xbar[19] = eta[4]
+    scale_clip(xbar, P[P_SCALE:])
+    dmin2 = fnn_forward(xbar, C, inv_sig2, W, n, psi, out[F_HAT : F_HAT + 6], True)
+    if flags & FLAG_GROW:
         ee = 0.0
         for i in range(6):
             e = out[TAU_PD + i] + out[ALPHA + i]
             ee += e * e
-        if ee > k_e * k_e and dmin2 > k_md2:
+        if ee > P[P_KE] * P[P_KE] and dmin2 > P[P_KMD2]:
             return GROW, nb, 0
-    return OK, nb, adaptive_finish(C, inv_sig2, W, n, Mk, gain, out, xbar, psi, False)
+    return OK, nb, adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, False)
 
 
 @njit(cache=True)
-def adaptive_finish(C, inv_sig2, W, n, Mk, gain, out, xbar, psi, recompute):
+def adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, recompute):
     """Form tau = f_hat + tau_PD + alpha, then apply the weight law; return the projections."""
     if recompute:
-        fnn_forward(xbar, C, inv_sig2, W, n, psi, out[F_HAT : F_HAT + 6])
+        fnn_forward(out[X_BAR:], C, inv_sig2, W, n, psi, out[F_HAT : F_HAT + 6], True)
     for i in range(6):
         out[TAU + i] = out[F_HAT + i] + out[TAU_PD + i] + out[ALPHA + i]
-    return weight_update(W, n, psi, out[B : B + 6], gain, Mk, out[W_NORMS : W_NORMS + 6])
+    return weight_update(
+        W, n, psi, out[B : B + 6], gain, P[P_MK : P_MK + 6], out[W_NORMS : W_NORMS + 6]
+    )
 
 
 @njit(cache=True)

@@ -57,8 +57,7 @@ INPUT_SCALES: dict[str, tuple[float, ...]] = {
     + (3.0, 1.0, 1.0, 0.5, 0.5, 0.5) * 2
     + (1000.0, 1000.0, 100.0, 0.5, 0.5, math.pi),
 }
-_INPUT_MODE = {"body": K.INPUT_BODY, "eta": K.INPUT_ETA}
-_ROBUST_MODE = {"boundary": K.ROBUST_BOUNDARY, "tanh": K.ROBUST_TANH}
+_ROBUST_MODES = ("boundary", "tanh")
 
 
 @dataclass(frozen=True)
@@ -134,7 +133,7 @@ class AdaptiveConfig:
             s(self, "M", v.vector("M", self.M, 6, strict=True))
         s(self, "rho", v.real("rho", self.rho))
         s(self, "delta", v.real("delta", self.delta, strict=True))
-        s(self, "robust", v.choice("robust", self.robust, tuple(_ROBUST_MODE)))
+        s(self, "robust", v.choice("robust", self.robust, _ROBUST_MODES))
         s(self, "inputs", v.choice("inputs", self.inputs, tuple(INPUT_SCALES)))
         n_in = len(INPUT_SCALES[self.inputs])
         if self.input_scale is None:
@@ -185,10 +184,20 @@ class AdaptiveFNNController(TrackingController):
         self._K_d = np.array(cfg.K_d)
         self._Mk = np.array(cfg.projection_radius)
         self._scale = np.array(cfg.input_scale)
-        self._input_mode = _INPUT_MODE[cfg.inputs]
-        self._robust_mode = _ROBUST_MODE[cfg.robust]
-        self._k_md2 = cfg.k_md * cfg.k_md
         self._numba = cfg.backend == "numba"
+        # packed parameters and mode flags of the numba kernel (offsets K.P_*)
+        self._P = np.concatenate(
+            [
+                self._lam,
+                self._K_d.ravel(),
+                self._Mk,
+                [cfg.rho, cfg.delta, cfg.k_e, cfg.k_md * cfg.k_md],
+                self._scale,
+            ]
+        )
+        self._flags = (K.FLAG_TANH if cfg.robust == "tanh" else 0) | (
+            K.FLAG_ETA if cfg.inputs == "eta" else 0
+        )
         try:
             self.fnn = FNN(
                 cfg.n_inputs,
@@ -204,7 +213,8 @@ class AdaptiveFNNController(TrackingController):
             )
         except ConfigError as exc:  # pragma: no cover - every field is validated above
             raise ConfigError(f"FNN configuration: {exc}") from None
-        self._xbar = np.zeros(cfg.n_inputs)
+        self._out = np.zeros(K.OUT_LEN + cfg.n_inputs)
+        self._xbar = self._out[K.X_BAR :]  # a view: the kernel writes x_bar there
         self._rules_added = 0
         self._n_proj = 0
 
@@ -275,18 +285,17 @@ class AdaptiveFNNController(TrackingController):
         can_grow = cfg.gamma_w > 0.0 and fnn._n < cfg.max_rules
         out = self._out
         if self._numba:
+            n = fnn._n
+            flags = self._flags | (K.FLAG_GROW if can_grow else 0)
             status, nb, n_proj = K.adaptive_step(
-                *arrays, self._lam, self._K_d, cfg.rho, cfg.delta, self._robust_mode,
-                self._input_mode, self._scale, fnn._C, fnn._inv_sig2, fnn._W, fnn._n,
-                self._Mk, gain, cfg.k_e, self._k_md2, can_grow, out, self._xbar, fnn._psi,
-            )  # fmt: skip
+                *arrays, self._P, fnn._C, fnn._inv_sig2, fnn._W, fnn._psi, out, n, flags, gain
+            )
             added = 0
             if status == K.GROW:
                 fnn.add_rule(self._xbar, out[K.F_HAT : K.F_HAT + 6])
                 n_proj = K.adaptive_finish(
-                    fnn._C, fnn._inv_sig2, fnn._W, fnn._n, self._Mk, gain, out, self._xbar,
-                    fnn._psi, True,
-                )  # fmt: skip
+                    self._P, fnn._C, fnn._inv_sig2, fnn._W, fnn._psi, out, n + 1, gain, True
+                )
                 added = 1
             elif status != K.OK:
                 raise_bad_inputs(status, arrays)

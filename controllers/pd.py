@@ -70,6 +70,7 @@ class PDController(TrackingController):
         self.config: PDConfig = v.build(PDConfig, config, options)
         self._lam = np.array(self.config.lam)
         self._K_d = np.array(self.config.K_d)
+        self._K_d_flat = self._K_d.ravel().copy()
         self._numba = self.config.backend == "numba"
 
     def _stiffness(self) -> NDArray[np.float64]:
@@ -117,7 +118,7 @@ class PDController(TrackingController):
         )
         out = self._out
         if self._numba:
-            status, nb = K.pd_step(*arrays, self._lam, self._K_d, out)
+            status, nb = K.pd_step(*arrays, self._lam, self._K_d_flat, out)
         else:
             status = tracking_front_numpy(*arrays, self._lam, self._K_d, out)
             out[K.TAU : K.TAU + 6] = out[K.TAU_PD : K.TAU_PD + 6]
