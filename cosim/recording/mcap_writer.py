@@ -14,12 +14,14 @@ time, so a writer killed with SIGKILL leaves a file whose complete chunks
 
 Speed: each sample writes one message per signal channel and the ned -> auv
 transform. Their wire layout is fixed (see :class:`~cosim.recording.schemas.FixedLayout`),
-so all of them live in one preallocated frame buffer per timestamp length: a sample
-writes the doubles in place through strided numpy views, stamps the header bytes
-(sequence, log time, publish time, timestamp) with one indexed assignment, and
-appends the frame to the open chunk. Message indexes are derived when a chunk is
-closed. This is several times faster than ``mcap.writer.Writer.add_message`` per
-message (see ``benchmarks/bench_recording.py``).
+so each message body lives in a preallocated buffer whose doubles are overwritten
+in place through strided numpy views (the transform by one ``struct.pack_into``),
+and the whole frame of a sample is ``var.join(items)``, ``var`` being the bytes that
+change per sample (sequence, log time, publish time, encoded timestamp) and
+``items`` the constant record heads and the bodies. Message indexes are derived
+from the frame offsets when a chunk is closed. This is about 5x faster than
+protobuf objects written with ``mcap.writer.Writer.add_message`` (see
+``benchmarks/bench_recording.py``).
 """
 
 from __future__ import annotations

@@ -81,13 +81,16 @@ class _Walker:
         self.messages: dict[int, list[tuple[int, bytes]]] = {}
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: list[str] = []
+        #: channels whose messages are kept (signals and the log)
+        self.wanted: set[int] = set()
         self._dctx = zstandard.ZstdDecompressor()
 
     def record(self, op: int, body: memoryview) -> None:
         try:
             if op == OP_MESSAGE:
                 cid, _seq, log_time, _pub = _MSG.unpack_from(body, 0)
-                self.messages.setdefault(cid, []).append((log_time, bytes(body[22:])))
+                if cid in self.wanted:
+                    self.messages[cid].append((log_time, bytes(body[22:])))
             elif op == OP_CHUNK:
                 self.chunk(body)
             elif op == OP_SCHEMA:
@@ -102,6 +105,9 @@ class _Walker:
                 _enc, pos = _str(body, pos)
                 meta, pos = _strmap(body, pos)
                 self.channels[cid] = (topic, sid, meta)
+                if FIELDS_KEY in meta or topic == LOG_TOPIC:
+                    self.wanted.add(cid)
+                    self.messages.setdefault(cid, [])
             elif op == OP_METADATA:
                 name, pos = _str(body, 0)
                 meta, _ = _strmap(body, pos)
@@ -133,18 +139,132 @@ class _Walker:
             raise _Corrupt("chunk CRC or size mismatch")
         # parse everything first so that a damaged chunk contributes nothing
         inner: list[tuple[int, memoryview]] = []
+        found: list[tuple[int, int, bytes]] = []
         view = memoryview(raw)
-        pos = 0
-        while pos < len(raw):
-            if pos + 9 > len(raw):
+        wanted = self.wanted
+        unpack_head, unpack_msg = _HEAD.unpack_from, _MSG.unpack_from
+        pos, end = 0, len(raw)
+        while pos < end:
+            if pos + 9 > end:
                 raise _Corrupt("record header runs past the chunk")
-            op, length = _HEAD.unpack_from(raw, pos)
-            if pos + 9 + length > len(raw):
+            op, length = unpack_head(raw, pos)
+            stop = pos + 9 + length
+            if stop > end:
                 raise _Corrupt("record runs past the chunk")
-            inner.append((op, view[pos + 9 : pos + 9 + length]))
-            pos += 9 + length
+            if op == OP_MESSAGE:
+                if length < 22:
+                    raise _Corrupt("message record too short")
+                cid, _seq, log_time, _pub = unpack_msg(raw, pos + 9)
+                if cid in wanted:
+                    found.append((cid, log_time, raw[pos + 31 : stop]))
+            else:
+                inner.append((op, view[pos + 9 : stop]))
+                if op == OP_CHANNEL:  # a channel inside the chunk, before its messages
+                    self.record(op, inner.pop()[1])
+                    wanted = self.wanted
+            pos = stop
         for op, rec in inner:
             self.record(op, rec)
+        messages = self.messages
+        for cid, log_time, data in found:
+            messages[cid].append((log_time, data))
+
+
+def _wire_layout(
+    msg: bytes, columns: dict[int, int]
+) -> tuple[list[tuple[int, int]], list[int]] | None:
+    """Parse one message's wire structure (fixed64 and length-delimited fields only).
+
+    Returns
+    -------
+    doubles : list of (payload offset, column)
+        Where each double field of ``columns`` (field number -> column) sits.
+    structural : list of int
+        Offsets of every tag and length byte: two messages of the same length whose
+        structural bytes agree parse identically.
+    None
+        If the message has another wire type or is malformed.
+    """
+    doubles: list[tuple[int, int]] = []
+    structural: list[int] = []
+    pos, n = 0, len(msg)
+    while pos < n:
+        start, tag, shift = pos, 0, 0
+        while True:
+            if pos >= n or shift > 63:
+                return None
+            b = msg[pos]
+            pos += 1
+            tag |= (b & 0x7F) << shift
+            shift += 7
+            if not b & 0x80:
+                break
+        structural.extend(range(start, pos))
+        field, wire = tag >> 3, tag & 7
+        if wire == 1:
+            if pos + 8 > n:
+                return None
+            if field in columns:
+                doubles.append((pos, columns[field]))
+            else:
+                structural.extend(range(pos, pos + 8))
+            pos += 8
+        elif wire == 2:
+            start, length, shift = pos, 0, 0
+            while True:
+                if pos >= n or shift > 63:
+                    return None
+                b = msg[pos]
+                pos += 1
+                length |= (b & 0x7F) << shift
+                shift += 7
+                if not b & 0x80:
+                    break
+            structural.extend(range(start, pos))
+            if pos + length > n:
+                return None
+            if field != 1:  # only the timestamp's payload may vary
+                structural.extend(range(pos, pos + length))
+            pos += length
+        else:
+            return None
+    return doubles, structural
+
+
+def _decode_doubles(msgs: list[bytes], cls, pb_names: list[str]) -> np.ndarray:  # noqa: ANN001
+    """Decode messages of ``timestamp`` + double fields into an (n, n_fields) array.
+
+    Messages with the same length and the same structural bytes (see
+    :func:`_wire_layout`) are decoded together with numpy; any other message is
+    decoded by the protobuf library (the reference for what the bytes mean).
+    """
+    columns = {f.number: pb_names.index(f.name) for f in cls.DESCRIPTOR.fields if f.number != 1}
+    out = np.zeros((len(msgs), len(pb_names)), dtype=np.float64)
+    by_len: dict[int, list[int]] = {}
+    for i, m in enumerate(msgs):
+        by_len.setdefault(len(m), []).append(i)
+    slow: list[int] = []
+    for length, idx in by_len.items():
+        first = msgs[idx[0]]
+        layout = _wire_layout(first, columns) if length else None
+        if layout is None:
+            slow.extend(idx)
+            continue
+        doubles, structural = layout
+        block = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, length)
+        rows = np.asarray(idx)
+        if structural:
+            same = (block[:, structural] == block[0, structural]).all(axis=1)
+            slow.extend(rows[~same].tolist())
+            block, rows = block[same], rows[same]
+        for off, col in doubles:  # a repeated field: the last occurrence wins
+            out[rows, col] = block[:, off : off + 8].copy().view("<f8").ravel()
+    if slow:
+        get = operator.attrgetter(*pb_names)
+        for i in slow:
+            row = get(cls.FromString(msgs[i]))
+            out[i] = row if len(pb_names) != 1 else (row,)
+    return out
 
 
 def _message_class(name: str, data: bytes):  # noqa: ANN202
@@ -244,15 +364,8 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
                         f"{path}: topic {topic}: schema has {len(pb_names)} fields, "
                         f"channel declares {len(names)}"
                     )
-                get = operator.attrgetter(*pb_names) if pb_names else (lambda m: ())
-                parse = cls.FromString
-                arr = np.empty((len(msgs), len(names)), dtype=np.float64)
-                log = np.empty(len(msgs), dtype=np.int64)
-                for i, (lt, raw) in enumerate(msgs):
-                    m = parse(raw)
-                    row = get(m)
-                    arr[i] = row if len(names) != 1 else (row,)
-                    log[i] = lt
+                arr = _decode_doubles([raw for _, raw in msgs], cls, pb_names)
+                log = np.fromiter((lt for lt, _ in msgs), dtype=np.int64, count=len(msgs))
                 if times is None:
                     times = log
                 elif not np.array_equal(times, log):

@@ -186,3 +186,32 @@ def test_bad_files_raise_naming_the_file(tmp_path: Path, content: bytes, match: 
         read_run(bad)
     with pytest.raises(RecordingError, match="missing.mcap"):
         read_run(tmp_path / "missing.mcap")
+
+
+def test_bulk_decoder_agrees_with_protobuf_on_canonical_encodings() -> None:
+    # messages as the protobuf library writes them: zero fields omitted, so lengths
+    # and layouts vary; the reader must decode each like protobuf does
+    from cosim.recording.reader import _decode_doubles
+    from cosim.recording.schemas import signal_message_classes
+
+    fields = ("x", "y dot", "timestamp", "psi")
+    (cls,), _, (names,) = signal_message_classes(["/auv/state"], [fields])
+    rng = np.random.default_rng(7)
+    values = rng.normal(size=(300, len(fields)))
+    values[rng.random(values.shape) < 0.3] = 0.0
+    values[5, 1], values[6, 2], values[7, 3] = np.nan, np.inf, -0.0
+    msgs = []
+    for i, row in enumerate(values):
+        m = cls()
+        m.timestamp.seconds, m.timestamp.nanos = divmod(
+            1_700_000_000_000_000_000 + i * 10**7 * 37, 10**9
+        )
+        for n, v in zip(names, row.tolist(), strict=True):
+            setattr(m, n, v)
+        msgs.append(m.SerializeToString())
+    msgs.append(
+        b"\x11" + np.float64(3.5).tobytes() + b"\x11" + np.float64(4.5).tobytes()
+    )  # repeated field
+    out = _decode_doubles(msgs, cls, list(names))
+    assert out[:300].tobytes() == values.tobytes()
+    assert out[300].tolist() == [4.5, 0.0, 0.0, 0.0]
