@@ -221,6 +221,7 @@ class McapRecorder:
         self._zstd = zstandard.ZstdCompressor(level=compression_level)
         self._file: IO[bytes] | None = None
         self._info: RunInfo | None = None
+        self._last_k: float = math.inf  # sample() refuses every k until start()
 
     # ------------------------------------------------------------------ file output
     def _write(self, data: bytes | bytearray) -> int:
@@ -506,6 +507,8 @@ class McapRecorder:
             One row per channel, in the order of ``info.channels``.
         """
         if k <= self._last_k:
+            if self._file is None:
+                raise RecordingError(f"{self.path}: sample() called outside start() ... finish()")
             raise RecordingError(f"{self.path}: sample k={k} after k={self._last_k}")
         t_ns = self._base_ns + k * self._dt_ns
         if k >= self._next_republish:
@@ -607,6 +610,7 @@ class McapRecorder:
         finally:
             self._file.close()
             self._file = None
+            self._last_k = math.inf
 
     def _write_summary(self) -> None:
         summary_start = self._pos

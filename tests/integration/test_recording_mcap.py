@@ -215,3 +215,34 @@ def test_bulk_decoder_agrees_with_protobuf_on_canonical_encodings() -> None:
     out = _decode_doubles(msgs, cls, list(names))
     assert out[:300].tobytes() == values.tobytes()
     assert out[300].tolist() == [4.5, 0.0, 0.0, 0.0]
+
+
+def test_recorder_refuses_misuse_with_clear_errors(tmp_path: Path) -> None:
+    from cosim.observer import Event
+
+    info = synthetic_run_info(10)
+    rows = [np.zeros(len(ch.fields)) for ch in info.channels]
+    rec = McapRecorder(tmp_path / "x.mcap")
+    with pytest.raises(RecordingError, match="outside start"):
+        rec.sample(0, rows)
+    with pytest.raises(RecordingError, match="chunk_size"):
+        McapRecorder(tmp_path / "y.mcap", chunk_size=0)
+    with pytest.raises(RecordingError, match="flush_interval_s"):
+        McapRecorder(tmp_path / "y.mcap", flush_interval_s=float("nan"))
+    with pytest.raises(RecordingError, match="cannot open recording"):
+        McapRecorder(tmp_path).start(info)  # a directory
+    bad_meta = synthetic_run_info(10)
+    object.__setattr__(bad_meta, "metadata", {"auv_cosim.summary": {"a": "b"}})
+    with pytest.raises(RecordingError, match="reserved"):
+        McapRecorder(tmp_path / "z.mcap").start(bad_meta)
+    rec.start(info)
+    rec.sample(0, rows)
+    with pytest.raises(RecordingError, match="k=0 after k=0"):
+        rec.sample(0, rows)
+    with pytest.raises(RecordingError, match="event level"):
+        rec.event(Event(0, 0.0, "loud", "?"))
+    rec.finish("completed")
+    rec.finish("completed")  # idempotent
+    with pytest.raises(RecordingError, match="outside start"):
+        rec.sample(1, rows)
+    assert read_run(tmp_path / "x.mcap", recover=False).t.shape == (1,)
