@@ -246,3 +246,29 @@ def test_recorder_refuses_misuse_with_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match="outside start"):
         rec.sample(1, rows)
     assert read_run(tmp_path / "x.mcap", recover=False).t.shape == (1,)
+
+
+def test_hull_path_and_log_messages(recording: tuple[Path, RunData]) -> None:
+    path, live = recording
+    info = synthetic_run_info(N_STEPS)
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        hull = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/auv/hull"])]
+        paths = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/auv/planned_path"])]
+        logs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/log"])]
+    ent = hull[0].entities[0]
+    assert (ent.frame_id, ent.id, ent.frame_locked) == ("auv", "hull", True)
+    assert ent.spheres[0].size.x == pytest.approx(5.3) and ent.spheres[0].size.y == pytest.approx(
+        0.42
+    )
+    assert len(ent.cylinders) == 1 and len(ent.cubes) == 5  # 4 fins and a sail
+    (planned,) = paths
+    assert planned.frame_id == "ned"
+    assert 2 <= len(planned.poses) <= 1000 < len(info.path_ned)
+    first, last = planned.poses[0].position, planned.poses[-1].position
+    assert (first.x, first.y, first.z) == tuple(info.path_ned[0])
+    assert (last.x, last.y, last.z) == tuple(info.path_ned[-1])
+    levels = {"debug": 1, "info": 2, "warning": 3, "error": 4}
+    assert [(m.level, m.message) for m in logs] == [
+        (levels[e.level], e.message) for e in live.events
+    ]
