@@ -34,8 +34,8 @@ def make_slave(fmu_dir: Path) -> Iterator[Callable[..., Slave]]:
     """Factory of :class:`fmi_harness.Slave` instances, all freed at teardown."""
     made: list[Slave] = []
 
-    def factory(name: str = "auv") -> Slave:
-        slave = Slave(fmu_dir, instance_name=name)
+    def factory(name: str = "auv", memory_callbacks: bool = True) -> Slave:
+        slave = Slave(fmu_dir, instance_name=name, memory_callbacks=memory_callbacks)
         made.append(slave)
         return slave
 

@@ -102,9 +102,12 @@ class Slave:
         Folder of the extracted FMU.
     instance_name : str
         Name passed to fmi2Instantiate (also tags the log records).
+    memory_callbacks : bool
+        Pass calloc/free as allocateMemory/freeMemory (False: NULL pointers).
     """
 
-    def __init__(self, unzip_dir: Path | str, instance_name: str = "auv"):
+    def __init__(self, unzip_dir: Path | str, instance_name: str = "auv",
+                 memory_callbacks: bool = True):
         self.unzip_dir = str(unzip_dir)
         self.md = read_model_description(self.unzip_dir)
         self.name = instance_name
@@ -119,8 +122,9 @@ class Slave:
         _LOGS[self._env_id] = self.log
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = _LOGGER
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        if memory_callbacks:  # else NULL: canNotUseMemoryManagementFunctions must allow it
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks.componentEnvironment = self._env_id
         # fmpy's native proxy formats the message (printf semantics) and then calls _on_log;
         # it keeps one Python logger per process, hence one logger that dispatches on the

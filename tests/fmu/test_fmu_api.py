@@ -27,6 +27,7 @@ from reference_model import (
     Plant,
     R_from_euler,
     VehicleParameters,
+    n_substeps,
     simulate_rk4,
 )
 
@@ -326,3 +327,58 @@ def test_reset_gives_a_fresh_instance(make_slave):
     again = run_open_loop(slave, steps)
     for key in ("eta", "nu", "nu_dot"):
         assert np.array_equal(first[key], again[key])
+
+
+def test_steps_that_are_no_multiple_of_h_max_follow_the_substep_rule(make_slave):
+    # h / h_max = 2.5, 1.3, 3.33, 0.5, 7.000000000000001 -> n = 3, 2, 4, 1, 7; and with
+    # h_max = 0.02: 0.07 / 0.02 = 3.5 -> 4. The FMU must be the RK4 solution with these n
+    # (to rounding), visibly different from n + 1.
+    rng = np.random.default_rng(12)
+    sizes = [0.025, 0.013, 0.0333, 0.005, 0.07]
+    for h_max in (0.01, 0.02):
+        p = CHANGED.with_(h_max=h_max)
+        steps = [(h, np.array([400, 300, 300, 100, 400, 2000]) * rng.standard_normal(6), 0.4, 1.0)
+                 for h in sizes]
+        slave = make_slave(f"nonmultiple_{h_max}")
+        slave.initialize(init_values(params=p, nu0=[2.0, 0.8, -0.5, 0.6, -0.4, 0.7]))
+        fmu = run_open_loop(slave, steps)
+        ref_steps = [(h, Inputs(tau, s, d)) for h, tau, s, d in steps]
+        nu0 = [2.0, 0.8, -0.5, 0.6, -0.4, 0.7]
+        ref = simulate_rk4(p, ETA_START, nu0, ref_steps)
+        np.testing.assert_allclose(fmu["nu"], ref.nu, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(fmu["eta"], ref.eta, rtol=0, atol=1e-13)
+        for k, (h, u) in enumerate(ref_steps):
+            n = n_substeps(h, h_max)
+            other = simulate_rk4(p, ref.eta[k], ref.nu[k], [(h, u)], n_override=n + 1)
+            assert np.abs(other.nu[-1] - fmu["nu"][k + 1]).max() > 1e2 * np.abs(
+                ref.nu[k + 1] - fmu["nu"][k + 1]).max()
+
+
+def test_psi_is_unwrapped_after_every_substep(make_slave):
+    # Spinning at ~1 rad/s with one 5 s communication step: psi moves by more than pi within
+    # the step, so only an unwrap after every sub-step gives the accumulated angle.
+    p = VehicleParameters()
+    eta0, nu0 = [0.0, 0.0, 3.0, 0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    tau = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 12000.0])
+    slave = make_slave("spin")
+    slave.initialize(init_values(params=p, eta0=eta0, nu0=nu0))
+    fmu = run_open_loop(slave, [(5.0, tau, 0.0, 0.0)])
+    # Reference: the same 500 RK4 sub-steps, sampled (and unwrapped) every 0.01 s.
+    ref = simulate_rk4(p, eta0, nu0, [(0.01, Inputs(tau))] * 500)
+    assert ref.eta[-1, 5] - eta0[5] > 1.5 * math.pi
+    assert abs(fmu["eta"][-1, 5] - ref.eta[-1, 5]) < 1e-9
+    np.testing.assert_allclose(fmu["nu"][-1], ref.nu[-1], rtol=0, atol=1e-9)
+
+
+def test_works_without_memory_callbacks(make_slave):
+    # canNotUseMemoryManagementFunctions="true": NULL allocateMemory/freeMemory must be fine,
+    # including FMU states and their serialization.
+    slave = make_slave("no_memory_callbacks", memory_callbacks=False)
+    slave.initialize(init_values())
+    steps = schedule(13, 10)
+    run_open_loop(slave, steps[:5])
+    blob = slave.snapshot()
+    tail = run_open_loop(slave, steps[5:], t0=0.25)
+    assert slave.restore(blob) == OK
+    again = run_open_loop(slave, steps[5:], t0=0.25)
+    assert np.array_equal(tail["eta"], again["eta"])
