@@ -12,16 +12,22 @@ import numpy as np
 from controllers.errors import ConfigError
 
 
-def real(name: str, value: Any, *, low: float | None = 0.0, strict: bool = False) -> float:
-    """Return ``value`` as a finite float >= low (> low if strict); else raise ConfigError."""
+def real(
+    name: str, value: Any, *, low: float | None = 0.0, strict: bool = False, where: str = ""
+) -> float:
+    """Return ``value`` as a finite float >= low (> low if strict); else raise ConfigError.
+
+    ``where`` (e.g. " entry 3") is appended to the option name in messages.
+    """
+    what = f"option '{name}'{where}"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"option '{name}' must be a real number, got {value!r}")
+        raise ConfigError(f"{what} must be a real number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
-        raise ConfigError(f"option '{name}' must be finite, got {v}")
+        raise ConfigError(f"{what} must be finite, got {v}")
     if low is not None and (v < low or (strict and v == low)):
         rel = ">" if strict else ">="
-        raise ConfigError(f"option '{name}' must be {rel} {low:g}, got {v:g}")
+        raise ConfigError(f"{what} must be {rel} {low:g}, got {v:g}")
     return v
 
 
@@ -54,7 +60,9 @@ def vector(
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
         raise ConfigError(f"option '{name}' must have shape ({n},), got {arr.shape}")
-    return tuple(real(f"{name}[{i}]", float(v), low=low, strict=strict) for i, v in enumerate(arr))
+    return tuple(
+        real(name, float(v), low=low, strict=strict, where=f" entry {i}") for i, v in enumerate(arr)
+    )
 
 
 def gain_matrix(name: str, value: Any) -> tuple[tuple[float, ...], ...]:

@@ -82,3 +82,11 @@ def test_rule_count_and_weights_stay_bounded(runs):
         assert 1 <= last["n_rules"] < 100
         assert np.all(np.isfinite(last["w_norms"]))
     assert runs["off"]["diags"][-1]["n_rules"] == 0
+
+
+@pytest.mark.parametrize("name", ["paper", "fast"])
+def test_growth_stops_on_a_revisited_region(runs, name):
+    """On the east leg the inputs stay in a covered region: no rule is added after settling."""
+    diags = runs[name]["diags"]
+    n_at = {round(d["t"]): d["n_rules"] for d in diags}
+    assert n_at[250] == n_at[399]
