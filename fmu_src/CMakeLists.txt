@@ -79,7 +79,7 @@ add_library(auv_options INTERFACE)
 target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>)
 if(AUV_SANITIZE)
   target_compile_options(auv_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
-                                               -fno-omit-frame-pointer -g)
+                                               -fno-omit-frame-pointer -g1 -O1)
   target_link_options(auv_options INTERFACE -fsanitize=address,undefined)
 endif()
 
