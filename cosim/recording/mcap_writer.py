@@ -113,37 +113,42 @@ class _Template:
     """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
 
     A frame is ``var.join(items)``: ``var`` holds what changes with every message of a
-    sample (sequence, log time, publish time, the encoded timestamp), ``items`` are
-    the constant record heads and the message bodies, whose doubles are written in
-    place through strided float64 views.
+    sample (sequence, log time, publish time, the encoded timestamp); ``items`` are
+    slices of one buffer holding the constant record heads and the message bodies.
+    The doubles of all signal channels are written into that buffer with one indexed
+    assignment through a float64 view of stride 1 byte (their byte offsets are
+    arbitrary, hence the unusual stride); the transform with one ``pack_into``.
     """
 
     def __init__(self, layouts: list[FixedLayout], channel_ids: list[int], ts_len: int) -> None:
-        heads, bodies = [], []
-        rel, pos = [], 0
+        parts: list[bytes] = []
+        rel, body_at, cuts = [], [], [0]
+        pos_frame = pos_buf = 0
         for layout, cid in zip(layouts, channel_ids, strict=True):
             data_len = ts_len + len(layout.body)
-            heads.append(struct.pack("<BQH", OP_MESSAGE, 22 + data_len, cid))
-            bodies.append(layout.body)
-            rel.append(pos)
-            pos += 31 + data_len
-        self.size = pos
+            head = struct.pack("<BQH", OP_MESSAGE, 22 + data_len, cid)
+            rel.append(pos_frame)
+            pos_frame += 31 + data_len
+            parts += [head, layout.body]
+            pos_buf += len(head)
+            cuts.append(pos_buf)  # var goes here, between the head and the body
+            body_at.append(pos_buf)
+            pos_buf += len(layout.body)
+        cuts.append(pos_buf)
+        self.size = pos_frame
         #: offset of each message record within the frame
         self.rel = np.asarray(rel, dtype=np.int64)
-        # items[0] = head 0; items[j + 1] = body j + head j+1 (a bytearray with views)
-        self.items: list[bytes | bytearray] = [heads[0]]
-        self.views: list[tuple[int, slice | None, np.ndarray]] = []
-        n_msg = len(layouts)
-        for j, layout in enumerate(layouts):
-            item = bytearray(layout.body + (heads[j + 1] if j + 1 < n_msg else b""))
-            self.items.append(item)
-            if j + 1 < n_msg:  # signal channel
-                for a, b, off, stride in layout.runs(0):
-                    view = np.ndarray(
-                        (b - a,), dtype="<f8", buffer=item, offset=off, strides=(stride,)
-                    )
-                    whole = (a, b) == (0, layout.n_values)
-                    self.views.append((j, None if whole else slice(a, b), view))
+        self.buf = bytearray(b"".join(parts))
+        mv = memoryview(self.buf)
+        self.items = [mv[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+        #: float64 view with a stride of one byte: element i is the double at byte i
+        self.bytewise = np.ndarray(
+            (len(self.buf) - 7,), dtype="<f8", buffer=self.buf, offset=0, strides=(1,)
+        )
+        #: byte offsets of the signal channels' doubles, channels in order
+        self.positions = np.concatenate(
+            [at + lay.offsets for at, lay in zip(body_at[:-1], layouts[:-1], strict=True)]
+        ).astype(np.intp)
         # the ned -> auv transform (last message): one struct.pack_into of its 7
         # doubles with the constant bytes between them passed back unchanged
         tf_layout = layouts[-1]
@@ -154,8 +159,7 @@ class _Template:
             fmt += f"{len(gap)}sd"
             self.tf_consts.append(gap)
         self.tf_struct = struct.Struct(fmt)
-        self.tf_buf = self.items[-1]
-        self.tf_offset = offs[0]
+        self.tf_offset = body_at[-1] + offs[0]
 
 
 class McapRecorder:
@@ -387,6 +391,7 @@ class McapRecorder:
         self._frame_cids = frame_cids
         self._templates: dict[int, _Template] = {}
         self._n_channels = len(info.channels)
+        self._cat = np.empty(sum(len(ch.fields) for ch in info.channels), dtype=np.float64)
         self._path_msg = scene.planned_path(info.path_ned, self.max_path_poses)
         self._republish_every = max(1, round(self.republish_period_s / info.dt))
         self._path_every = max(1, round(self.path_period_s / info.dt))
@@ -524,15 +529,14 @@ class McapRecorder:
             cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
             c = tpl.tf_consts
             tpl.tf_struct.pack_into(
-                tpl.tf_buf, tpl.tf_offset,
+                tpl.buf, tpl.tf_offset,
                 x, c[0], y, c[1], z, c[2],
                 sr * cp * cy - cr * sp * sy, c[3],
                 cr * sp * cy + sr * cp * sy, c[4],
                 cr * cp * sy - sr * sp * cy, c[5],
                 cr * cp * cy + sr * sp * sy,
             )  # fmt: skip
-            for j, sl, view in tpl.views:
-                view[...] = values[j] if sl is None else values[j][sl]
+            tpl.bytewise[tpl.positions] = np.concatenate(values, out=self._cat)
         except (ValueError, IndexError, TypeError) as exc:
             self._check_values(values)
             raise RecordingError(f"{self.path}: bad sample k={k}: {exc}") from exc

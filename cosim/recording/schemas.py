@@ -192,23 +192,23 @@ class TimestampEncoder:
     """
 
     def __init__(self) -> None:
-        self._sec: dict[int, bytes] = {}
+        self._s = -1
+        self._heads: tuple[bytes, ...] = ()
         self._nsec: dict[int, bytes] = {}
 
     def __call__(self, t_ns: int) -> bytes:
         """Return the bytes of ``timestamp = t_ns`` (t_ns >= 0 [ns])."""
         s, ns = divmod(t_ns, 1_000_000_000)
-        a = self._sec.get(s)
-        if a is None:
-            if len(self._sec) > 64:
-                self._sec.clear()
-            a = self._sec[s] = b"\x08" + _varint(s)
+        if s != self._s:  # field tag, length and seconds for each nanos length 2..6
+            sec = b"\x08" + _varint(s)
+            self._heads = tuple(b"\x0a" + bytes((len(sec) + n,)) + sec for n in range(7))
+            self._s = s
         b = self._nsec.get(ns)
         if b is None:
             if len(self._nsec) > 100_000:
                 self._nsec.clear()
             b = self._nsec[ns] = b"\x10" + _varint(ns)
-        return b"\x0a" + bytes((len(a) + len(b),)) + a + b
+        return self._heads[len(b)] + b
 
 
 class FixedLayout:

@@ -272,3 +272,16 @@ def test_hull_path_and_log_messages(recording: tuple[Path, RunData]) -> None:
     assert [(m.level, m.message) for m in logs] == [
         (levels[e.level], e.message) for e in live.events
     ]
+
+
+def test_timestamp_encoder_matches_protobuf() -> None:
+    from cosim.recording.schemas import TimestampEncoder, signal_message_classes
+
+    (cls,), _, _ = signal_message_classes(["/a"], [("x",)])
+    enc = TimestampEncoder()
+    rng = np.random.default_rng(3)
+    times = [0, 1, 127, 128, 16383, 16384, 10**9 - 1, 10**9, 1_700_000_000_123_456_789]
+    times += rng.integers(0, 2**62, 2000).tolist()
+    for t in times:
+        m = cls.FromString(enc(int(t)))
+        assert m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos == t
