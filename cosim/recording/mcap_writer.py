@@ -14,14 +14,14 @@ time, so a writer killed with SIGKILL leaves a file whose complete chunks
 
 Speed: each sample writes one message per signal channel and the ned -> auv
 transform. Their wire layout is fixed (see :class:`~cosim.recording.schemas.FixedLayout`),
-so each message body lives in a preallocated buffer whose doubles are overwritten
-in place through strided numpy views (the transform by one ``struct.pack_into``),
-and the whole frame of a sample is ``var.join(items)``, ``var`` being the bytes that
-change per sample (sequence, log time, publish time, encoded timestamp) and
-``items`` the constant record heads and the bodies. Message indexes are derived
-from the frame offsets when a chunk is closed. This is about 5x faster than
-protobuf objects written with ``mcap.writer.Writer.add_message`` (see
-``benchmarks/bench_recording.py``).
+so the message bodies live in one preallocated buffer per timestamp length: a sample
+writes all its doubles in place with one indexed numpy assignment (the transform
+with one ``struct.pack_into``), and the frame of the sample is ``var.join(items)``,
+``var`` being the bytes that change per message (sequence, log time, publish time,
+encoded timestamp) and ``items`` the constant record heads and the bodies. Message
+indexes are derived from the frame offsets when a chunk is closed. This is about
+6x faster than protobuf objects written with ``mcap.writer.Writer.add_message``
+(see ``benchmarks/bench_recording.py``).
 """
 
 from __future__ import annotations

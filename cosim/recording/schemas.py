@@ -252,30 +252,3 @@ class FixedLayout:
         self.offsets = np.asarray(offsets, dtype=np.int64)
         self.message_class = message_class
         self.n_values = n_values
-
-    def runs(self, base: int) -> list[tuple[int, int, int, int]]:
-        """Split the double slots into runs of constant stride.
-
-        Parameters
-        ----------
-        base : int
-            Offset of ``body`` within the buffer the views will be made on.
-
-        Returns
-        -------
-        list of (start, stop, offset, stride)
-            Values ``[start:stop]`` go to ``offset + i·stride`` (bytes) in the buffer.
-        """
-        out: list[tuple[int, int, int, int]] = []
-        off = self.offsets
-        i, n = 0, len(off)
-        while i < n:
-            j = i + 1
-            stride = int(off[j] - off[i]) if j < n else 8
-            while j < n and off[j] - off[j - 1] == stride:
-                j += 1
-            if j - i == 1:
-                stride = 8
-            out.append((i, j, base + int(off[i]), stride))
-            i = j
-        return out
