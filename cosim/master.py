@@ -195,6 +195,8 @@ class PlantFMU:
         self.instance_name = instance_name
         self.logging_on = logging_on
         self._state = _FMIState()
+        #: warning messages of the FMU not yet reported (the master turns them into events)
+        self.warnings: list[str] = []
         self._unzip_dir: str | None = None
         self._fmu: Any = None
         self._callbacks: Any = None
@@ -290,10 +292,14 @@ class PlantFMU:
         log = self._state.log
         labels = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
+        warnings = self.warnings
+
         def logger(env: object, instance: bytes, status: int, category: bytes, msg: bytes) -> None:
             label = labels[status] if 0 <= status < len(labels) else str(status)
             text = (msg or b"").decode("utf-8", "replace")
             log.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
+            if status == 1:
+                warnings.append(text)
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -386,6 +392,7 @@ class PlantFMU:
                 st.instantiated = False
                 self._instantiate()
         st.log.clear()
+        self.warnings.clear()
         self._start[:6] = eta0
         self._start[6:] = nu0
         self.inputs[:] = 0.0
@@ -536,7 +543,8 @@ class Master:
             attachments=dict(attachments or {}),
             path_ned=np.zeros((0, 3)) if path_ned is None else np.asarray(path_ned, float),
         )
-        rows = [np.zeros(len(ch.fields)) for ch in CHANNELS]
+        # the state row is the FMU's output buffer itself (eta, nu, nu_dot: no copy)
+        rows = [plant.outputs] + [np.zeros(len(ch.fields)) for ch in CHANNELS[1:]]
         state, ref, ctrl, err, fnn, cur = rows
         # views created once: the per-step path only fills them
         ref3 = ref.reshape(3, 6)  # trajectory.evaluate fills ref in place
@@ -547,7 +555,7 @@ class Master:
         w_norms = fnn[2:8]
         inputs = plant.inputs
         tau_in = inputs[0:6]
-        sqrt, cos, sin, isfinite = math.sqrt, math.cos, math.sin, math.isfinite
+        sqrt, hypot, cos, sin, isfinite = math.sqrt, math.hypot, math.cos, math.sin, math.isfinite
         subtract, dot = np.subtract, np.dot
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
@@ -559,16 +567,16 @@ class Master:
         steps_done = 0
         try:
             plant.initialize(t0, np.asarray(eta0, float), np.asarray(nu0, float))
-            y = plant.read()
+            plant.read()
             stop = self._stop
             step = plant.exchange_and_step
+            fmu_warnings = plant.warnings
             evaluate_r = trajectory.evaluate
             evaluate_c = current.evaluate
             control = controller.step
             diagnostics = controller.diagnostics
             while True:
                 t = t0 + k * h
-                state[:] = y
                 evaluate_r(t, ref3)
                 speed, direction = evaluate_c(t)
                 try:
@@ -578,32 +586,34 @@ class Master:
                         f"controller refused the step at t = {t:.6g} s: {exc}"
                     ) from exc
                 diag = diagnostics()
-                # /auv/control: tau and its parts (absent parts are 0, e.g. PD's f_hat)
+                # /auv/control: tau and its parts (a part the controller lacks stays 0)
                 ctrl_tau[:] = tau
                 part = diag.get("tau_pd")
-                ctrl_pd[:] = 0.0 if part is None else part
+                if part is not None:
+                    ctrl_pd[:] = part
                 part = diag.get("f_hat")
-                ctrl_f[:] = 0.0 if part is None else part
+                if part is not None:
+                    ctrl_f[:] = part
                 part = diag.get("alpha")
-                ctrl_alpha[:] = 0.0 if part is None else part
+                if part is not None:
+                    ctrl_alpha[:] = part
                 # /auv/error: eta_d - eta, position error norm, |s|
                 subtract(eta_d, eta, out=err6)
-                err[6] = sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+                e = err6.tolist()
+                err[6] = hypot(e[0], e[1], e[2])
                 part = diag.get("s")
                 err[7] = math.nan if part is None else sqrt(float(dot(part, part)))
                 # /controller/fnn
                 added = diag.get("rules_added", 0)
+                part = diag.get("w_norms")
+                if part is not None:
+                    w_norms[:] = part
                 fnn[0] = diag.get("n_rules", 0)
                 fnn[1] = diag.get("b_norm", math.nan)
-                part = diag.get("w_norms")
-                w_norms[:] = 0.0 if part is None else part
                 fnn[8] = added
                 fnn[9] = diag.get("projection_active", 0)
                 # /environment/current
-                cur[0] = speed
-                cur[1] = direction
-                cur[2] = speed * cos(direction)
-                cur[3] = speed * sin(direction)
+                cur[:] = (speed, direction, speed * cos(direction), speed * sin(direction))
                 for sample in sample_fns:
                     sample(k, rows)
                 n_samples += 1
@@ -613,17 +623,25 @@ class Master:
                         rec.event(ev)
                 if k == n_steps:
                     break
-                if not isfinite(float(ctrl_tau.sum())):
-                    raise _ControllerError(f"controller returned a non-finite tau at t = {t:.6g} s")
+                if not isfinite(float(dot(ctrl_tau, ctrl_tau))):  # NaN or inf in tau
+                    raise _ControllerError(
+                        f"controller returned a non-finite tau at t = {t:.6g} s: {ctrl_tau}"
+                    )
                 if stop.is_set():
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
                     break
                 tau_in[:] = ctrl_tau
                 inputs[6] = speed
                 inputs[7] = direction
-                y = step(t, h)
+                step(t, h)
                 steps_done += 1
                 k += 1
+                if fmu_warnings:
+                    for text in fmu_warnings:
+                        ev = Event(k, t0 + k * h, "warning", f"FMU: {text}")
+                        for rec in recorders:
+                            rec.event(ev)
+                    fmu_warnings.clear()
                 if progress is not None and k % progress_every == 0:
                     progress(k, n_steps)
         except (FMUError, _ControllerError) as exc:

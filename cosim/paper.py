@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cosim.observer import RunData
 from cosim.scenario import (
     ControllerSpec,
@@ -145,10 +147,13 @@ def paper_runs(*, quick: bool = False, main_only: bool = False) -> list[PaperRun
 
 
 def _decimate(data: RunData, every: int) -> RunData:
-    sl = slice(None, None, every)
+    """Keep every ``every``-th sample and the last one (for figures)."""
+    idx = np.arange(0, data.t.size, every)
+    if data.t.size and idx[-1] != data.t.size - 1:
+        idx = np.append(idx, data.t.size - 1)
     return RunData(
-        t=data.t[sl].copy(),
-        signals={k: v[sl].copy() for k, v in data.signals.items()},
+        t=data.t[idx],
+        signals={k: v[idx] for k, v in data.signals.items()},
         fields=dict(data.fields),
         events=[],
         metadata=data.metadata,
@@ -261,12 +266,12 @@ def _write_md(path: Path, runs: list[PaperRun], res: dict[str, dict[str, Any]],
                 f"{pd['rms_m'] / tu['rms_m']:.2f} | {ad['final_rules']} | {tu['final_rules']} |"
             )
         lines.append("")
-    lines += ["## Runs", "", "| run | status | simulated [s] | samples | wall [s] |",
+    lines += ["## Runs", "", "| run | status | simulated [s] | samples | FNN rules at the end |",
               "|---|---|---:|---:|---:|"]
     for r in runs:
         x = res[r.key]
         lines.append(f"| {r.key} | {x['status']} | {x['metrics']['duration_s']:.1f} | "
-                     f"{x['metrics']['n_samples']} | {x['wall_s']:.1f} |")
+                     f"{x['metrics']['n_samples']} | {x['metrics']['final_rules']} |")
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -144,8 +144,11 @@ def plot_rules(runs: Mapping[str, RunData], png: Path) -> None:
     """Write the FNN rule count over time of several runs (label → RunData)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for label, d in runs.items():
-        ax.plot(d.t, _col(d, "/controller/fnn", "n_rules"), lw=1.0, label=label)
+    for i, (label, d) in enumerate(runs.items()):
+        style = "--" if "tuned" in label else "-"
+        ax.step(d.t, _col(d, "/controller/fnn", "n_rules"), style, where="post",
+                lw=1.2 if style == "-" else 2.0, color=f"C{i % 4}", label=label,
+                alpha=1.0 if style == "-" else 0.6)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("FNN rules")
     ax.grid(True, alpha=0.3)
