@@ -307,6 +307,9 @@ class McapRecorder:
                 raise RecordingError(f"{self.path}: metadata name {name!r} is reserved")
             if not all(isinstance(k, str) and isinstance(v, str) for k, v in rec.items()):
                 raise RecordingError(f"{self.path}: metadata record {name!r} must map str to str")
+        for name, data in info.attachments.items():
+            if not isinstance(data, bytes | bytearray | memoryview):
+                raise RecordingError(f"{self.path}: attachment {name!r} must be bytes")
         dt_ns = round(info.dt * 1e9)
         if dt_ns <= 0 or info.time_ns(0) < 0:
             raise RecordingError(f"{self.path}: need dt >= 1 ns and a log time >= 0 at t0")
@@ -315,6 +318,17 @@ class McapRecorder:
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in finish()
         except OSError as exc:
             raise RecordingError(f"cannot open recording {self.path}: {exc.strerror}") from exc
+        try:
+            self._begin(info, dt_ns)
+        except BaseException:
+            self._file.close()
+            self._file = None
+            raise
+
+    def _begin(self, info: RunInfo, dt_ns: int) -> None:
+        """Write everything before the first chunk (the file is open)."""
+        assert self._file is not None
+        topics = [ch.topic for ch in info.channels]
         self._info = info
         self._pos = 0
         self._data_crc = 0
@@ -421,11 +435,10 @@ class McapRecorder:
         self._note_time(t_ns)
 
     def _note_time(self, t_ns: int) -> None:
-        if self._chunk_t0 is None:
-            self._chunk_t0 = t_ns
+        """Widen the time ranges of the open chunk and of the file to ``t_ns``."""
+        self._chunk_t0 = t_ns if self._chunk_t0 is None else min(self._chunk_t0, t_ns)
         self._chunk_t1 = max(self._chunk_t1, t_ns)
-        if self._first_time is None:
-            self._first_time = t_ns
+        self._first_time = t_ns if self._first_time is None else min(self._first_time, t_ns)
         self._last_time = max(self._last_time, t_ns)
 
     def _close_chunk(self) -> None:
