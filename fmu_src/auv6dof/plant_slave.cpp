@@ -193,7 +193,6 @@ bool PlantSlave::do_step(double t_c, double h, std::string& error) {
 
     const long n = auv::substeps(h, vehicle.parameters().h_max);
     const double dt = h / static_cast<double>(n);
-    auv::Vec3 euler = auv::Vec3::Zero();
     for (long i = 1; i <= n; ++i) {
         vehicle.rk4_step(x, dt, in);
         // divergence check after every sub-step: name the first offending component
@@ -223,10 +222,11 @@ bool PlantSlave::do_step(double t_c, double h, std::string& error) {
                     (too_large ? " (|nu_i| > 1e3)" : "") + "; step rolled back";
             return false;
         }
-        euler = auv::euler_zyx(auv::rotation(x.q));
-        psi = auv::unwrap_near(euler(2), psi);
+        psi = auv::unwrap_near(auv::yaw_of(x.q), psi);
     }
-    const auv::Vec6 nu_dot = vehicle.nu_dot(auv::rotation(x.q), x.nu, in);
+    const auv::Mat3 R = auv::rotation(x.q);
+    const auv::Vec3 euler = auv::euler_zyx(R);
+    const auv::Vec6 nu_dot = vehicle.nu_dot(R, x.nu, in);
     for (int k = 0; k < 6; ++k)
         if (!std::isfinite(nu_dot(k))) {
             error = "nu_dot." + std::string(kNu6[k]) + " = " + g3(nu_dot(k)) + " at t = " + g3(t_c + h) +

@@ -198,7 +198,7 @@ fmi2Status guarded(fmi2Component c, const char* fn, unsigned allowed, F&& body) 
             log(*in, fmi2Error, std::string(fn) + ": illegal call in state " + state_name(in->state));
             return fmi2Error;
         }
-        log(*in, fmi2OK, fn);
+        if (in->logging_on) log(*in, fmi2OK, fn);
         return body(*in);
     } catch (const std::bad_alloc&) {
         in->state = kFatal;

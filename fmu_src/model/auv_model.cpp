@@ -71,6 +71,12 @@ Vec3 euler_zyx(const Mat3& R) {
     return Vec3(phi, theta, psi);
 }
 
+double yaw_of(const Vec4& q) {
+    // R21 = 2(xy + zw), R11 = 1 - 2(y^2 + z^2) for a unit quaternion; scale-free form:
+    const double n2 = q.squaredNorm();
+    return std::atan2(2.0 * (q(1) * q(2) + q(3) * q(0)), n2 - 2.0 * (q(2) * q(2) + q(3) * q(3)));
+}
+
 double unwrap_near(double psi, double psi_ref) {
     const double two_pi = 2.0 * pi;
     return psi + two_pi * std::round((psi_ref - psi) / two_pi);
@@ -146,15 +152,33 @@ Vehicle::Vehicle(const Parameters& p) : p_(p) {
     M_inv_ = M_.llt().solve(Mat6::Identity());
 }
 
+Vec6 coriolis_added_times(const Mat6& M_A, const Vec6& nu_r, bool munk) {
+    // C_A(nu_r) nu_r = [-a x nu_r2; -a x nu_r1 - b x nu_r2] with [a; b] = M_A nu_r, then the
+    // Munk entries removed when munk is false (entries of -S(a), 0-based):
+    // (0,4) = a_z, (0,5) = -a_y, (1,5) = a_x, (2,4) = -a_x, (4,0) = -a_z, (4,2) = a_x, (5,0) = a_y, (5,1) = -a_x
+    const Vec6 ab = M_A * nu_r;
+    const Vec3 a = ab.head<3>(), b = ab.tail<3>();
+    const Vec3 v1 = nu_r.head<3>(), v2 = nu_r.tail<3>();
+    Vec6 out;
+    out.head<3>() = -a.cross(v2);
+    out.tail<3>() = -a.cross(v1) - b.cross(v2);
+    if (!munk) {
+        out(0) -= a(2) * nu_r(4) - a(1) * nu_r(5);
+        out(1) -= a(0) * nu_r(5);
+        out(2) -= -a(0) * nu_r(4);
+        out(4) -= -a(2) * nu_r(0) + a(0) * nu_r(2);
+        out(5) -= a(1) * nu_r(0) - a(0) * nu_r(1);
+    }
+    return out;
+}
+
 Vec6 Vehicle::nu_dot(const Mat3& R, const Vec6& nu, const Inputs& in) const {
     const Vec3 v_c_b = R.transpose() * in.v_c_n;
     const Vec3 v1 = nu.head<3>();
     const Vec3 w = nu.tail<3>();
     Vec6 nu_r = nu;
     nu_r.head<3>() -= v_c_b;
-    Vec6 nu_c_dot;
-    nu_c_dot.head<3>() = -w.cross(v_c_b);
-    nu_c_dot.tail<3>().setZero();
+    const Vec3 v_c_dot = -w.cross(v_c_b);  // linear part of nu_c_dot; the angular part is 0
 
     // C_RB(nu) nu, expanded from the matrix form: [m S(w) v1 - m S(w) S(r_g) w;
     //                                              m S(r_g) S(w) v1 - S(I_o w) w]
@@ -163,10 +187,10 @@ Vec6 Vehicle::nu_dot(const Mat3& R, const Vec6& nu, const Inputs& in) const {
     c_rb.head<3>() = m * w.cross(v1) - m * w.cross(p_.r_g.cross(w));
     c_rb.tail<3>() = m * p_.r_g.cross(w.cross(v1)) - (p_.I_o * w).cross(w);
 
-    const Vec6 c_a = coriolis_added(p_.M_A, nu_r, p_.munk) * nu_r;
+    const Vec6 c_a = coriolis_added_times(p_.M_A, nu_r, p_.munk);
     const Vec6 d = damping_diagonal(p_, nu_r).cwiseProduct(nu_r);
     const Vec6 g = restoring(p_, R);
-    const Vec6 rhs = in.tau - c_rb - c_a - d - g + p_.M_A * nu_c_dot;
+    const Vec6 rhs = in.tau - c_rb - c_a - d - g + p_.M_A.leftCols<3>() * v_c_dot;
     return M_inv_ * rhs;
 }
 

@@ -44,6 +44,8 @@ Mat3 rotation(const Vec4& q);
 Mat3 rotation_zyx(double phi, double theta, double psi);
 /// Unit quaternion of the ZYX Euler angles.
 Vec4 quaternion_zyx(double phi, double theta, double psi);
+/// Yaw angle psi = atan2(R21, R11) of R(q) in (-pi, pi] (q need not be normalized).
+double yaw_of(const Vec4& q);
 /// ZYX Euler angles from R: theta in [-pi/2, pi/2], phi in (-pi, pi], psi in (-pi, pi].
 Vec3 euler_zyx(const Mat3& R);
 /// The branch of the angle psi (any value) nearest to psi_ref.
@@ -56,6 +58,8 @@ Mat6 coriolis_rb(const Parameters& p, const Vec6& nu);
 /// C_A(nu_r), Kirchhoff form of the symmetric M_A (Fossen 2021, eq. 6.43); when munk is false the
 /// symmetric Munk pairs (1,5),(3,5),(1,6),(2,6) (1-based) are set to 0.
 Mat6 coriolis_added(const Mat6& M_A, const Vec6& nu_r, bool munk);
+/// C_A(nu_r) nu_r computed without forming the matrix (the same product as coriolis_added).
+Vec6 coriolis_added_times(const Mat6& M_A, const Vec6& nu_r, bool munk);
 /// D(nu_r) = diag(D_0) + |u_r| diag(D_U) + diag(D_Q .* |nu_r|).
 Vec6 damping_diagonal(const Parameters& p, const Vec6& nu_r);
 /// g(eta) with R = R(Theta); uses only the third row of R (Fossen 2021, eq. 4.6).

@@ -73,6 +73,12 @@ void test_coriolis_skew() {
             CHECK((C_A + C_A.transpose()).cwiseAbs().maxCoeff() < 1e-9, "C_A (munk=%d) not skew", munk);
             CHECK(std::fabs(nu.dot(C_A * nu)) < 1e-7, "nu'C_A nu = %g (munk=%d)", nu.dot(C_A * nu), munk);
         }
+        for (bool munk : {true, false}) {
+            const Vec6 fast = coriolis_added_times(p.M_A, nu, munk);
+            const Vec6 slow = coriolis_added(p.M_A, nu, munk) * nu;
+            CHECK((fast - slow).cwiseAbs().maxCoeff() < 1e-9 * (1.0 + slow.cwiseAbs().maxCoeff()),
+                  "C_A product without the matrix differs (munk=%d)", munk);
+        }
         const Mat6 diff = coriolis_added(p.M_A, nu, true) - coriolis_added(p.M_A, nu, false);
         // only the Munk pairs differ: (1,5),(3,5),(1,6),(2,6) 1-based and mirrors
         int nonzero = 0;
@@ -192,6 +198,7 @@ void test_rotation() {
         const Vec3 e = euler_zyx(Rq);
         CHECK(std::fabs(e(0) - phi) < 1e-9 && std::fabs(e(1) - theta) < 1e-9 && std::fabs(e(2) - psi) < 1e-9,
               "Euler round trip (%g %g %g) -> (%g %g %g)", phi, theta, psi, e(0), e(1), e(2));
+        CHECK(std::fabs(yaw_of(2.5 * q) - e(2)) < 1e-12, "yaw_of %g vs %g", yaw_of(2.5 * q), e(2));
         // a non-unit quaternion gives the same rotation (normalized inside)
         CHECK((rotation(3.7 * q) - Rq).cwiseAbs().maxCoeff() < 1e-14, "R(s q) != R(q)");
     }
