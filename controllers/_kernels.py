@@ -274,7 +274,11 @@ def fnn_forward(xbar, C, inv_sig2, W, n, psi, f, isotropic):
         return dmin2
     tot = 0.0
     for j in range(n):
-        e = math.exp(psi[j] - lmax)
+        # a firing below exp(-200) = 1.4e-87 of the largest is set to 0: it changes f_hat by
+        # less than 1e-87 relative and keeps subnormal numbers (slow microcode assists on x86)
+        # out of the forward pass and the weight law
+        dz = psi[j] - lmax
+        e = math.exp(dz) if dz > -200.0 else 0.0
         psi[j] = e
         tot += e
         for k in range(n_out):
