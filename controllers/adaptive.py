@@ -323,7 +323,10 @@ class AdaptiveFNNController(TrackingController):
         cfg = self.config
         fnn = self.fnn
         out = self._out
-        status = tracking_front_numpy(*arrays, self._lam, self._K_d, out)
+        eta, nu, eta_d, eta_d_dot, eta_d_ddot = arrays
+        status = tracking_front_numpy(
+            eta, nu, eta_d, eta_d_dot, eta_d_ddot, self._lam, self._K_d, out
+        )
         if status != K.OK:
             raise_bad_inputs(status, arrays)
         b = out[K.B : K.B + 6].copy()

@@ -307,18 +307,18 @@ class FNN:
         if self._n == self._C.shape[0]:
             self._grow_storage()
         j = self._n
-        w = np.array(w, dtype=float).reshape(self.n_outputs)
+        w_new: NDArray[np.float64] = np.array(w, dtype=float).reshape(self.n_outputs)
         if np.any(np.isfinite(self.weight_bound)):
             room = np.sqrt(np.maximum(self.weight_bound**2 - np.sum(self._W[:j] ** 2, axis=0), 0.0))
-            w = np.clip(w, -room, room)
+            w_new = np.clip(w_new, -room, room)
         sig = self.config.sigma if sigma is None else sigma
         self._C[j] = c
         self._inv_sig2[j] = (
             1.0 / np.broadcast_to(np.asarray(sig, dtype=float), (self.n_inputs,)) ** 2
         )
-        self._W[j] = w
+        self._W[j] = w_new
         self._n = j + 1
-        return w
+        return w_new
 
     def _remove_rules(self, keep: NDArray[np.bool_]) -> None:
         n = int(np.count_nonzero(keep))
