@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from fmpy import calloc, free, read_model_description
-from fmpy.fmi1 import FMICallException
+from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2Boolean,
@@ -82,6 +82,17 @@ def _on_log(env: Any, instance: bytes, status: int, category: bytes, message: by
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_on_log)
+# fmpy's native proxy keeps ONE target logger per process: while a Slave lives, FMU messages of
+# every fmpy instance come here; when the last Slave is freed, fmpy's printing logger is put back
+# so that other code in the same process (the master's tests) sees fmpy's usual behaviour.
+_PRINT_LOGGER = fmi2CallbackLoggerTYPE(printLogMessage)
+_RESTORE_CALLBACKS = fmi2CallbackFunctions()
+_LIVE = [0]
+
+
+def _restore_fmpy_logger() -> None:
+    _RESTORE_CALLBACKS.logger = _PRINT_LOGGER
+    addLoggerProxy(ctypes.byref(_RESTORE_CALLBACKS))
 
 
 def status_of(call: Callable[..., Any], *args: Any) -> int:
@@ -130,6 +141,8 @@ class Slave:
         # it keeps one Python logger per process, hence one logger that dispatches on the
         # componentEnvironment each instance was given.
         addLoggerProxy(ctypes.byref(self._callbacks))
+        _LIVE[0] += 1
+        self._freed = False
 
     # -- logging
 
@@ -178,10 +191,16 @@ class Slave:
 
     def free(self) -> None:
         """fmi2FreeInstance and unload the library (once)."""
+        if self._freed:
+            return
         if self.c is not None:
             self.fmu.fmi2FreeInstance(self.c)
             self.c = None
         self.fmu.freeLibrary()
+        self._freed = True
+        _LIVE[0] -= 1
+        if _LIVE[0] == 0:
+            _restore_fmpy_logger()
 
     def __enter__(self) -> Slave:
         return self
