@@ -110,7 +110,7 @@ def test_nu_r_dot_is_the_derivative_of_nu_r():
 
 def test_kernels_are_cached_and_strict():
     """The JIT cost is paid once per installation (on-disk cache) and fastmath stays off, so
-    the numba path reproduces the numpy reference (tested in test_controllers.py)."""
+    the numba path reproduces the numpy reference (tested in test_ctrl_api.py)."""
     assert K.HAVE_NUMBA
     for name in ("tracking_front", "fnn_forward", "weight_update", "adaptive_step", "pd_step"):
         f = getattr(K, name)
