@@ -51,6 +51,31 @@ def fmu_run(make_slave, params: VehicleParameters, eta0, nu0, steps, name: str):
     return run_open_loop(slave, steps)
 
 
+def perturbed_vehicle(seed: int = 3) -> VehicleParameters:
+    """Every parameter of the default vehicle changed (zeros made non-zero), M_A and I_o symmetric.
+
+    A value reference wired to the wrong parameter, or a parameter read but not used, shows up
+    in the agreement with this vehicle even where the default value is 0.
+    """
+    rng = np.random.default_rng(seed)
+    p = VehicleParameters()
+
+    def f(shape):
+        return 1.0 + 0.1 * rng.uniform(-1.0, 1.0, shape)
+
+    I_o = p.I_o * f((3, 3))
+    I_o = 0.5 * (I_o + I_o.T)
+    I_o[0, 2] = I_o[2, 0] = 40.0
+    scale = np.sqrt(np.outer(np.diag(p.M_A), np.diag(p.M_A)))
+    M_A = p.M_A * f((6, 6)) + np.where(p.M_A == 0.0, 0.02 * scale * rng.uniform(-1, 1, (6, 6)), 0)
+    M_A = 0.5 * (M_A + M_A.T)
+    return p.with_(
+        m=p.m * f(()), W=53700.0, B=53400.0 * f(()), r_g=[0.03, -0.02, 0.061],
+        r_b=[0.01, 0.005, -0.01], I_o=I_o, M_A=M_A, D_0=p.D_0 * f(6) + [3, 0, 0, 0, 0, 0],
+        D_U=p.D_U * f(6) + [5, 0, 0, 0, 0, 0], D_Q=p.D_Q * f(6) + [0, 0, 0, 10, 0, 0],
+        munk=True, h_max=0.008)
+
+
 CASES = {
     # Munk pairs on, 300 N heavy, CG offset in x and y; starts at psi = 3 rad and turns
     # about three times, so psi passes +pi and accumulates.
@@ -59,6 +84,12 @@ CASES = {
         h=0.1, eta0=[0.0, 0.0, 5.0, 0.0, 0.0, 3.0], nu0=[1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         tau_mean=np.array([350.0, 0.0, 0.0, 0.0, 0.0, 2200.0]),
         tau_std=np.array([150.0, 200.0, 200.0, 100.0, 300.0, 500.0]), seed=7),
+    # Every parameter off its default (and h_max = 0.008 s: 13 sub-steps of 0.1 / 13 s).
+    "perturbed": dict(
+        params=perturbed_vehicle(), duration=30.0,
+        h=0.1, eta0=[0.0, 0.0, 5.0, 0.1, 0.0, 2.5], nu0=[1.0, 0.0, 0.0, 0.0, 0.0, 0.1],
+        tau_mean=np.array([350.0, 0.0, 0.0, 0.0, 0.0, 2200.0]),
+        tau_std=np.array([150.0, 200.0, 200.0, 100.0, 300.0, 500.0]), seed=5),
     # The default vehicle; yaw to port from psi = -3 rad, passing -pi.
     "default": dict(
         params=VehicleParameters(),
@@ -71,7 +102,8 @@ CASES = {
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_fmu_agrees_with_reference(make_slave, case):
     c = CASES[case]
-    steps = random_schedule(c["seed"], c["h"], 60.0, 2.0, c["tau_mean"], c["tau_std"])
+    steps = random_schedule(c["seed"], c["h"], c.get("duration", 60.0), 2.0, c["tau_mean"],
+                            c["tau_std"])
     ref_steps = [(h, Inputs(np.asarray(tau), s, d)) for h, tau, s, d in steps]
 
     exact = simulate_ivp(c["params"], c["eta0"], c["nu0"], ref_steps)
