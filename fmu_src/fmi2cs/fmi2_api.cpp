@@ -294,8 +294,10 @@ bool check_blob(const Instance& in, const unsigned char* bytes, std::size_t size
               " bytes with payload size " + std::to_string(payload);
         return false;
     }
-    h.guid[sizeof h.guid - 1] = '\0';
-    if (in.guid != h.guid) {
+    char expected_guid[sizeof h.guid] = {};
+    std::snprintf(expected_guid, sizeof expected_guid, "%s", in.guid.c_str());
+    if (std::memcmp(expected_guid, h.guid, sizeof h.guid) != 0) {  // the whole field, padding included
+        h.guid[sizeof h.guid - 1] = '\0';
         why = std::string("GUID check failed: state of ") + h.guid + ", this FMU is " + in.guid;
         return false;
     }

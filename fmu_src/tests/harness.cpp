@@ -190,6 +190,9 @@ void test_set_real_checks() {
     CHECK(before == after, "outputs changed by refused calls");
     const char* bad_cat = "noSuchCategory";
     expect_error(api.SetDebugLogging(c, fmi2True, 1, &bad_cat), "bad category", "noSuchCategory");
+    // a message carrying '%' arrives intact through the importer's printf (every '%' doubled)
+    const char* pct_cat = "50%s%d%%";
+    expect_error(api.SetDebugLogging(c, fmi2True, 1, &pct_cat), "percent category", "'50%s%d%%'");
     const char* good_cat = "logCalls";
     CHECK(api.SetDebugLogging(c, fmi2True, 1, &good_cat) == fmi2OK, "debug logging on");
     const int n0 = g_logged;
@@ -374,6 +377,15 @@ void test_states() {
     b[32 + 3] ^= 0x01;  // inside the GUID field (header: magic 8, version 4, size 4, payload 8, guid)
     refused(b, "GUID");
     CHECK(api.SetFMUstate(d, reinterpret_cast<fmi2FMUstate>(&b)) == fmi2Error, "foreign pointer accepted");
+    // every single flipped byte anywhere in the blob is refused
+    int accepted = 0;
+    for (std::size_t i = 0; i < blob.size(); ++i) {
+        b = blob;
+        b[i] = static_cast<fmi2Byte>(b[i] ^ 0x10);
+        fmi2FMUstate x = nullptr;
+        if (api.DeSerializeFMUstate(d, b.data(), b.size(), &x) != fmi2Error || x != nullptr) ++accepted;
+    }
+    CHECK(accepted == 0, "%d of %zu single-byte corruptions accepted", accepted, blob.size());
 
     // a state taken in Instantiated restores Instantiated
     fmi2Component e = make("e");
