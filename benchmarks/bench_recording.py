@@ -8,8 +8,11 @@ libraries (protobuf message objects reused, fields set one by one, serialized,
 written with ``mcap.writer.Writer.add_message``) and JSON encoding of the same
 signals (NaN/Inf mapped to null). Also the cost of read_run per sample.
 
-Times are this process's CPU time (``time.process_time``), best of ``--repeat``, so
-that other load on a shared machine inflates them less than wall time would.
+Times are CPU times, best of ``--repeat``, so that other load on a shared machine
+inflates them less than wall time would: ``time.thread_time`` of the recording thread
+(what the simulation loop pays; McapRecorder compresses closed chunks on a worker
+thread by default), and for McapRecorder also ``time.process_time`` (all threads).
+The samples are smooth random walks, about as compressible as a real run.
 
 Usage: python benchmarks/bench_recording.py [--samples N] [--repeat R]
 """
@@ -34,11 +37,27 @@ from cosim.recording.synthetic import synthetic_run_info
 
 
 def make_samples(info, n: int, seed: int = 1) -> list[list[np.ndarray]]:
+    """Smooth signals (random walks), about as compressible as a real run's."""
     rng = np.random.default_rng(seed)
-    return [[rng.normal(size=len(ch.fields)) for ch in info.channels] for _ in range(n)]
+    walks = [
+        np.cumsum(rng.normal(scale=1e-3, size=(n, len(ch.fields))), axis=0) for ch in info.channels
+    ]
+    return [[np.ascontiguousarray(w[k]) for w in walks] for k in range(n)]
 
 
 def time_recorder(make, info, samples) -> float:
+    """CPU time of the recording thread only (a chunk writer thread is not counted)."""
+    rec = make()
+    t = time.thread_time()
+    rec.start(info)
+    for k, values in enumerate(samples):
+        rec.sample(k, values)
+    rec.finish("completed")
+    return (time.thread_time() - t) / len(samples) * 1e6
+
+
+def time_recorder_process(make, info, samples) -> float:
+    """CPU time of the whole process (the chunk writer thread included)."""
     rec = make()
     t = time.process_time()
     rec.start(info)
@@ -110,6 +129,12 @@ def main() -> None:
         rows = {
             "InMemoryRecorder": lambda: time_recorder(InMemoryRecorder, info, samples),
             "McapRecorder": lambda: time_recorder(lambda: McapRecorder(out), info, samples),
+            "McapRecorder, all threads": lambda: time_recorder_process(
+                lambda: McapRecorder(out), info, samples
+            ),
+            "McapRecorder, compress inline": lambda: time_recorder(
+                lambda: McapRecorder(out, compress_in_thread=False), info, samples
+            ),
             "protobuf objects + mcap.Writer": lambda: time_library_writer(
                 info, samples, Path(tmp) / "lib.mcap"
             ),

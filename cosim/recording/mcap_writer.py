@@ -28,10 +28,13 @@ from __future__ import annotations
 
 import json
 import math
+import queue
 import struct
+import threading
 import time
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
@@ -109,6 +112,21 @@ def _record(opcode: int, content: bytes) -> bytes:
     return struct.pack("<BQ", opcode, len(content)) + content
 
 
+@dataclass
+class _ChunkJob:
+    """A closed chunk on its way to the file: raw records and what its indexes need."""
+
+    raw: bytes
+    t0: int
+    t1: int
+    frames: tuple[list[int], list[int], list[int], np.ndarray]
+    loose: dict[int, list[tuple[int, int]]]
+
+
+#: Chunk writer request: flush the file.
+_FLUSH = object()
+
+
 class _Template:
     """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
 
@@ -183,6 +201,10 @@ class McapRecorder:
         published at the first sample.
     max_path_poses : int, optional
         Upper bound of the planned path's pose count.
+    compress_in_thread : bool, optional
+        Compress and write closed chunks on a worker thread (zstd and the file
+        writes release the GIL, so they overlap the simulation when a core is free).
+        Chunks are written in order either way.
 
     Notes
     -----
@@ -204,6 +226,7 @@ class McapRecorder:
         republish_period_s: float = 1.0,
         path_period_s: float = 10.0,
         max_path_poses: int = 1000,
+        compress_in_thread: bool = True,
     ) -> None:
         for name, value in (
             ("chunk_size", chunk_size),
@@ -223,8 +246,10 @@ class McapRecorder:
         self.path_period_s = float(path_period_s)
         self.max_path_poses = int(max_path_poses)
         self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        self.compress_in_thread = bool(compress_in_thread)
         self._file: IO[bytes] | None = None
         self._info: RunInfo | None = None
+        self._worker: threading.Thread | None = None
         self._last_k: float = math.inf  # sample() refuses every k until start()
 
     # ------------------------------------------------------------------ file output
@@ -414,6 +439,13 @@ class McapRecorder:
         self._open_chunk()
         self._file.flush()
         self._last_flush = time.monotonic()
+        self._worker_error: BaseException | None = None
+        if self.compress_in_thread:
+            self._jobs: queue.Queue[_ChunkJob | object | None] = queue.Queue(maxsize=8)
+            self._worker = threading.Thread(
+                target=self._work, name=f"mcap-chunks:{self.path.name}", daemon=True
+            )
+            self._worker.start()
 
     def _open_chunk(self) -> None:
         self._chunk = bytearray()
@@ -442,23 +474,42 @@ class McapRecorder:
         self._last_time = max(self._last_time, t_ns)
 
     def _close_chunk(self) -> None:
-        """Compress the open chunk and write it with its message indexes."""
+        """Hand the open chunk to the chunk writer (worker thread or inline)."""
         if not self._chunk:
             return
-        raw = bytes(self._chunk)
+        rel_by_len = np.zeros(
+            (max(self._templates, default=0) + 1, len(self._frame_cids)), np.uint64
+        )
+        for L, tpl in self._templates.items():
+            rel_by_len[L] = tpl.rel
+        job = _ChunkJob(
+            raw=bytes(self._chunk),
+            t0=self._chunk_t0 or 0,
+            t1=self._chunk_t1,
+            frames=(self._frames_t, self._frames_off, self._frames_len, rel_by_len),
+            loose={cid: list(v) for cid, v in self._loose.items()},
+        )
+        self._n_chunks += 1
+        self._open_chunk()
+        if self._worker is None:
+            self._write_chunk(job)
+        else:
+            self._raise_worker_error()
+            self._jobs.put(job)
+
+    def _write_chunk(self, job: _ChunkJob) -> None:
+        """Compress one chunk and write it with its message indexes (chunk writer side)."""
+        raw = job.raw
         # message indexes: (log_time, offset) per channel; frame messages are derived
         # from the frame offsets, loose ones recorded as written; sorted by offset
         per_channel: dict[int, np.ndarray] = {
-            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in self._loose.items()
+            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in job.loose.items()
         }
-        if self._frames_t:
-            t = np.asarray(self._frames_t, dtype=np.uint64)
-            off = np.asarray(self._frames_off, dtype=np.uint64)
-            lens = np.asarray(self._frames_len, dtype=np.int64)
-            rel_by_len = np.zeros((max(self._templates) + 1, len(self._frame_cids)), np.uint64)
-            for L, tpl in self._templates.items():
-                rel_by_len[L] = tpl.rel
-            rel = rel_by_len[lens]
+        frames_t, frames_off, frames_len, rel_by_len = job.frames
+        if frames_t:
+            t = np.asarray(frames_t, dtype=np.uint64)
+            off = np.asarray(frames_off, dtype=np.uint64)
+            rel = rel_by_len[np.asarray(frames_len, dtype=np.int64)]
             for j, cid in enumerate(self._frame_cids):
                 frame_entries = np.column_stack([t, off + rel[:, j]])
                 if len(per_channel[cid]):
@@ -468,7 +519,7 @@ class McapRecorder:
                     per_channel[cid] = frame_entries
         compressed = self._zstd.compress(raw)
         content = (
-            struct.pack("<QQQI", self._chunk_t0 or 0, self._chunk_t1, len(raw), zlib.crc32(raw))
+            struct.pack("<QQQI", job.t0, job.t1, len(raw), zlib.crc32(raw))
             + _s("zstd")
             + _U8.pack(len(compressed))
             + compressed
@@ -490,7 +541,7 @@ class McapRecorder:
         self._chunk_index.append(
             _record(
                 OP_CHUNK_INDEX,
-                struct.pack("<QQQQ", self._chunk_t0 or 0, self._chunk_t1, chunk_at, len(chunk_rec))
+                struct.pack("<QQQQ", job.t0, job.t1, chunk_at, len(chunk_rec))
                 + struct.pack("<I", len(offsets_map))
                 + offsets_map
                 + _U8.pack(len(index_bytes))
@@ -498,15 +549,49 @@ class McapRecorder:
                 + struct.pack("<QQ", len(compressed), len(raw)),
             )
         )
-        self._n_chunks += 1
-        self._open_chunk()
+
+    # ------------------------------------------------------------------ worker thread
+    def _work(self) -> None:
+        """Chunk writer thread: compress and write chunks, flush on request, in order."""
+        assert self._file is not None
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._worker_error is not None:
+                continue  # drain; the error is raised on the recording thread
+            try:
+                if job is _FLUSH:
+                    self._file.flush()
+                else:
+                    self._write_chunk(job)
+            except BaseException as exc:  # noqa: BLE001 - handed to the recording thread
+                self._worker_error = exc
+
+    def _raise_worker_error(self) -> None:
+        exc = self._worker_error
+        if exc is not None:
+            raise RecordingError(f"{self.path}: writing a chunk failed: {exc}") from exc
+
+    def _stop_worker(self) -> None:
+        if self._worker is not None:
+            self._jobs.put(None)
+            self._worker.join()
+            self._worker = None
 
     def flush(self) -> None:
-        """Close the open chunk and flush the file (complete chunks survive a crash)."""
+        """Close the open chunk and flush the file (complete chunks survive a crash).
+
+        With the chunk writer thread the flush happens as soon as the thread has
+        written the chunks handed to it before.
+        """
         if self._file is None:
             return
         self._close_chunk()
-        self._file.flush()
+        if self._worker is None:
+            self._file.flush()
+        else:
+            self._jobs.put(_FLUSH)
         self._last_flush = time.monotonic()
 
     def _template(self, ts_len: int) -> _Template:
@@ -612,6 +697,8 @@ class McapRecorder:
             return
         try:
             self._close_chunk()
+            self._stop_worker()
+            self._raise_worker_error()
             self._add_metadata(
                 SUMMARY_RECORD,
                 {
@@ -625,6 +712,7 @@ class McapRecorder:
             self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
             self._write_summary()
         finally:
+            self._stop_worker()
             self._file.close()
             self._file = None
             self._last_k = math.inf

@@ -285,3 +285,25 @@ def test_timestamp_encoder_matches_protobuf() -> None:
     for t in times:
         m = cls.FromString(enc(int(t)))
         assert m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos == t
+
+
+def test_worker_thread_and_inline_writer_give_identical_files(tmp_path: Path) -> None:
+    info = synthetic_run_info(600)
+    a, b = tmp_path / "thread.mcap", tmp_path / "inline.mcap"
+    drive([McapRecorder(a, chunk_size=16 * 1024)], info)
+    drive([McapRecorder(b, chunk_size=16 * 1024, compress_in_thread=False)], info)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path) -> None:
+    class Broken:
+        def compress(self, data: bytes) -> bytes:
+            raise MemoryError("no room for the chunk")
+
+    rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096)
+    rec._zstd = Broken()  # type: ignore[assignment]
+    with pytest.raises(RecordingError, match="broken.mcap: writing a chunk failed: no room"):
+        drive([rec], synthetic_run_info(200))
+    with pytest.raises(RecordingError, match="writing a chunk failed"):
+        rec.finish("failed", "chunk writer")
+    assert rec._file is None  # closed all the same
