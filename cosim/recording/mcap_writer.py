@@ -19,7 +19,8 @@ writes all its doubles in place with one indexed numpy assignment (the transform
 with one ``struct.pack_into``), and the frame of the sample is ``var.join(items)``,
 ``var`` being the bytes that change per message (sequence, log time, publish time,
 encoded timestamp) and ``items`` the constant record heads and the bodies. Message
-indexes are derived from the frame offsets when a chunk is closed. This is about
+indexes are derived from the frame offsets, and the chunk compressed and written, on
+a worker thread (zstd and file writes release the GIL). This is about
 6x faster than protobuf objects written with ``mcap.writer.Writer.add_message``
 (see ``benchmarks/bench_recording.py``).
 """
