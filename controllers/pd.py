@@ -76,6 +76,11 @@ class PDController(TrackingController):
     def _stiffness(self) -> NDArray[np.float64]:
         return self._K_d
 
+    @property
+    def n_rules(self) -> int:
+        """Number of fuzzy rules: always 0 (same interface as the adaptive controller)."""
+        return 0
+
     def step(
         self,
         t: float,

@@ -61,6 +61,7 @@ def test_pd_is_J_transpose_K_d_s():
     assert DIAG_KEYS <= set(d)
     np.testing.assert_allclose(d["s"], s, rtol=1e-12)
     assert d["n_rules"] == 0 and np.all(d["f_hat"] == 0) and np.all(d["alpha"] == 0)
+    assert pd.n_rules == 0
 
 
 def test_adaptive_diagnostics_have_the_same_keys_and_types():
