@@ -251,6 +251,8 @@ class McapRecorder:
         self._file: IO[bytes] | None = None
         self._info: RunInfo | None = None
         self._worker: threading.Thread | None = None
+        self._pos = 0
+        self._data_crc = 0
         self._last_k: float = math.inf  # sample() refuses every k until start()
 
     # ------------------------------------------------------------------ file output
@@ -562,10 +564,10 @@ class McapRecorder:
             if self._worker_error is not None:
                 continue  # drain; the error is raised on the recording thread
             try:
-                if job is _FLUSH:
-                    self._file.flush()
-                else:
+                if isinstance(job, _ChunkJob):
                     self._write_chunk(job)
+                else:  # _FLUSH
+                    self._file.flush()
             except BaseException as exc:  # noqa: BLE001 - handed to the recording thread
                 self._worker_error = exc
 

@@ -166,8 +166,8 @@ class _Walker:
         for op, rec in inner:
             self.record(op, rec)
         messages = self.messages
-        for cid, log_time, data in found:
-            messages[cid].append((log_time, data))
+        for cid, log_time, payload in found:
+            messages[cid].append((log_time, payload))
 
 
 def _wire_layout(
@@ -388,8 +388,8 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         raise RecordingError(f"{path}: cannot decode messages: {exc}") from exc
     if times is None:
         times = np.zeros(0, dtype=np.int64)
-    k = (times - base_ns) // dt_ns
-    t = t0 + k.astype(np.float64) * dt
+    k_samples = (times - base_ns) // dt_ns
+    t = t0 + k_samples.astype(np.float64) * dt
     summary = walker.metadata.get(SUMMARY_RECORD)
     if complete and summary is not None:
         status, message = summary.get("status", ""), summary.get("message", "")

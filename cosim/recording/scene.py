@@ -9,6 +9,8 @@ transform world -> ned is the 180° rotation about (1, 1, 0)/√2, quaternion
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
@@ -65,7 +67,7 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     )
 
 
-def fill_frame_transform(msg: Message, values: list[float] | tuple[float, ...]) -> None:
+def fill_frame_transform(msg: Message, values: Sequence[float]) -> None:
     """Set a ned -> auv ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
     msg.parent_frame_id = NED_FRAME
     msg.child_frame_id = AUV_FRAME
@@ -174,6 +176,6 @@ def planned_path(path_ned: np.ndarray, max_poses: int = 1000) -> PosesInFrame:
 
 def log_message(t_ns: int, level: str, text: str, name: str = "auv_cosim") -> bytes:
     """Serialize one event as a ``foxglove.Log`` at ``t_ns`` [ns]."""
-    msg = Log(level=LOG_LEVELS[level], message=text, name=name)
+    msg = Log(level=cast(Any, LOG_LEVELS[level]), message=text, name=name)
     _stamp(msg, t_ns)
     return msg.SerializeToString()
