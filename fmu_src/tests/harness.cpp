@@ -434,6 +434,41 @@ void test_reset_repeats() {
     api.FreeInstance(c);
 }
 
+void test_variable_step_size() {
+    // one step of 0.07 s (7 sub-steps) agrees with seven steps of 0.01 s; odd sizes are fine
+    fmi2Component a = ready(), b = ready();
+    const fmi2ValueReference vr[3] = {TAU, TAU + 5, CUR_SPEED};
+    const double v[3] = {400.0, 800.0, 0.3};
+    api.SetReal(a, vr, 3, v);
+    api.SetReal(b, vr, 3, v);
+    double ta = 0.0, tb = 0.0;
+    for (int k = 0; k < 100; ++k) {
+        CHECK(api.DoStep(a, ta, 0.07, fmi2True) == fmi2OK, "h = 0.07: %s", g_last.c_str());
+        ta += 0.07;
+        for (int i = 0; i < 7; ++i) {
+            api.DoStep(b, tb, 0.01, fmi2True);
+            tb += 0.01;
+        }
+    }
+    const std::vector<double> ya = outputs(a), yb = outputs(b);
+    double worst = 0.0;
+    for (std::size_t i = 0; i < 12; ++i) worst = std::fmax(worst, std::fabs(ya[i] - yb[i]));
+    CHECK(worst < 1e-9, "0.07 s vs 7 x 0.01 s differ by %g", worst);
+    const double hs[6] = {0.001, 0.0333, 0.05, 0.0071, 0.2, 0.013};
+    double t = 0.0;
+    fmi2Component c = ready();
+    for (int k = 0; k < 60; ++k) {
+        CHECK(api.DoStep(c, t, hs[k % 6], fmi2True) == fmi2OK, "h = %g: %s", hs[k % 6], g_last.c_str());
+        t += hs[k % 6];
+    }
+    double last = 0.0;
+    api.GetRealStatus(c, fmi2LastSuccessfulTime, &last);
+    CHECK(std::fabs(last - t) < 1e-12, "time %g after variable steps summing to %g", last, t);
+    api.FreeInstance(a);
+    api.FreeInstance(b);
+    api.FreeInstance(c);
+}
+
 void test_cycles() {
     for (int k = 0; k < 1000; ++k) {
         fmi2Component c = ready();
@@ -487,6 +522,7 @@ int main(int argc, char** argv) {
                  {"parameter_validation", test_parameter_validation},
                  {"instantiate_checks", test_instantiate_checks}, {"unsupported", test_unsupported},
                  {"states", test_states},               {"reset_repeats", test_reset_repeats},
+                 {"variable_step_size", test_variable_step_size},
                  {"instantiate_free_1000", test_cycles}};
     for (const auto& t : tests) {
         const int before = g_failures;
