@@ -67,7 +67,8 @@ def test_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_ctest_model_core_and_harness(test_build: Path) -> None:
-    proc = _run(["ctest", "--output-on-failure"], cwd=test_build)
+    ctest = Path(_cmake()).with_name("ctest")  # the ctest of the same CMake
+    proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
     for name in ("model_core", "fmi2_harness", "variables_md_current"):
         assert name in proc.stdout
