@@ -334,7 +334,9 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
             break
         pos = end
     if problem and not recover:
-        raise RecordingError(f"{path}: incomplete recording ({problem}); use recover=True")
+        raise RecordingError(
+            f"{path}: incomplete or damaged recording ({problem}); use recover=True"
+        )
     run = walker.metadata.get(RUN_RECORD)
     if run is None:
         raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")

@@ -7,13 +7,15 @@ that recordings prove they carry non-finite values.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Channel, Event, Recorder, RunInfo
 
-__all__ = ["EPOCH_NS", "drive", "synthetic_run_info"]
+__all__ = ["EPOCH_NS", "damage_chunk", "drive", "synthetic_run_info"]
 
 #: 2023-11-14T22:13:20Z, a fixed epoch for synthetic runs [ns].
 EPOCH_NS = 1_700_000_000_000_000_000
@@ -104,3 +106,27 @@ def drive(
     if finish:
         for r in recorders:
             r.finish("completed", "done")
+
+
+def damage_chunk(src: Path, dst: Path, which: int) -> None:
+    """Copy an MCAP file with one bit flipped in the compressed data of chunk ``which``.
+
+    Parameters
+    ----------
+    src, dst : Path
+        Source recording and damaged copy.
+    which : int
+        Index of the chunk record to damage (0 = first).
+    """
+    data = bytearray(Path(src).read_bytes())
+    pos, seen = 8, 0
+    while pos + 9 <= len(data):
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == 6:  # chunk
+            if seen == which:
+                data[pos + 9 + length // 2] ^= 0x01
+                Path(dst).write_bytes(bytes(data))
+                return
+            seen += 1
+        pos += 9 + length
+    raise ValueError(f"{src}: has no chunk number {which}")

@@ -12,25 +12,29 @@ import pytest
 
 from cosim.observer import RunData
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
-from cosim.recording.synthetic import drive, synthetic_run_info
+from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
 
 JS_DIR = Path(__file__).resolve().parents[1] / "js"
 N_STEPS = 250
 
 
-def _node_reader(path: Path) -> dict:
+def _run_node(path: Path) -> subprocess.CompletedProcess[str]:
     if not (JS_DIR / "node_modules" / "@mcap" / "core").is_dir():
         pytest.fail("tests/js/node_modules is missing: run `npm ci --prefix tests/js`")
     node = shutil.which("node")
     if node is None:
         pytest.fail("node (Node.js >= 18) is not on PATH; it runs tests/js/read_mcap.mjs")
-    proc = subprocess.run(
+    return subprocess.run(
         [node, str(JS_DIR / "read_mcap.mjs"), str(path)],
         capture_output=True,
         text=True,
         timeout=120,
         check=False,
     )
+
+
+def _node_reader(path: Path) -> dict:
+    proc = _run_node(path)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 
@@ -70,3 +74,14 @@ def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> Non
     assert out["indexed"]["statistics"] == expected
     assert out["indexed"]["chunks"] > 1
     assert out["stream"]["done"] is True and out["stream"]["footer"] is True
+
+
+def test_typescript_reader_validates_chunk_crcs(
+    recorded: tuple[Path, RunData], tmp_path: Path
+) -> None:
+    path, _ = recorded
+    bad = tmp_path / "damaged.mcap"
+    damage_chunk(path, bad, 1)
+    proc = _run_node(bad)
+    assert proc.returncode != 0
+    assert "CRC" in proc.stderr

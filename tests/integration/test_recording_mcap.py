@@ -15,7 +15,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from cosim.errors import RecordingError
 from cosim.observer import RunData
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
-from cosim.recording.synthetic import drive, synthetic_run_info
+from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
 
 N_STEPS = 400  # 4 s of sim time at dt = 0.01 s
 
@@ -167,7 +167,7 @@ def test_truncated_file_recovers_complete_chunks(
     assert 0 < n < len(live.t)
     for topic in live.signals:
         assert back.signals[topic].tobytes() == live.signals[topic][:n].tobytes()
-    with pytest.raises(RecordingError, match="cut.mcap.*incomplete"):
+    with pytest.raises(RecordingError, match="cut.mcap.*incomplete or damaged"):
         read_run(cut, recover=False)
 
 
@@ -307,3 +307,18 @@ def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path) -> Non
     with pytest.raises(RecordingError, match="writing a chunk failed"):
         rec.finish("failed", "chunk writer")
     assert rec._file is None  # closed all the same
+
+
+def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
+    recording: tuple[Path, RunData], tmp_path: Path
+) -> None:
+    path, live = recording
+    bad = tmp_path / "damaged.mcap"
+    damage_chunk(path, bad, 2)
+    with pytest.raises(RecordingError, match="damaged.mcap.*CRC"):
+        read_run(bad, recover=False)
+    back = read_run(bad)
+    assert back.status == "truncated" and "CRC" in back.message
+    n = len(back.t)
+    assert 0 < n < len(live.t)
+    assert back.signals["/auv/state"].tobytes() == live.signals["/auv/state"][:n].tobytes()
