@@ -45,7 +45,10 @@ class InMemoryRecorder:
 
     def __init__(self) -> None:
         self._info: RunInfo | None = None
-        self._buffers: list[np.ndarray] = []
+        self._table = np.zeros((0, 0))
+        self._columns: list[slice] = []
+        self._rows = 0
+        self._last_k = -1
         self._k = np.zeros(0, dtype=np.int64)
         self._n = 0
         self._events: list[Event] = []
@@ -68,7 +71,13 @@ class InMemoryRecorder:
             raise RecordingError(f"run {info.name!r}: n_steps must be >= 0, got {info.n_steps}")
         rows = info.n_steps + 1
         self._info = info
-        self._buffers = [np.empty((rows, len(ch.fields)), dtype=np.float64) for ch in info.channels]
+        widths = [len(ch.fields) for ch in info.channels]
+        ends = np.cumsum([0, *widths]).tolist()
+        # one row per sample, the channels side by side: a sample is one copy
+        self._table = np.empty((rows, ends[-1]), dtype=np.float64)
+        self._columns = [slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)]
+        self._rows = rows
+        self._last_k = -1
         self._k = np.empty(rows, dtype=np.int64)
         self._n = 0
         self._events = []
@@ -78,20 +87,34 @@ class InMemoryRecorder:
     def sample(self, k: int, values: Sequence[np.ndarray]) -> None:
         """Copy sample ``k``; ``values[i]`` is the (n_fields,) row of ``channels[i]``."""
         n = self._n
+        if k <= self._last_k or n >= self._rows:
+            self._refuse(k)
+        try:
+            np.concatenate(values, out=self._table[n])
+        except (ValueError, TypeError) as exc:
+            raise RecordingError(self._shape_problem(values) or f"bad sample k={k}: {exc}") from exc
+        self._k[n] = k
+        self._last_k = k
+        self._n = n + 1
+
+    def _refuse(self, k: int) -> None:
         if self._info is None:
             raise RecordingError("sample() called before start()")
-        if n >= self._k.shape[0]:
+        if self._n >= self._rows:
             raise RecordingError(
-                f"run {self._info.name!r}: more than n_steps + 1 = {self._k.shape[0]} samples"
+                f"run {self._info.name!r}: more than n_steps + 1 = {self._rows} samples"
             )
-        if n and k <= self._k[n - 1]:
-            raise RecordingError(
-                f"run {self._info.name!r}: sample k={k} after k={int(self._k[n - 1])}"
-            )
-        for buf, row in zip(self._buffers, values, strict=True):
-            buf[n] = row
-        self._k[n] = k
-        self._n = n + 1
+        raise RecordingError(f"run {self._info.name!r}: sample k={k} after k={self._last_k}")
+
+    def _shape_problem(self, values: Sequence[np.ndarray]) -> str:
+        assert self._info is not None
+        chans = self._info.channels
+        if len(values) != len(chans):
+            return f"expected {len(chans)} channel rows, got {len(values)}"
+        for ch, row in zip(chans, values, strict=True):
+            if np.shape(row) != (len(ch.fields),):
+                return f"channel {ch.topic} expects shape ({len(ch.fields)},), got {np.shape(row)}"
+        return ""
 
     def event(self, event: Event) -> None:
         """Keep a discrete event."""
@@ -118,8 +141,8 @@ class InMemoryRecorder:
         return RunData(
             t=sample_times(info, self._k[:n]),
             signals={
-                ch.topic: buf[:n].copy()
-                for ch, buf in zip(info.channels, self._buffers, strict=True)
+                ch.topic: self._table[:n, cols].copy()
+                for ch, cols in zip(info.channels, self._columns, strict=True)
             },
             fields={ch.topic: tuple(ch.fields) for ch in info.channels},
             events=list(self._events),

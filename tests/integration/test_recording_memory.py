@@ -59,3 +59,15 @@ def test_memory_recorder_rejects_out_of_order_and_overflow() -> None:
         rec.sample(2, row)
     with pytest.raises(RecordingError, match="before start"):
         InMemoryRecorder().sample(0, row)
+
+
+def test_memory_recorder_names_the_channel_of_a_bad_row() -> None:
+    rec = InMemoryRecorder()
+    rec.start(_info(3))
+    with pytest.raises(RecordingError, match=r"/auv/control expects shape \(2,\), got \(3,\)"):
+        rec.sample(0, [np.zeros(12), np.zeros(3)])
+    with pytest.raises(RecordingError, match="expected 2 channel rows, got 1"):
+        rec.sample(0, [np.zeros(12)])
+    rec.sample(0, [np.zeros(12), np.ones(2)])  # a refused sample left nothing behind
+    assert rec.n_samples == 1
+    np.testing.assert_array_equal(rec.data().signals["/auv/control"], [[1.0, 1.0]])
