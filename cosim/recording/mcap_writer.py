@@ -451,7 +451,10 @@ class McapRecorder:
             self._worker.start()
 
     def _open_chunk(self) -> None:
-        self._chunk = bytearray()
+        # the open chunk is a list of byte strings joined once when it is closed
+        # (appending to one growing buffer would copy it over and over)
+        self._parts: list[bytes] = []
+        self._chunk_len = 0
         self._frames_t: list[int] = []
         self._frames_off: list[int] = []
         self._frames_len: list[int] = []
@@ -462,9 +465,10 @@ class McapRecorder:
 
     def _loose_message(self, cid: int, t_ns: int, data: bytes, seq: int = 0) -> None:
         """Append one message outside the frame to the open chunk."""
-        off = len(self._chunk)
-        self._chunk += _MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
-        self._chunk += data
+        off = self._chunk_len
+        head = _MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
+        self._parts += (head, data)
+        self._chunk_len = off + len(head) + len(data)
         self._loose[cid].append((t_ns, off))
         self._counts[cid] += 1
         self._note_time(t_ns)
@@ -478,7 +482,7 @@ class McapRecorder:
 
     def _close_chunk(self) -> None:
         """Hand the open chunk to the chunk writer (worker thread or inline)."""
-        if not self._chunk:
+        if not self._chunk_len:
             return
         rel_by_len = np.zeros(
             (max(self._templates, default=0) + 1, len(self._frame_cids)), np.uint64
@@ -486,7 +490,7 @@ class McapRecorder:
         for L, tpl in self._templates.items():
             rel_by_len[L] = tpl.rel
         job = _ChunkJob(
-            raw=bytes(self._chunk),
+            raw=b"".join(self._parts),
             t0=self._chunk_t0 or 0,
             t1=self._chunk_t1,
             frames=(self._frames_t, self._frames_off, self._frames_len, rel_by_len),
@@ -641,18 +645,18 @@ class McapRecorder:
         except (ValueError, IndexError, TypeError) as exc:
             self._check_values(values)
             raise RecordingError(f"{self.path}: bad sample k={k}: {exc}") from exc
-        chunk = self._chunk
         self._frames_t.append(t_ns)
-        self._frames_off.append(len(chunk))
+        self._frames_off.append(self._chunk_len)
         self._frames_len.append(len(ts))
-        chunk += var.join(tpl.items)
+        self._parts.append(var.join(tpl.items))
+        self._chunk_len += tpl.size
         if self._chunk_t0 is None or t_ns < self._chunk_t1:
             self._note_time(t_ns)
         else:
             self._chunk_t1 = self._last_time = t_ns
         self._n_samples += 1
         self._last_k = k
-        if len(chunk) >= self.chunk_size:
+        if self._chunk_len >= self.chunk_size:
             self._close_chunk()
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
