@@ -83,11 +83,14 @@ def test_adaptive_run_grows_rules_and_logs_events(fmu_file: Path) -> None:
     assert np.allclose(c[:, 0:6], c[:, 6:12] + c[:, 12:18] + c[:, 18:24], rtol=1e-9, atol=1e-6)
 
 
-def test_fmu_error_mid_run_fails_cleanly_with_a_complete_recording(fmu_file: Path) -> None:
+def test_fmu_error_mid_run_fails_cleanly_with_a_complete_recording(fmu_file: Path,
+                                                                   tmp_path: Path) -> None:
+    from cosim.recording import read_run
+
     scenario = short("triangle", "pd", 5.0)
     ctrl = HugeTauAfter(build_controller(scenario.controller), t_bad=1.0)
     rec = InMemoryRecorder()
-    res = run_scenario(scenario, recorders=[rec], controller=ctrl)
+    res = run_scenario(scenario, recorders=[rec], controller=ctrl, out=tmp_path / "f.mcap")
     assert res.status == "failed"
     assert "fmi2DoStep" in res.message or "step at t" in res.message
     assert "t = 1 s" in res.message  # the step that failed
@@ -99,6 +102,11 @@ def test_fmu_error_mid_run_fails_cleanly_with_a_complete_recording(fmu_file: Pat
     errors = [e for e in d.events if e.level == "error"]
     assert len(errors) == 1 and errors[0].k == 100
     assert np.all(np.isfinite(d.signals[STATE_TOPIC]))
+    # the MCAP file is complete too: same samples, the error event, status failed
+    back = read_run(tmp_path / "f.mcap")
+    assert back.status == "failed" and back.message == res.message
+    assert np.array_equal(back.signals[STATE_TOPIC], d.signals[STATE_TOPIC])
+    assert any(e.level == "error" and e.k == 100 for e in back.events)
 
 
 def test_plant_is_reused_with_reset_and_runs_are_identical(fmu_file: Path) -> None:
