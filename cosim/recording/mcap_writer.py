@@ -435,6 +435,7 @@ class McapRecorder:
         self._n_channels = len(info.channels)
         self._cat = np.empty(sum(len(ch.fields) for ch in info.channels), dtype=np.float64)
         self._path_msg = scene.planned_path(info.path_ned, self.max_path_poses)
+        self._hull_msg = SceneUpdate.FromString(scene.hull_scene_update(0))
         self._republish_every = max(1, round(self.republish_period_s / info.dt))
         self._path_every = max(1, round(self.path_period_s / info.dt))
         self._next_republish = 0
@@ -676,7 +677,11 @@ class McapRecorder:
 
     def _republish(self, k: int, t_ns: int) -> None:
         self._loose_message(self._tf_cid, t_ns, scene.world_to_ned(t_ns))
-        self._loose_message(self._hull_cid, t_ns, scene.hull_scene_update(t_ns))
+        hull = self._hull_msg
+        hull.entities[0].timestamp.seconds, hull.entities[0].timestamp.nanos = divmod(
+            t_ns, 1_000_000_000
+        )
+        self._loose_message(self._hull_cid, t_ns, hull.SerializeToString())
         self._next_republish = k + self._republish_every
         if k >= self._next_path:
             msg = self._path_msg
