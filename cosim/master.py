@@ -555,8 +555,8 @@ class Master:
         w_norms = fnn[2:8]
         inputs = plant.inputs
         tau_in = inputs[0:6]
-        sqrt, hypot, cos, sin, isfinite = math.sqrt, math.hypot, math.cos, math.sin, math.isfinite
-        subtract, dot = np.subtract, np.dot
+        hypot, cos, sin, isfinite = math.hypot, math.cos, math.sin, math.isfinite
+        subtract = np.subtract
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
         for rec in recorders:
@@ -602,7 +602,7 @@ class Master:
                 e = err6.tolist()
                 err[6] = hypot(e[0], e[1], e[2])
                 part = diag.get("s")
-                err[7] = math.nan if part is None else sqrt(float(dot(part, part)))
+                err[7] = math.nan if part is None else hypot(*part.tolist())
                 # /controller/fnn
                 added = diag.get("rules_added", 0)
                 part = diag.get("w_norms")
@@ -623,7 +623,7 @@ class Master:
                         rec.event(ev)
                 if k == n_steps:
                     break
-                if not isfinite(float(dot(ctrl_tau, ctrl_tau))):  # NaN or inf in tau
+                if not isfinite(hypot(*ctrl_tau.tolist())):  # NaN or inf in tau
                     raise _ControllerError(
                         f"controller returned a non-finite tau at t = {t:.6g} s: {ctrl_tau}"
                     )
