@@ -94,6 +94,26 @@ def bench_exchange(plant: PlantFMU, n: int) -> tuple[float, float]:
     return best_of(loop), best_of(dostep_only)
 
 
+def bench_reset_vs_new(fmu: Path, plant: PlantFMU, n: int = 50) -> tuple[float, float]:
+    """Cost of starting a run: fmi2Reset of a used instance vs a fresh PlantFMU."""
+    plant.initialize(0.0, np.zeros(6), np.zeros(6))
+
+    def reset() -> float:
+        t = time.perf_counter()
+        for _ in range(n):
+            plant.initialize(0.0, np.zeros(6), np.zeros(6))
+        return (time.perf_counter() - t) / n
+
+    def fresh() -> float:
+        t = time.perf_counter()
+        for _ in range(n):
+            with PlantFMU(fmu) as p:
+                p.initialize(0.0, np.zeros(6), np.zeros(6))
+        return (time.perf_counter() - t) / n
+
+    return best_of(reset), best_of(fresh)
+
+
 def bench_master_loop(plant: PlantFMU, n: int, recorders_factory=lambda: []) -> float:
     m = Master(plant)
 
@@ -176,6 +196,7 @@ def main() -> None:
         sim_slope, sim_raw = bench_simulate_fmu(fmu, n)
         with PlantFMU(fmu) as plant:
             exch, dostep = bench_exchange(plant, n)
+            t_reset, t_fresh = bench_reset_vs_new(fmu, plant)
             loop = bench_master_loop(plant, n)
             loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
@@ -190,6 +211,8 @@ def main() -> None:
         print(f"master loop, zero controller, no rec. {loop * us:8.2f} us/step "
               f"-> ratio to simulate_fmu {loop / sim_slope:.2f} (target <= 1)")
         print(f"  + in-memory recorder                {loop_mem * us:8.2f} us/step")
+        print(f"start of a run: fmi2Reset {t_reset * 1e3:.3f} ms vs new instance (unzip, load, "
+              f"instantiate) {t_fresh * 1e3:.3f} ms -> reset {t_fresh / t_reset:.0f}x faster")
         print(f"controller: adaptive step+diagnostics {ctrl_ad * us:8.2f} us/step "
               f"({rules} rules at the end of {min(n, 6000) * 0.01:g} s)")
         print(f"controller: PD step+diagnostics       {ctrl_pd * us:8.2f} us/step")
