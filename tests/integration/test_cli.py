@@ -129,7 +129,9 @@ def test_missing_files_exit_2(fmu_file: Path, tmp_path: Path) -> None:
     assert r.returncode == 2
 
 
-def test_sigterm_leaves_a_complete_interrupted_recording(fmu_file: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_signal_leaves_a_complete_interrupted_recording(fmu_file: Path, tmp_path: Path,
+                                                        signum: int) -> None:
     scen = tmp_path / "long.toml"
     scen.write_text(SCENARIO.format(duration=3000.0, controller="pd"))
     out = tmp_path / "long.mcap"
@@ -148,15 +150,28 @@ def test_sigterm_leaves_a_complete_interrupted_recording(fmu_file: Path, tmp_pat
         while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signum)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert proc.returncode == 128 + signum, stderr
     assert "Traceback" not in stderr
     assert "status: interrupted" in stdout
     data = read_run(out)
     assert data.status == "interrupted"  # the summary was written: not a recovered file
     assert 0 < data.t.size < 300_001
     assert np.all(np.diff(data.t) > 0)
+
+
+def test_progress_bar_only_on_a_terminal(monkeypatch, capsys) -> None:
+    from cosim import cli as cli_mod
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    assert cli_mod._progress_bar("x") is None
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    bar = cli_mod._progress_bar("run")
+    bar(500, 1000)
+    bar(1000, 1000)
+    err = capsys.readouterr().err
+    assert "run [" in err and " 50.0%" in err and "100.0%" in err and err.endswith("\n")

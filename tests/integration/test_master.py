@@ -190,3 +190,16 @@ def test_mcap_recording_of_a_run_reads_back_to_the_same_arrays(
         assert np.array_equal(back.signals[topic], arr), topic
     assert back.metadata["run"]["dt"] == "0.01"
     assert "toml" in back.metadata["scenario"]
+
+
+def test_verify_reproduces_a_run_exactly_and_catches_a_tampered_one(fmu_file: Path) -> None:
+    from cosim.verify import verify_run
+
+    res = run_scenario(short("3d", "adaptive", 5.0))
+    v = verify_run(res.data, fmu_file)
+    assert v.n_steps == 500 and v.max_deviation == 0.0
+    j = res.data.fields[STATE_TOPIC].index("w")
+    res.data.signals[STATE_TOPIC][250, j] += 1e-6
+    v = verify_run(res.data, fmu_file)
+    assert v.max_deviation == pytest.approx(1e-6, rel=1e-3)
+    assert v.worst_field == "w" and v.worst_t == pytest.approx(2.5)
