@@ -254,6 +254,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CosimError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # outside a run (a run itself ends cleanly on SIGINT)
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
 
 
 def _one_line(exc: BaseException) -> str:
