@@ -208,6 +208,13 @@ def _decimate(data: RunData, every: int) -> RunData:
     )
 
 
+def _worker_init() -> None:
+    """Workers ignore SIGINT: the parent gets the KeyboardInterrupt and terminates the pool."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _run_one(task: tuple[Scenario, str | None, bool]) -> dict[str, Any]:
     """Run one scenario in a worker process; return its metrics (and decimated data)."""
     from cosim.master import run_scenario
@@ -435,7 +442,7 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
     ctx = multiprocessing.get_context("spawn")
     # longest runs first so the pool stays busy
     order = sorted(range(len(tasks)), key=lambda i: -(tasks[i][0].duration or 1e9))
-    with ctx.Pool(processes=max(1, min(jobs, len(tasks)))) as pool:
+    with ctx.Pool(processes=max(1, min(jobs, len(tasks))), initializer=_worker_init) as pool:
         for r in pool.imap_unordered(_run_one, [tasks[i] for i in order]):
             results[r["name"]] = r
             m = r["metrics"]
