@@ -274,7 +274,8 @@ class PlantFMU:
             raise FMUError(f"cannot load {self.path}: {exc}") from exc
         self._callbacks = self._make_callbacks()
         # the per-step path calls the FMU's functions directly (fmpy loaded them with their
-        # argtypes); fmpy's Python wrapper adds about 1 us per call (benchmarks/bench_cosim.py)
+        # argtypes); skipping its Python wrapper (_call) saves ~0.3 us per call: 4.5 -> 3.6 us
+        # per set + doStep + get exchange on this machine
         self._c_get = self._fmu._functions["fmi2GetReal"]
         self._c_set = self._fmu._functions["fmi2SetReal"]
         self._c_do_step = self._fmu._functions["fmi2DoStep"]
