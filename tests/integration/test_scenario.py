@@ -141,3 +141,18 @@ def test_file_problems(fmu_file: Path, tmp_path: Path) -> None:
         scenario_from_dict({"trajectory": {}})
     with pytest.raises(ScenarioError, match=r"^trajectory: expected a table"):
         scenario_from_dict({"trajectory": 3})
+
+
+def test_the_documented_toml_layout_loads(fmu_file: Path, tmp_path: Path) -> None:
+    import textwrap
+
+    import cosim.scenario as mod
+
+    doc = mod.__doc__ or ""
+    block = textwrap.dedent(doc.split("TOML layout (every table but ``[trajectory]`` is "
+                                      "optional)::", 1)[1])
+    s = load_scenario(write(tmp_path, block))
+    assert s.name == "triangle_adaptive" and s.duration == 120.0
+    assert s.trajectory.geometry == {"side": 600.0}
+    assert s.current.params["direction_deg"] == 50.0
+    assert s.start.nu0 == (2.0578, 0.0, 0.0, 0.0, 0.0, 0.0)
