@@ -232,6 +232,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             f"motion {v.max_deviation:.3g} (worst: {v.worst_field}, t = {v.worst_t:.6g} s); "
             f"{'OK' if ok else 'FAILED'} (tolerance {TOLERANCE:g})"
         )
+        if v.same_fmu is False:
+            print("verify: note: this FMU file differs from the one the run was recorded with")
         rc = 0 if ok else 1
     return rc
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import hashlib
 import math
 import shutil
 import tempfile
@@ -202,6 +203,8 @@ class PlantFMU:
         self._callbacks: Any = None
         self.model_description: Any = None
         self.guid = ""
+        #: SHA-256 of the .fmu file (recorded, so a replay can tell a different build)
+        self.sha256 = ""
         self.model_description_xml = b""
         self._n_out = len(OUTPUT_NAMES)
         self._n_in = len(INPUT_NAMES)
@@ -250,6 +253,7 @@ class PlantFMU:
         if md.coSimulation is None:
             raise FMUError(f"{self.path} does not support FMI 2.0 Co-Simulation")
         self.guid = md.guid
+        self.sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
         vrs = {v.name: v.valueReference for v in md.modelVariables}
         missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES if n not in vrs]
         if missing:
@@ -716,7 +720,7 @@ def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
-        "fmu": {"guid": plant.guid, "file": plant.path.name},
+        "fmu": {"guid": plant.guid, "file": plant.path.name, "sha256": plant.sha256},
     }
 
 

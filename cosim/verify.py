@@ -36,12 +36,17 @@ class Verification:
         Its time [s].
     n_steps : int
         Steps re-driven.
+    same_fmu : bool or None
+        Whether the FMU file is the one the run was recorded with (SHA-256 in the
+        recording's ``fmu`` metadata); None if the recording does not say. Another build
+        of the same model may differ in the last bits (~1e-14).
     """
 
     max_deviation: float
     worst_field: str
     worst_t: float
     n_steps: int
+    same_fmu: bool | None = None
 
 
 def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
@@ -106,4 +111,6 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
             j = int(np.argmax(dev))
             if not dev[j] <= worst[0]:
                 worst = (float(dev[j]), fields[j], float(t[i + 1]))
-    return Verification(worst[0], worst[1], worst[2], steps)
+        recorded = data.metadata.get("fmu", {}).get("sha256")
+        same = None if not recorded else recorded == plant.sha256
+    return Verification(worst[0], worst[1], worst[2], steps, same)

@@ -197,7 +197,7 @@ def test_verify_reproduces_a_run_exactly_and_catches_a_tampered_one(fmu_file: Pa
 
     res = run_scenario(short("3d", "adaptive", 5.0))
     v = verify_run(res.data, fmu_file)
-    assert v.n_steps == 500 and v.max_deviation == 0.0
+    assert v.n_steps == 500 and v.max_deviation == 0.0 and v.same_fmu is True
     j = res.data.fields[STATE_TOPIC].index("w")
     res.data.signals[STATE_TOPIC][250, j] += 1e-6
     v = verify_run(res.data, fmu_file)
