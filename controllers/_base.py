@@ -31,6 +31,19 @@ def as_vec6(name: str, a: Any) -> NDArray[np.float64]:
     return arr
 
 
+def step_arrays(
+    eta: Any, nu: Any, eta_d: Any, eta_d_dot: Any, eta_d_ddot: Any
+) -> tuple[NDArray[np.float64], ...]:
+    """Return the five (6,) arguments of ``step`` as float64 arrays, in :data:`STEP_ARGS` order."""
+    return (
+        as_vec6("eta", eta),
+        as_vec6("nu", nu),
+        as_vec6("eta_d", eta_d),
+        as_vec6("eta_d_dot", eta_d_dot),
+        as_vec6("eta_d_ddot", eta_d_ddot),
+    )
+
+
 def raise_bad_inputs(status: int, arrays: tuple[NDArray[np.float64], ...]) -> None:
     """Turn a kernel status code into a MeasurementError that names the offending input."""
     if status == K.NONFINITE:

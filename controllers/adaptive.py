@@ -41,7 +41,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from controllers import _kernels as K
 from controllers import _validate as v
-from controllers._base import TrackingController, as_vec6, raise_bad_inputs, tracking_front_numpy
+from controllers._base import (
+    TrackingController,
+    raise_bad_inputs,
+    step_arrays,
+    tracking_front_numpy,
+)
 from controllers.errors import ConfigError
 from controllers.fnn import FNN
 from controllers.pd import PAPER_K_D, PAPER_LAM
@@ -272,13 +277,7 @@ class AdaptiveFNNController(TrackingController):
             For a non-increasing t, a wrong shape, a non-finite value or |theta| at 90 deg.
         """
         t, dt = self._dt(t)
-        arrays = (
-            as_vec6("eta", eta),
-            as_vec6("nu", nu),
-            as_vec6("eta_d", eta_d),
-            as_vec6("eta_d_dot", eta_d_dot),
-            as_vec6("eta_d_ddot", eta_d_ddot),
-        )
+        arrays = step_arrays(eta, nu, eta_d, eta_d_dot, eta_d_ddot)
         cfg = self.config
         fnn = self.fnn
         gain = cfg.gamma_w * dt

@@ -10,7 +10,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from controllers import _kernels as K
 from controllers import _validate as v
-from controllers._base import TrackingController, as_vec6, raise_bad_inputs, tracking_front_numpy
+from controllers._base import (
+    TrackingController,
+    raise_bad_inputs,
+    step_arrays,
+    tracking_front_numpy,
+)
 
 __all__ = ["PDConfig", "PDController"]
 
@@ -114,13 +119,7 @@ class PDController(TrackingController):
             For a non-increasing t, a wrong shape, a non-finite value or |theta| at 90 deg.
         """
         t, _ = self._dt(t)
-        arrays = (
-            as_vec6("eta", eta),
-            as_vec6("nu", nu),
-            as_vec6("eta_d", eta_d),
-            as_vec6("eta_d_dot", eta_d_dot),
-            as_vec6("eta_d_ddot", eta_d_ddot),
-        )
+        arrays = step_arrays(eta, nu, eta_d, eta_d_dot, eta_d_ddot)
         out = self._out
         if self._numba:
             status, nb = K.pd_step(*arrays, self._lam, self._K_d_flat, out)
