@@ -298,7 +298,8 @@ class Scenario:
                 "h",
                 f"{h:g} s is at or above the discrete-time stability bound {limit:.4g} s of "
                 f"this controller on the default vehicle: h·λ_max(M⁻¹(K_d + (ρ/δ)I)) must be "
-                f"< 2 with λ_max = {lam_max:.4g} 1/s (docs/design/controller.md §5); use a smaller h",
+                f"< 2 with λ_max = {lam_max:.4g} 1/s (docs/design/controller.md §5); "
+                "use a smaller h",
             )
 
     def replace(self, **changes: Any) -> Scenario:
