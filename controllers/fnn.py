@@ -59,6 +59,9 @@ class FNNConfig:
         re-solve of the weights after a structure change (and for ERR pruning).
     ridge : float
         Supervised mode: regularization of that re-solve, pulling towards the current weights.
+        It must be large enough that a rule which barely fires on the window keeps its weights
+        (1e-6 let such weights reach 30x the target's range on sorted Hermite input, grid RMSE
+        19.5; 0.1 gives 0.039 there and leaves the shuffled benchmark unchanged, 17 rules).
     decay_horizon : int
         GD-FNN decaying thresholds (0 = off): over this many samples k_e and k_md decay
         geometrically from ``k_e_start``/``k_md_start`` to ``k_e``/``k_md``.
@@ -95,7 +98,7 @@ class FNNConfig:
     weight_bound: Any = None
     learning_rate: float = 0.5
     window: int = 200
-    ridge: float = 1e-6
+    ridge: float = 0.1
     decay_horizon: int = 0
     k_e_start: float | None = None
     k_md_start: float | None = None
@@ -300,19 +303,35 @@ class FNN:
         Raises
         ------
         ConfigError
-            If ``max_rules`` rules exist already.
+            If ``max_rules`` rules exist already, or ``c``, ``w`` or ``sigma`` is not finite or
+            has the wrong shape (or a width is not positive).
         """
         if self._n >= self.config.max_rules:
             raise ConfigError(f"max_rules = {self.config.max_rules} reached")
+        c_arr = np.asarray(c, dtype=float)
+        if c_arr.shape != (self.n_inputs,) or not np.all(np.isfinite(c_arr)):
+            raise ConfigError(f"c must be {self.n_inputs} finite numbers, got {c!r}")
+        w_arr = np.asarray(w, dtype=float)
+        if w_arr.shape != (self.n_outputs,) or not np.all(np.isfinite(w_arr)):
+            raise ConfigError(f"w must be {self.n_outputs} finite numbers, got {w!r}")
+        if sigma is not None:
+            s_arr = np.asarray(sigma, dtype=float)
+            if s_arr.shape not in ((), (self.n_inputs,)) or not np.all(
+                np.isfinite(s_arr) & (s_arr > 0)
+            ):
+                raise ConfigError(
+                    f"sigma must be a positive finite width or {self.n_inputs} of them, "
+                    f"got {sigma!r}"
+                )
         if self._n == self._C.shape[0]:
             self._grow_storage()
         j = self._n
-        w_new: NDArray[np.float64] = np.array(w, dtype=float).reshape(self.n_outputs)
+        w_new: NDArray[np.float64] = w_arr.copy()
         if np.any(np.isfinite(self.weight_bound)):
             room = np.sqrt(np.maximum(self.weight_bound**2 - np.sum(self._W[:j] ** 2, axis=0), 0.0))
             w_new = np.clip(w_new, -room, room)
         sig = self.config.sigma if sigma is None else sigma
-        self._C[j] = c
+        self._C[j] = c_arr
         self._inv_sig2[j] = (
             1.0 / np.broadcast_to(np.asarray(sig, dtype=float), (self.n_inputs,)) ** 2
         )
@@ -515,8 +534,12 @@ class FNN:
             raise MeasurementError(f"x must have shape ({self.n_inputs},), got {x_arr.shape}")
         if t_arr.shape != (self.n_outputs,):
             raise MeasurementError(f"target must have shape ({self.n_outputs},), got {t_arr.shape}")
-        if not (np.all(np.isfinite(x_arr)) and np.all(np.isfinite(t_arr))):
-            raise MeasurementError("x or target contains a non-finite value")
+        for name, arr in (("x", x_arr), ("target", t_arr)):
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                raise MeasurementError(
+                    f"{name} has a non-finite entry: {name}[{bad[0]}] = {arr[bad[0]]}"
+                )
         cfg = self.config
         k_e, k_md = self.thresholds()
         x_bar = self.scale(x_arr)

@@ -512,3 +512,34 @@ def test_window_is_bounded_and_only_structure_changes_touch_it():
     n_added = sum(r.rule_added for r in results)
     print(f"\nwindow {window}: {n_added} additions, {n_structural} structural steps in {len(X)}")
     assert sum(len(p) for p in passes) <= 3 * n_structural
+
+
+def test_sorted_input_keeps_the_window_re_solve_well_posed():
+    # Sorted samples leave rules far behind the window: the ridge must hold their weights
+    # (with ridge 1e-6 this case reached weights ~86 and a grid RMSE of 19.5).
+    x = np.sort(np.random.default_rng(5).uniform(-4, 4, 1000))
+    net = FNN(1, 1, 4.0, k_e=0.02)
+    for xi in x:
+        net.learn([xi], [hermite(xi)])
+    grid = np.linspace(-4, 4, 401)
+    rmse = float(np.sqrt(np.mean([(net.predict([g])[0] - hermite(g)) ** 2 for g in grid])))
+    print(f"sorted Hermite input: {net.n_rules} rules, grid RMSE {rmse:.4f}")
+    assert rmse < 0.1
+    assert np.max(np.abs(net.W_hat)) < 5.0  # the target's range is [-0.1, 2.7]
+
+
+@pytest.mark.parametrize(
+    ("c", "w", "sigma", "name"),
+    [
+        ([np.nan], [0.0], None, "c"),
+        ([0.0, 1.0], [0.0], None, "c"),
+        ([0.0], [np.inf], None, "w"),
+        ([0.0], [0.0], 0.0, "sigma"),
+        ([0.0], [0.0], -0.1, "sigma"),
+    ],
+)
+def test_add_rule_refuses_bad_arguments(c, w, sigma, name):
+    net = FNN(1, 1, 4.0)
+    with pytest.raises(ConfigError, match=f"^{name} "):
+        net.add_rule(c, w, sigma)
+    assert net.n_rules == 0
