@@ -77,7 +77,8 @@ class FNNConfig:
     width_reduction : bool
         GD-FNN sensitivity-based width reduction: when the error criterion holds but the input
         is already covered, the nearest rule's widths along the inputs whose share of the width
-        sensitivity exceeds 1/n_inputs are multiplied by ``k_w``.
+        sensitivity is at least 1/n_inputs are multiplied by ``k_w`` (not at the ``max_rules`` cap
+        for an input no rule covers: shrinking the nearest rule would not cover it).
     k_w : float
         Width reduction factor, in (0, 1).
     prune : bool
@@ -558,7 +559,7 @@ class FNN:
             self._resolve_weights()
             added = True
         elif self._n:
-            if big_error and cfg.width_reduction:
+            if big_error and cfg.width_reduction and d_min <= k_md:
                 self._reduce_widths(x_bar, psi)
                 psi, _ = self.firing(x_bar)
             e_now = t_arr - psi @ self._W[: self._n]

@@ -543,3 +543,13 @@ def test_add_rule_refuses_bad_arguments(c, w, sigma, name):
     with pytest.raises(ConfigError, match=f"^{name} "):
         net.add_rule(c, w, sigma)
     assert net.n_rules == 0
+
+
+def test_width_reduction_only_for_a_covered_input():
+    # At the max_rules cap an uncovered input must not shrink the nearest rule.
+    net = FNN(1, 1, 1.0, k_e=0.01, max_rules=1, width_reduction=True)
+    assert net.learn([0.0], [1.0]).rule_added
+    net.learn([0.5], [10.0])  # far (0.5 > k_md) and a large error, but no room for a rule
+    np.testing.assert_allclose(net.widths[0], 0.1)
+    net.learn([0.01], [10.0])  # covered and a large error: the width shrinks
+    assert np.all(net.widths[0] < 0.1)
