@@ -16,6 +16,10 @@ STEP_ARGS = ("eta", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
 _F8 = np.dtype(np.float64)
 _SHAPE6 = (6,)
 _STRIDE = (8,)
+_Vec6 = NDArray[np.float64]
+#: The five (6,) float64 arguments of ``step`` in :data:`STEP_ARGS` order (a fixed-length
+#: tuple, so that ``*arrays`` type-checks against the kernels' parameters).
+StepArrays = tuple[_Vec6, _Vec6, _Vec6, _Vec6, _Vec6]
 
 
 def as_vec6(name: str, a: Any) -> NDArray[np.float64]:
@@ -33,7 +37,7 @@ def as_vec6(name: str, a: Any) -> NDArray[np.float64]:
 
 def step_arrays(
     eta: Any, nu: Any, eta_d: Any, eta_d_dot: Any, eta_d_ddot: Any
-) -> tuple[NDArray[np.float64], ...]:
+) -> StepArrays:
     """Return the five (6,) arguments of ``step`` as float64 arrays, in :data:`STEP_ARGS` order."""
     return (
         as_vec6("eta", eta),

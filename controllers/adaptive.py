@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from controllers import _kernels as K
 from controllers import _validate as v
 from controllers._base import (
+    StepArrays,
     TrackingController,
     raise_bad_inputs,
     step_arrays,
@@ -316,7 +317,7 @@ class AdaptiveFNNController(TrackingController):
         return self.fnn.scale(np.concatenate(head + [tail]))
 
     def _step_numpy(
-        self, arrays: tuple[NDArray[np.float64], ...], gain: float, can_grow: bool
+        self, arrays: StepArrays, gain: float, can_grow: bool
     ) -> tuple[float, int, int]:
         """Run one step on the reference path (vectorized numpy, same results as numba)."""
         cfg = self.config
