@@ -17,8 +17,13 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cosim.errors import CosimError, FMUError, RecordingError, ScenarioError
+
+if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
+    from cosim.analysis import Metrics
+    from cosim.observer import RunData
 
 __all__ = ["main"]
 
@@ -139,9 +144,9 @@ def _progress_bar(label: str) -> Callable[[int, int], None] | None:
     return show
 
 
-def _summary(data: object, metrics: object) -> str:
-    d = data  # RunData
-    m = metrics  # Metrics
+def _summary(data: RunData, metrics: Metrics) -> str:
+    d = data
+    m = metrics
     lines = [
         f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
         f"status: {d.status}" + (f" ({d.message})" if d.message else ""),

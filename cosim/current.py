@@ -73,8 +73,21 @@ def _check_t_many(t: Any) -> np.ndarray:
     return t
 
 
+class _PaperCoefficients:
+    """Declares the SI coefficients that :class:`PaperCurrent` stores in ``__post_init__``.
+
+    A plain (non-dataclass) base, so that they are typed attributes but not dataclass
+    fields (no constructor argument, not in ``repr``, ``==`` or the allowed keys).
+    """
+
+    _v0: float  # mean speed [m/s]
+    _v1: float  # speed amplitude [m/s]
+    _b0: float  # mean direction [rad]
+    _b1: float  # direction amplitude [rad]
+
+
 @dataclass(frozen=True)
-class PaperCurrent:
+class PaperCurrent(_PaperCoefficients):
     """Sinusoidally varying current of the paper (all coefficients adjustable).
 
     ``V_c(t) = (speed_kn + speed_amplitude_kn·sin(speed_frequency·t))·KNOT`` and
@@ -156,8 +169,19 @@ class PaperCurrent:
         )
 
 
+class _ConstantCoefficients:
+    """Declares the SI values that :class:`ConstantCurrent` stores in ``__post_init__``.
+
+    A plain (non-dataclass) base, so that they are typed attributes but not dataclass
+    fields (see :class:`_PaperCoefficients`).
+    """
+
+    _v: float  # speed [m/s]
+    _b: float  # direction [rad]
+
+
 @dataclass(frozen=True)
-class ConstantCurrent:
+class ConstantCurrent(_ConstantCoefficients):
     """A current of constant speed and direction.
 
     Attributes
@@ -205,7 +229,11 @@ class NoCurrent:
         return np.zeros(t.shape), np.zeros(t.shape)
 
 
-_MODELS = {"paper": PaperCurrent, "constant": ConstantCurrent, "none": NoCurrent}
+_MODELS: dict[str, type[PaperCurrent] | type[ConstantCurrent] | type[NoCurrent]] = {
+    "paper": PaperCurrent,
+    "constant": ConstantCurrent,
+    "none": NoCurrent,
+}
 
 
 def make_current(kind: str = "paper", **params: Any) -> PaperCurrent | ConstantCurrent | NoCurrent:

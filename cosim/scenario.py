@@ -366,8 +366,8 @@ def build_controller(spec: ControllerSpec) -> Any:
     import controllers
 
     cls = controllers.PDController if spec.kind == "pd" else controllers.AdaptiveFNNController
-    opts = {k: (np.asarray(v, float) if isinstance(v, list) else v)
-            for k, v in spec.options.items()}
+    opts: dict[str, Any] = {k: (np.asarray(v, float) if isinstance(v, list) else v)
+                            for k, v in spec.options.items()}
     try:
         return cls(**opts)
     except (TypeError, ValueError) as exc:

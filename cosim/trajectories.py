@@ -280,14 +280,14 @@ class Path3DConfig(_Common):
         return np.array([[0.0, 0.0, d], [L, 0.0, dm], [L, W, dm], [0.0, W, d]])
 
 
-_CONFIGS = {
+PathConfig = TriangleConfig | RectangleConfig | CombConfig | Path3DConfig
+
+_CONFIGS: dict[str, type[PathConfig]] = {
     "triangle": TriangleConfig,
     "rectangle": RectangleConfig,
     "comb": CombConfig,
     "3d": Path3DConfig,
 }
-
-PathConfig = TriangleConfig | RectangleConfig | CombConfig | Path3DConfig
 
 
 # --------------------------------------------------------------------------- geometry
