@@ -37,7 +37,7 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import zstandard
@@ -139,7 +139,9 @@ class _Template:
     arbitrary, hence the unusual stride); the transform with one ``pack_into``.
     """
 
-    def __init__(self, layouts: list[FixedLayout], channel_ids: list[int], ts_len: int) -> None:
+    def __init__(
+        self, layouts: list[FixedLayout[Any]], channel_ids: list[int], ts_len: int
+    ) -> None:
         parts: list[bytes] = []
         rel, body_at, cuts = [], [], [0]
         pos_frame = pos_buf = 0
@@ -401,7 +403,9 @@ class McapRecorder:
         classes, full_names, pb_fields = signal_message_classes(
             topics, [ch.fields for ch in info.channels]
         )
-        layouts, frame_cids = [], []
+        # one message type per channel (the signal types and FrameTransform)
+        layouts: list[FixedLayout[Any]] = []
+        frame_cids: list[int] = []
         for ch, cls, full, names in zip(info.channels, classes, full_names, pb_fields, strict=True):
             sid = self._add_schema(full, file_descriptor_set(cls.DESCRIPTOR))
             cid = self._add_channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})

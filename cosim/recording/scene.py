@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
@@ -18,7 +18,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from google.protobuf.message import Message
+from google.protobuf.timestamp_pb2 import Timestamp
 
 __all__ = [
     "AUV_FRAME",
@@ -67,7 +67,7 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     )
 
 
-def fill_frame_transform(msg: Message, values: Sequence[float]) -> None:
+def fill_frame_transform(msg: FrameTransform, values: Sequence[float]) -> None:
     """Set a ned -> auv ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
     msg.parent_frame_id = NED_FRAME
     msg.child_frame_id = AUV_FRAME
@@ -76,7 +76,14 @@ def fill_frame_transform(msg: Message, values: Sequence[float]) -> None:
     q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
 
 
-def _stamp(msg: Message, t_ns: int) -> None:
+class _Stamped(Protocol):
+    """A foxglove message with a ``google.protobuf.Timestamp timestamp`` field."""
+
+    @property
+    def timestamp(self) -> Timestamp: ...
+
+
+def _stamp(msg: _Stamped, t_ns: int) -> None:
     msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
 
 

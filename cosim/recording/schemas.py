@@ -18,11 +18,18 @@ from __future__ import annotations
 import re
 import struct
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 from google.protobuf.message import Message
+
+if TYPE_CHECKING:
+    # The C (upb) backend's descriptor types: ``Message.DESCRIPTOR`` is one of these at
+    # run time when protobuf uses upb (its default).
+    from google._upb._message import Descriptor as _UpbDescriptor
+    from google._upb._message import FileDescriptor as _UpbFileDescriptor
 
 __all__ = [
     "FixedLayout",
@@ -145,7 +152,7 @@ def signal_message_classes(
     return classes, full_names, pb_fields
 
 
-def file_descriptor_set(descriptor: Descriptor) -> bytes:
+def file_descriptor_set(descriptor: Descriptor | _UpbDescriptor) -> bytes:
     """Serialize the ``FileDescriptorSet`` of a message type (dependencies first).
 
     Parameters
@@ -161,7 +168,7 @@ def file_descriptor_set(descriptor: Descriptor) -> bytes:
     fds = descriptor_pb2.FileDescriptorSet()
     seen: set[str] = set()
 
-    def add(fd: FileDescriptor) -> None:
+    def add(fd: FileDescriptor | _UpbFileDescriptor) -> None:
         if fd.name in seen:
             return
         seen.add(fd.name)
@@ -211,7 +218,11 @@ class TimestampEncoder:
         return self._heads[len(b)] + b
 
 
-class FixedLayout:
+#: The message type of a :class:`FixedLayout`.
+_MessageT = TypeVar("_MessageT", bound=Message)
+
+
+class FixedLayout(Generic[_MessageT]):
     """Constant wire layout of a message whose varying fields are doubles.
 
     Parameters
@@ -233,8 +244,8 @@ class FixedLayout:
 
     def __init__(
         self,
-        fill: Callable[[Message, Sequence[float]], None],
-        message_class: type[Message],
+        fill: Callable[[_MessageT, Sequence[float]], None],
+        message_class: type[_MessageT],
         n_values: int,
     ) -> None:
         sentinels = [float.fromhex(f"0x1.{i + 1:05x}5a5a5a5a5p+700") for i in range(n_values)]
