@@ -51,6 +51,19 @@ OUTPUTS = ETA + NU + NU_DOT
 TAU = [f"tau.{n}" for n in ("X", "Y", "Z", "K", "M", "N")]
 CURRENT = ["current.speed", "current.direction"]
 INPUTS = TAU + CURRENT
+
+#: The 34 functions of the FMI 2.0 Co-Simulation API: exactly what AUV6DOF.so must export.
+FMI2_CS_FUNCTIONS = frozenset({
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
+    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
+    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
+    "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+})
 ETA0 = [f"eta0.{n}" for n in ("x", "y", "z", "phi", "theta", "psi")]
 NU0 = [f"nu0.{n}" for n in ("u", "v", "w", "p", "q", "r")]
 

@@ -16,22 +16,12 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from fmi_harness import FMI2_CS_FUNCTIONS
 
 pytestmark = pytest.mark.slow
 
 SOURCE = Path(__file__).resolve().parents[2] / "fmu_src"
 
-FMI2_FUNCTIONS = {
-    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
-    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
-    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
-    "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-}
 
 
 def _run(cmd: list[str], cwd: Path | None = None, env: dict[str, str] | None = None,
@@ -82,7 +72,7 @@ def test_so_exports_exactly_the_34_fmi2_functions(test_build: Path) -> None:
         parts = line.split()
         if len(parts) >= 3:
             symbols[parts[2].split("@")[0]] = parts[1]
-    assert set(symbols) == FMI2_FUNCTIONS, sorted(set(symbols) ^ FMI2_FUNCTIONS)
+    assert set(symbols) == FMI2_CS_FUNCTIONS, sorted(set(symbols) ^ FMI2_CS_FUNCTIONS)
     assert set(symbols.values()) == {"T"}, "only code symbols may be exported"
     # no dynamic dependency on libstdc++ / libgcc_s (linked statically)
     needed = _run(["readelf", "-d", str(so)]).stdout
