@@ -170,6 +170,20 @@ class _Walker:
             messages[cid].append((log_time, payload))
 
 
+def _varint(msg: bytes, pos: int) -> tuple[int, int] | None:
+    """Decode the protobuf varint at ``pos``: (value, next position), None if malformed."""
+    value, shift, n = 0, 0, len(msg)
+    while True:
+        if pos >= n or shift > 63:
+            return None
+        b = msg[pos]
+        pos += 1
+        value |= (b & 0x7F) << shift
+        shift += 7
+        if not b & 0x80:
+            return value, pos
+
+
 def _wire_layout(
     msg: bytes, columns: dict[int, int]
 ) -> tuple[list[tuple[int, int]], list[int]] | None:
@@ -189,16 +203,11 @@ def _wire_layout(
     structural: list[int] = []
     pos, n = 0, len(msg)
     while pos < n:
-        start, tag, shift = pos, 0, 0
-        while True:
-            if pos >= n or shift > 63:
-                return None
-            b = msg[pos]
-            pos += 1
-            tag |= (b & 0x7F) << shift
-            shift += 7
-            if not b & 0x80:
-                break
+        start = pos
+        parsed = _varint(msg, pos)
+        if parsed is None:
+            return None
+        tag, pos = parsed
         structural.extend(range(start, pos))
         field, wire = tag >> 3, tag & 7
         if wire == 1:
@@ -210,16 +219,11 @@ def _wire_layout(
                 structural.extend(range(pos, pos + 8))
             pos += 8
         elif wire == 2:
-            start, length, shift = pos, 0, 0
-            while True:
-                if pos >= n or shift > 63:
-                    return None
-                b = msg[pos]
-                pos += 1
-                length |= (b & 0x7F) << shift
-                shift += 7
-                if not b & 0x80:
-                    break
+            start = pos
+            parsed = _varint(msg, pos)
+            if parsed is None:
+                return None
+            length, pos = parsed
             structural.extend(range(start, pos))
             if pos + length > n:
                 return None

@@ -23,7 +23,6 @@ pytestmark = pytest.mark.slow
 SOURCE = Path(__file__).resolve().parents[2] / "fmu_src"
 
 
-
 def _run(cmd: list[str], cwd: Path | None = None, env: dict[str, str] | None = None,
          timeout: float = 300) -> subprocess.CompletedProcess[str]:
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
