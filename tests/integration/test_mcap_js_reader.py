@@ -2,41 +2,17 @@
 
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap_checks import read_with_node, run_node_reader
 
 from cosim.observer import RunData
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
 from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
 
-JS_DIR = Path(__file__).resolve().parents[1] / "js"
 N_STEPS = 250
-
-
-def _run_node(path: Path) -> subprocess.CompletedProcess[str]:
-    if not (JS_DIR / "node_modules" / "@mcap" / "core").is_dir():
-        pytest.fail("tests/js/node_modules is missing: run `npm ci --prefix tests/js`")
-    node = shutil.which("node")
-    if node is None:
-        pytest.fail("node (Node.js >= 18) is not on PATH; it runs tests/js/read_mcap.mjs")
-    return subprocess.run(
-        [node, str(JS_DIR / "read_mcap.mjs"), str(path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-
-
-def _node_reader(path: Path) -> dict:
-    proc = _run_node(path)
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(proc.stdout)
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +25,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunData]:
 
 def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> None:
     path, live = recorded
-    out = _node_reader(path)
+    out = read_with_node(path)
     back = read_run(path)
     n = len(back.t)
     n_republish = -(-n // 100)
@@ -82,6 +58,6 @@ def test_typescript_reader_validates_chunk_crcs(
     path, _ = recorded
     bad = tmp_path / "damaged.mcap"
     damage_chunk(path, bad, 1)
-    proc = _run_node(bad)
+    proc = run_node_reader(bad)
     assert proc.returncode != 0
     assert "CRC" in proc.stderr

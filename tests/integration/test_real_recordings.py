@@ -7,16 +7,13 @@ Foxglove topics go through the TypeScript reference reader (@mcap/core) and the 
 
 from __future__ import annotations
 
-import collections
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap_protobuf.decoder import DecoderFactory
-from test_mcap_js_reader import _node_reader
+from mcap_checks import read_with_node, read_with_python_mcap
 
 from cosim.master import run_scenario
 from cosim.paper import make_scenario
@@ -61,33 +58,16 @@ def recordings(tmp_path_factory: pytest.TempPathFactory, fmu_file: Path) -> dict
     return {"completed": completed, "failed": failed}
 
 
-def _python_reader(path: Path) -> tuple[dict[str, int], dict[str, int], dict[str, str]]:
-    counts: collections.Counter[str] = collections.Counter()
-    schemas: dict[str, str] = {}
-    with path.open("rb") as f:
-        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        assert reader.get_header().profile == ""
-        summary = reader.get_summary()
-        assert summary is not None and summary.statistics is not None
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
-            counts[channel.topic] += 1
-            schemas[channel.topic] = schema.name
-            stamped = decoded.entities[0] if channel.topic == "/auv/hull" else decoded
-            ts = stamped.timestamp.seconds * 1_000_000_000 + stamped.timestamp.nanos
-            assert message.log_time == message.publish_time == ts, channel.topic
-        by_id = {c.id: c.topic for c in summary.channels.values()}
-        stats = {by_id[c]: n for c, n in summary.statistics.channel_message_counts.items()}
-    return dict(counts), stats, schemas
-
-
 @pytest.mark.parametrize("which", ["completed", "failed"])
 def test_real_run_reads_the_same_in_both_readers(recordings: dict[str, Path], which: str) -> None:
     path = recordings[which]
     back = read_run(path, recover=False)
     assert back.status == which
     n = len(back.t)
-    counts, stats, schemas = _python_reader(path)
+    py = read_with_python_mcap(path)
+    counts, stats, schemas = py.counts, py.statistics, py.schemas
     assert counts == stats
+    assert set(py.attachments) == {"scenario.toml", "modelDescription.xml"}
     for topic in back.signals:  # one message per sample on every signal topic
         assert counts[topic] == n, topic
     assert counts["/tf"] > n and counts["/auv/planned_path"] >= 1 and counts["/auv/hull"] >= 1
@@ -97,7 +77,7 @@ def test_real_run_reads_the_same_in_both_readers(recordings: dict[str, Path], wh
         assert n == 401  # samples 0..400: the last one carries the refused control
     else:
         assert n == 3001 and back.signals["/controller/fnn"][-1, 0] >= 1  # rules were grown
-    js = _node_reader(path)
+    js = read_with_node(path)
     for side in ("indexed", "stream"):
         assert js[side]["counts"] == counts, side
         assert js[side]["timesOk"] is True and js[side]["badTimes"] == 0, side

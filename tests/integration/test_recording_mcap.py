@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+from mcap_checks import read_with_python_mcap
 from mcap_protobuf.decoder import DecoderFactory
 
 from cosim.errors import RecordingError
@@ -59,26 +60,10 @@ def test_round_trip_equals_in_memory(recording: tuple[Path, RunData]) -> None:
 def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
     path, live = recording
     info = synthetic_run_info(N_STEPS)
-    with path.open("rb") as f:
-        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        header = reader.get_header()
-        assert header.profile == ""
-        summary = reader.get_summary()
-        assert summary is not None and summary.statistics is not None
-        assert len(summary.chunk_indexes) > 1
-        counts: collections.Counter[str] = collections.Counter()
-        schemas = {}
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
-            counts[channel.topic] += 1
-            schemas[channel.topic] = schema.name
-            stamped = decoded.entities[0] if channel.topic == "/auv/hull" else decoded
-            ts = stamped.timestamp.seconds * 1_000_000_000 + stamped.timestamp.nanos
-            assert message.log_time == message.publish_time == ts, channel.topic
-        by_id = {c.id: c.topic for c in summary.channels.values()}
-        stats = {by_id[c]: n for c, n in summary.statistics.channel_message_counts.items()}
-        assert stats == dict(counts)
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        attachments = {a.name: a.data for a in reader.iter_attachments()}
+    py = read_with_python_mcap(path)
+    assert py.n_chunks > 1
+    assert py.statistics == py.counts
+    counts, schemas, meta, attachments = py.counts, py.schemas, py.metadata, py.attachments
     n = N_STEPS + 1
     n_republish = math.ceil(n / 100)  # ~1 Hz of sim time at dt = 0.01 s
     for ch in info.channels:
