@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import fmpy
@@ -84,23 +85,21 @@ def main() -> None:
     slave.fmi2SetReal(comp, vr_in, len(in_names), u)
     state = {"k": 0}
 
-    def loop_dostep() -> float:
-        do_step = slave.fmi2DoStep
-        k0 = state["k"]
-        t0 = time.perf_counter()
-        for k in range(k0, k0 + steps):
-            do_step(comp, k * H, H, fmi2True)
-        state["k"] = k0 + steps
-        return (time.perf_counter() - t0) / steps * 1e6
+    def timed_steps(do_step) -> Callable[[], float]:  # noqa: ANN001 - an fmi2DoStep callable
+        """A timing loop of ``steps`` calls of ``do_step`` continuing the instance's time."""
 
-    def loop_raw() -> float:
-        do_step = slave.dll.fmi2DoStep
-        k0 = state["k"]
-        t0 = time.perf_counter()
-        for k in range(k0, k0 + steps):
-            do_step(comp, k * H, H, fmi2True)
-        state["k"] = k0 + steps
-        return (time.perf_counter() - t0) / steps * 1e6
+        def loop() -> float:
+            k0 = state["k"]
+            t0 = time.perf_counter()
+            for k in range(k0, k0 + steps):
+                do_step(comp, k * H, H, fmi2True)
+            state["k"] = k0 + steps
+            return (time.perf_counter() - t0) / steps * 1e6
+
+        return loop
+
+    loop_dostep = timed_steps(slave.fmi2DoStep)  # fmpy's wrapper (status check, logging)
+    loop_raw = timed_steps(slave.dll.fmi2DoStep)  # the bare ctypes function
 
     def loop_exchange() -> float:
         do_step, set_real, get_real = slave.fmi2DoStep, slave.fmi2SetReal, slave.fmi2GetReal
