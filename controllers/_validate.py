@@ -11,6 +11,11 @@ import numpy as np
 
 from controllers.errors import ConfigError
 
+#: Most memory an FNN's rule storage may take [B], at its largest (the preallocated slots
+#: doubled until ``max_rules`` fit, plus the supervised sample window): 1 GiB, about 2.4 M
+#: rules of 24 inputs. The paper caps the network at 500 rules (220 kB).
+MAX_RULE_STORAGE_BYTES = 2**30
+
 
 def real(
     name: str, value: Any, *, low: float | None = 0.0, strict: bool = False, where: str = ""
@@ -84,6 +89,34 @@ def gain_matrix(name: str, value: Any) -> tuple[tuple[float, ...], ...]:
     except np.linalg.LinAlgError:
         raise ConfigError(f"option '{name}' must be positive definite (K_d = K_d^T > 0)") from None
     return tuple(tuple(float(v) for v in row) for row in arr)
+
+
+def rule_storage(
+    initial_capacity: int, max_rules: int, window: int, n_inputs: int, n_outputs: int
+) -> int:
+    """Return the largest rule storage [B] of an FNN, or raise ConfigError above the limit.
+
+    The FNN keeps centres, inverse squared widths (n_inputs each), weights (n_outputs) and one
+    activation per slot; the slots start at ``initial_capacity`` and double when full, so at
+    ``max_rules`` rules they are the first doubling that holds them. The sample window keeps
+    ``window`` inputs and targets. The check comes before anything is allocated.
+    """
+    row = 8 * (2 * n_inputs + n_outputs + 1)
+    slots = initial_capacity
+    while slots < max_rules:
+        slots *= 2
+    sizes = (
+        ("initial_capacity", initial_capacity * row, f"{initial_capacity} preallocated rule slots"),
+        ("max_rules", slots * row, f"{max_rules} rules (storage grown to {slots} slots)"),
+        ("window", window * 8 * (n_inputs + n_outputs), f"a window of {window} samples"),
+    )
+    for name, need, what in sizes:
+        if need > MAX_RULE_STORAGE_BYTES:
+            raise ConfigError(
+                f"option '{name}': {what} of {n_inputs} inputs need {need / 2**30:.3g} GiB; the "
+                f"limit is {MAX_RULE_STORAGE_BYTES / 2**30:g} GiB (MAX_RULE_STORAGE_BYTES)"
+            )
+    return slots * row + window * 8 * (n_inputs + n_outputs)
 
 
 def choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:

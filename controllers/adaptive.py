@@ -148,6 +148,7 @@ class AdaptiveConfig:
             s(self, "input_scale", v.vector("input_scale", self.input_scale, n_in, strict=True))
         s(self, "backend", v.choice("backend", self.backend, ("numba", "numpy")))
         s(self, "initial_capacity", v.integer("initial_capacity", self.initial_capacity, low=1))
+        v.rule_storage(self.initial_capacity, self.max_rules, 1, self.n_inputs, 6)
 
     @property
     def n_inputs(self) -> int:

@@ -216,6 +216,8 @@ class FNN:
             v.vector("input_scale", input_scale, self.n_inputs, strict=True)
         )
         self.config: FNNConfig = v.build(FNNConfig, config, options)
+        c = self.config
+        v.rule_storage(c.initial_capacity, c.max_rules, c.window, self.n_inputs, self.n_outputs)
         wb = self.config.weight_bound
         if wb is not None and len(wb) not in (1, self.n_outputs):
             raise ConfigError(

@@ -93,9 +93,15 @@ def compute_metrics(data: RunData, min_from: float = MIN_FROM_S) -> Metrics:
         rules = int(data.column("/controller/fnn", "n_rules")[-1])
     except KeyError:
         rules = 0
+    e_max = float(np.max(e))
+    # RMS scaled by the max, so a diverged run (errors ~1e200) gives a finite RMS, not an
+    # overflow of e*e
+    scale = e_max if 0.0 < e_max < np.inf else 1.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = scale * float(np.sqrt(np.mean((e / scale) ** 2)))
     return Metrics(
-        rms_m=float(np.sqrt(np.mean(e * e))),
-        max_m=float(np.max(e)),
+        rms_m=rms,
+        max_m=e_max,
         min_m=float(np.min(window)),
         min_from_s=float(start - t0),
         duration_s=float(t[-1] - t0),

@@ -144,15 +144,20 @@ def _progress_bar(label: str) -> Callable[[int, int], None] | None:
     return show
 
 
+def _num(x: float, digits: int = 4) -> str:
+    """Fixed-point for ordinary sizes, exponent form beyond 1e6 (a diverged run's 1e300)."""
+    return f"{x:.{digits}f}" if abs(x) < 1e6 else f"{x:.{digits}g}"
+
+
 def _summary(data: RunData, metrics: Metrics) -> str:
     d = data
     m = metrics
     lines = [
         f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
-        f"status: {d.status}" + (f" ({d.message})" if d.message else ""),
-        f"duration: {m.duration_s:.2f} s, samples: {m.n_samples}",
-        f"position error: RMS {m.rms_m:.4f} m, max {m.max_m:.4f} m, "
-        f"min {m.min_m:.4f} m (t >= {m.min_from_s:g} s)",
+        f"status: {d.status}" + (f" ({_one_line(d.message)})" if d.message else ""),
+        f"duration: {_num(m.duration_s, 2)} s, samples: {m.n_samples}",
+        f"position error: RMS {_num(m.rms_m)} m, max {_num(m.max_m)} m, "
+        f"min {_num(m.min_m)} m (t >= {m.min_from_s:g} s)",
     ]
     if m.final_rules:
         lines.append(f"FNN rules at the end: {m.final_rules}")
@@ -186,7 +191,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.path is not None:
         print(f"recording: {result.path}")
     if result.status == "failed":
-        print(f"{PROG}: run failed: {result.message}", file=sys.stderr)
+        print(f"{PROG}: run failed: {_one_line(result.message)}", file=sys.stderr)
         return 1
     if result.status == "interrupted":
         return 128 + (caught[0] if caught else signal.SIGINT)
@@ -266,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + signal.SIGINT
 
 
-def _one_line(exc: BaseException) -> str:
+def _one_line(exc: BaseException | str) -> str:
     return " ".join(str(exc).split())
 
 

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cosim.errors import FMUError
+from cosim.limits import MAX_STEPS, check_run_size
 from cosim.observer import STATE_TOPIC, Channel, Event, Recorder, RunInfo
 from cosim.plant_fmu import _DOF, _ETA, _NU, PlantFMU
 
@@ -221,8 +222,8 @@ class Master:
         -------
         RunOutcome
         """
-        if n_steps < 0:
-            raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        if not 0 <= n_steps <= MAX_STEPS:
+            raise ValueError(f"n_steps must be in [0, {MAX_STEPS}] (MAX_STEPS), got {n_steps}")
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"h must be a positive finite step [s], got {h}")
         plant = self.plant
@@ -319,7 +320,8 @@ class Master:
                     break
                 if not isfinite(hypot(*ctrl_tau.tolist())):  # NaN or inf in tau
                     raise _ControllerError(
-                        f"controller returned a non-finite tau at t = {t:.6g} s: {ctrl_tau}"
+                        f"controller returned a non-finite tau at t = {t:.6g} s: "
+                        f"[{', '.join(f'{v:.6g}' for v in ctrl_tau.tolist())}]"
                     )
                 if stop.is_set():
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
@@ -464,7 +466,7 @@ def run_scenario(
     T = duration if duration is not None else scenario.duration
     if T is None:
         T = float(traj.duration)
-    n_steps = max(0, int(round(T / scenario.h)))
+    n_steps = check_run_size("duration", float(T), float(scenario.h))
     eta0, nu0 = traj.start_state()
     if scenario.start.eta0 is not None:
         eta0 = np.asarray(scenario.start.eta0, float)

@@ -132,15 +132,41 @@ def _check_keys(key: str, table: Any, allowed: tuple[str, ...]) -> Mapping[str, 
     return table
 
 
-def _option_value(key: str, value: Any) -> Any:
-    """Validate a pass-through option: finite numbers, strings, bools or lists of them."""
+#: Deepest list nesting of a pass-through option: a list of numbers (1) or a matrix (2, K_d).
+MAX_OPTION_DEPTH = 2
+#: Largest scenario file [B]; a real one is about 1 kB.
+MAX_SCENARIO_BYTES = 1 << 20
+_OPTION_KINDS = "a number, string or bool, a list of numbers, or a matrix (equal-length lists)"
+
+
+def _option_value(key: str, value: Any, depth: int = 0) -> Any:
+    """Validate a pass-through option (:data:`_OPTION_KINDS`); lists come back as lists.
+
+    The structure is checked here, before a controller or numpy sees the value: at most
+    :data:`MAX_OPTION_DEPTH` levels of lists, numbers only inside lists, and the rows of a
+    matrix of equal length.
+    """
     if isinstance(value, bool | str):
+        if depth:
+            raise _err(key, f"expected a number inside a list, got {type(value).__name__} "
+                            f"{value!r}")
         return value
     if isinstance(value, int | float):
         return _real(key, value)
     if isinstance(value, list | tuple):
-        return [_option_value(f"{key}[{i}]", v) for i, v in enumerate(value)]
-    raise _err(key, f"unsupported value type {type(value).__name__}")
+        if depth >= MAX_OPTION_DEPTH:
+            raise _err(key, f"lists nested deeper than {MAX_OPTION_DEPTH} levels; an option is "
+                            f"{_OPTION_KINDS}")
+        items = [_option_value(f"{key}[{i}]", v, depth + 1) for i, v in enumerate(value)]
+        rows = [isinstance(v, list) for v in items]
+        if any(rows) and not all(rows):
+            raise _err(key, f"mixes numbers and lists; an option is {_OPTION_KINDS}")
+        if all(rows) and len({len(v) for v in items}) > 1:
+            raise _err(key, "a matrix needs rows of equal length, got lengths "
+                            f"{[len(v) for v in items]}")
+        return items
+    raise _err(key, f"unsupported value type {type(value).__name__}; an option is "
+                    f"{_OPTION_KINDS}")
 
 
 @dataclass(frozen=True)
@@ -301,6 +327,12 @@ class Scenario:
                 f"< 2 with λ_max = {lam_max:.4g} 1/s (docs/design/controller.md §5); "
                 "use a smaller h",
             )
+        from cosim.limits import check_run_size
+
+        if self.duration is not None:
+            check_run_size("duration", float(self.duration), h)
+        else:  # the trajectory's own duration (inf for an absurdly slow path)
+            check_run_size("h", build_trajectory(self.trajectory).duration, h)
 
     def replace(self, **changes: Any) -> Scenario:
         """Return a copy with fields replaced (validated again)."""
@@ -366,9 +398,9 @@ def build_controller(spec: ControllerSpec) -> Any:
     import controllers
 
     cls = controllers.PDController if spec.kind == "pd" else controllers.AdaptiveFNNController
-    opts: dict[str, Any] = {k: (np.asarray(v, float) if isinstance(v, list) else v)
-                            for k, v in spec.options.items()}
     try:
+        opts: dict[str, Any] = {k: (np.asarray(v, float) if isinstance(v, list) else v)
+                                for k, v in spec.options.items()}
         return cls(**opts)
     except (TypeError, ValueError) as exc:
         msg = str(exc)
@@ -486,6 +518,10 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     p = Path(path)
     try:
+        size = p.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"scenario file {str(p)!r} is {size} bytes; the limit is "
+                                f"{MAX_SCENARIO_BYTES} (MAX_SCENARIO_BYTES)")
         raw = p.read_bytes()
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {str(p)!r} not found") from None
@@ -495,6 +531,10 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ScenarioError(f"scenario file {str(p)!r}: arrays or tables nested too deeply "
+                            f"for the TOML parser (an option nests at most "
+                            f"{MAX_OPTION_DEPTH} levels)") from None
     return scenario_from_dict(data, default_name=p.stem)
 
 

@@ -28,6 +28,11 @@ at constant depth. The speed ``U`` is along the 3-D path.
 After the end (``t ≥ duration``) the reference holds the end pose: ``eta_d`` = the
 final point and heading, ``eta_d_dot = eta_d_ddot = 0``.
 
+Size limits: every length (sides, legs, spacing, radii, depths) is at most
+:data:`MAX_EXTENT_M` and a path has at most :data:`MAX_WAYPOINTS` waypoints over all its
+laps; both are checked by the configuration before a waypoint is built, so an absurd
+geometry is refused in microseconds instead of exhausting time or memory.
+
 Notation follows Fossen: ``eta = [x, y, z, phi, theta, psi]`` in {n}, ``nu`` body-fixed.
 """
 
@@ -46,6 +51,8 @@ from cosim.errors import ScenarioError
 __all__ = [
     "CORNER_KINDS",
     "KNOT",
+    "MAX_EXTENT_M",
+    "MAX_WAYPOINTS",
     "PAPER_SPEED",
     "TRAJECTORY_KINDS",
     "CombConfig",
@@ -62,6 +69,13 @@ PAPER_SPEED = 4.0 * KNOT
 TRAJECTORY_KINDS = ("triangle", "rectangle", "comb", "3d")
 CORNER_KINDS = ("sharp", "rounded")
 
+#: Largest length of a path's geometry [m] (10 000 km: a quarter of the Earth's meridian; a
+#: flat NED frame means nothing beyond that, and the reference times stay far from overflow).
+MAX_EXTENT_M = 1e7
+#: Most waypoints of a path over all its laps (a comb of 10 000 legs, a triangle of 6 666
+#: laps); building one costs ~35 µs per waypoint, so the limit keeps a build under a second.
+MAX_WAYPOINTS = 20_000
+
 _LINE, _HARC, _VARC = 0, 1, 2
 _TOL = 1e-9  # [m] geometric tolerance for "fits exactly"
 
@@ -73,6 +87,8 @@ def _check_positive(name: str, value: Any) -> float:
     v = float(value)
     if not math.isfinite(v) or v <= 0.0:
         raise ScenarioError(f"{name}: must be a finite number > 0, got {value!r}")
+    if v > MAX_EXTENT_M:
+        raise ScenarioError(f"{name}: must be <= {MAX_EXTENT_M:g} (MAX_EXTENT_M), got {v:g}")
     return v
 
 
@@ -82,6 +98,8 @@ def _check_nonnegative(name: str, value: Any) -> float:
     v = float(value)
     if not math.isfinite(v) or v < 0.0:
         raise ScenarioError(f"{name}: must be a finite number >= 0, got {value!r}")
+    if v > MAX_EXTENT_M:
+        raise ScenarioError(f"{name}: must be <= {MAX_EXTENT_M:g} (MAX_EXTENT_M), got {v:g}")
     return v
 
 
@@ -111,6 +129,15 @@ class _Common:
         object.__setattr__(self, "speed", _check_positive("speed", self.speed))
         object.__setattr__(self, "depth", _check_nonnegative("depth", self.depth))
 
+    def _check_waypoints(self, key: str, per_lap: int, laps: int) -> None:
+        """Refuse a path of more than :data:`MAX_WAYPOINTS` waypoints (blaming ``key``)."""
+        total = per_lap * laps
+        if total > MAX_WAYPOINTS:
+            raise ScenarioError(
+                f"{key}: {per_lap} waypoints x {laps} lap(s) = {total:.3g} waypoints; the limit "
+                f"is {MAX_WAYPOINTS} (MAX_WAYPOINTS)"
+            )
+
 
 @dataclass(frozen=True)
 class TriangleConfig(_Common):
@@ -134,6 +161,7 @@ class TriangleConfig(_Common):
         self._validate_common()
         object.__setattr__(self, "side", _check_positive("side", self.side))
         object.__setattr__(self, "laps", _check_count("laps", self.laps))
+        self._check_waypoints("laps", 3, self.laps)
 
     closed = True
 
@@ -175,6 +203,7 @@ class RectangleConfig(_Common):
         object.__setattr__(self, "length", _check_positive("length", self.length))
         object.__setattr__(self, "width", _check_positive("width", self.width))
         object.__setattr__(self, "laps", _check_count("laps", self.laps))
+        self._check_waypoints("laps", 4, self.laps)
 
     closed = True
 
@@ -219,6 +248,13 @@ class CombConfig(_Common):
         if laps != 1:
             raise ScenarioError(f"laps: the comb is an open path and runs once; got {laps}")
         object.__setattr__(self, "laps", laps)
+        self._check_waypoints("legs", 2 * self.legs, 1)
+        width = (self.legs - 1) * self.spacing
+        if width > MAX_EXTENT_M:
+            raise ScenarioError(
+                f"spacing: (legs - 1) x spacing = {width:.3g} m wide; the limit is "
+                f"{MAX_EXTENT_M:g} m (MAX_EXTENT_M)"
+            )
 
     closed = False
 
@@ -271,6 +307,7 @@ class Path3DConfig(_Common):
             self, "vertical_radius", _check_positive("vertical_radius", self.vertical_radius)
         )
         object.__setattr__(self, "laps", _check_count("laps", self.laps))
+        self._check_waypoints("laps", 4, self.laps)
 
     closed = True
 

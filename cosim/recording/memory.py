@@ -3,19 +3,36 @@
 The master hands one float64 row per channel at every sample; the rows are copied into
 arrays of ``n_steps + 1`` rows allocated at :meth:`InMemoryRecorder.start`, so the
 per-sample path does not allocate. :meth:`InMemoryRecorder.data` returns the
-:class:`~cosim.observer.RunData` trimmed to the samples actually recorded.
+:class:`~cosim.observer.RunData` trimmed to the samples actually recorded. A run whose
+arrays would exceed :data:`MAX_MEMORY_BYTES` is refused at ``start`` (and a scenario
+asking for one already at load time, see :mod:`cosim.limits`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData, RunInfo
 
-__all__ = ["InMemoryRecorder", "sample_times"]
+__all__ = ["MAX_MEMORY_BYTES", "InMemoryRecorder", "memory_bytes", "sample_times"]
+
+#: Largest in-memory recording [B]: 8 GiB, 12.9 M samples of the master's 82 fields.
+MAX_MEMORY_BYTES = 8 * 2**30
+
+
+def memory_bytes(n_steps: float, channels: Sequence[Any]) -> float:
+    """Return the bytes :meth:`InMemoryRecorder.start` allocates for ``n_steps`` steps.
+
+    One float64 per field and sample plus the int64 sample index; ``n_steps`` may be a
+    float (an estimate, possibly inf) so the check never builds a huge integer.
+    """
+    per_sample = 8 * (sum(len(ch.fields) for ch in channels) + 1)
+    return (float(n_steps) + 1.0) * per_sample if math.isfinite(n_steps) else math.inf
 
 
 def sample_times(info: RunInfo, k: np.ndarray) -> np.ndarray:
@@ -69,6 +86,12 @@ class InMemoryRecorder:
         """Allocate ``n_steps + 1`` rows per channel for the run ``info``."""
         if info.n_steps < 0:
             raise RecordingError(f"run {info.name!r}: n_steps must be >= 0, got {info.n_steps}")
+        need = memory_bytes(info.n_steps, info.channels)
+        if need > MAX_MEMORY_BYTES:
+            raise RecordingError(
+                f"run {info.name!r}: {info.n_steps} steps need {need / 2**30:.3g} GiB in memory; "
+                f"the limit is {MAX_MEMORY_BYTES / 2**30:g} GiB (MAX_MEMORY_BYTES)"
+            )
         rows = info.n_steps + 1
         self._info = info
         widths = [len(ch.fields) for ch in info.channels]
