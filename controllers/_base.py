@@ -146,13 +146,16 @@ class TrackingController:
         Returns
         -------
         float
-            2 / lambda_max [s].
+            2 / lambda_max [s]; 0 if M^-1 (K_d + (rho/delta) I) overflows.
         """
         M = np.asarray(M, dtype=float)
         if M.shape != (6, 6) or not np.all(np.isfinite(M)):
             raise MeasurementError(f"M must be a finite (6, 6) matrix, got shape {M.shape}")
-        gain = self._stiffness()
-        lam = np.linalg.eigvals(np.linalg.solve(M, gain))
+        with np.errstate(over="ignore", invalid="ignore"):
+            A = np.linalg.solve(M, self._stiffness())
+        if not np.all(np.isfinite(A)):  # gains near the float limit: no step is stable
+            return 0.0
+        lam = np.linalg.eigvals(A)
         return float(2.0 / np.max(np.abs(lam)))
 
     def _stiffness(self) -> NDArray[np.float64]:

@@ -223,7 +223,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         raise _UserError(f"recording {str(path)!r} not found")
     data = read_run(path)
     if data.t.size == 0:
-        raise _UserError(f"recording {str(path)!r} holds no samples")
+        why = f" ({_one_line(data.message)})" if data.message else ""
+        raise _UserError(f"recording {str(path)!r} holds no samples{why}")
     metrics = compute_metrics(data)
     print(_summary(data, metrics))
     rc = 0

@@ -443,7 +443,7 @@ def stability_limit(spec: ControllerSpec) -> tuple[float, float]:
     (:func:`vehicle_mass_matrix`), the gains from the controller built from ``spec``.
     """
     h_max = float(build_controller(spec).max_step(vehicle_mass_matrix()))
-    return h_max, 2.0 / h_max
+    return h_max, (2.0 / h_max if h_max > 0.0 else math.inf)
 
 
 # -- loading -----------------------------------------------------------------------------

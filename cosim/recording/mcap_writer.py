@@ -7,6 +7,12 @@ schemas and channels, then zstd-compressed chunks with their message indexes. At
 the data end record, and the summary section (schemas, channels, statistics, chunk,
 attachment and metadata indexes, summary offsets), footer and closing magic.
 
+Integrity: MCAP gives chunks, attachments and the summary section a CRC but not the
+schema, channel and metadata records before the chunks, so the summary record carries
+``records_sha256`` (:data:`DIGEST_KEY`): the SHA-256 of every schema, channel and metadata
+record (opcode, length and content) written before it, followed by the summary record's
+own content without that entry. :func:`cosim.recording.read_run` recomputes it.
+
 Crash safety: everything before the first chunk is flushed at ``start``; the open
 chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
 time, so a writer killed with SIGKILL leaves a file whose complete chunks
@@ -27,6 +33,7 @@ a worker thread (zstd and file writes release the GIL). This is about
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import queue
@@ -58,6 +65,7 @@ from cosim.recording.schemas import (
 )
 
 __all__ = [
+    "DIGEST_KEY",
     "FIELDS_KEY",
     "HULL_TOPIC",
     "LOG_TOPIC",
@@ -80,6 +88,8 @@ SUMMARY_RECORD = "auv_cosim.summary"
 #: Channel metadata key holding the JSON list of the original field names.
 FIELDS_KEY = "auv_cosim.fields"
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
+#: Summary record key: SHA-256 of the records MCAP gives no CRC (see the module docstring).
+DIGEST_KEY = "records_sha256"
 
 # opcodes
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -269,6 +279,7 @@ class McapRecorder:
 
     def _add_metadata(self, name: str, items: dict[str, str]) -> None:
         rec = _record(OP_METADATA, _s(name) + _map(items))
+        self._digest.update(rec)
         at = self._write(rec)
         self._metadata_index.append(
             _record(OP_METADATA_INDEX, struct.pack("<QQ", at, len(rec)) + _s(name))
@@ -300,6 +311,7 @@ class McapRecorder:
             + data,
         )
         self._schemas.append(rec)
+        self._digest.update(rec)
         self._write(rec)
         return sid
 
@@ -310,6 +322,7 @@ class McapRecorder:
             struct.pack("<HH", cid, schema_id) + _s(topic) + _s("protobuf") + _map(meta or {}),
         )
         self._channels.append(rec)
+        self._digest.update(rec)
         self._write(rec)
         self._counts[cid] = 0
         self._loose[cid] = []
@@ -371,6 +384,7 @@ class McapRecorder:
         self._attachment_index: list[bytes] = []
         self._stats_metadata = 0
         self._stats_attachments = 0
+        self._digest = hashlib.sha256()
         self._n_chunks = 0
         self._n_samples = 0
         self._n_events = 0
@@ -715,16 +729,17 @@ class McapRecorder:
             self._close_chunk()
             self._stop_worker()
             self._raise_worker_error()
-            self._add_metadata(
-                SUMMARY_RECORD,
-                {
-                    "status": status,
-                    "message": message,
-                    "samples": str(self._n_samples),
-                    "events": str(self._n_events),
-                    "last_k": str(self._last_k),
-                },
-            )
+            summary = {
+                "status": status,
+                "message": message,
+                "samples": str(self._n_samples),
+                "events": str(self._n_events),
+                "last_k": str(self._last_k),
+            }
+            digest = self._digest.copy()
+            digest.update(_s(SUMMARY_RECORD) + _map(summary))
+            summary[DIGEST_KEY] = digest.hexdigest()
+            self._add_metadata(SUMMARY_RECORD, summary)
             self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
             self._write_summary()
         finally:

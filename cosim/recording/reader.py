@@ -5,15 +5,27 @@ section), so a file whose writer was killed is read chunk by chunk up to the las
 complete chunk. It returns the :class:`~cosim.observer.RunData` that
 :class:`~cosim.recording.InMemoryRecorder` builds for the same run: same topics,
 fields, order and times.
+
+Besides the CRCs of chunks and attachments, the reader checks what costs nothing and
+refuses a file that fails as damaged (:class:`~cosim.errors.RecordingError` saying what
+is wrong): the samples are consecutive from the run's first, at the log times of
+``t0 + k·dt``; a complete file's sample and event counts equal its summary record's; the
+metadata records hash to the summary record's ``metadata_sha256``; the scenario text of
+the metadata equals the CRC-checked ``scenario.toml`` attachment and the FMU GUID appears
+in the ``modelDescription.xml`` attachment. A file cut short (no summary) is still read up
+to its last complete chunk, with status "truncated".
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import operator
 import struct
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import zstandard
@@ -24,12 +36,14 @@ from google.protobuf.message import DecodeError
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData
 from cosim.recording.mcap_writer import (
+    DIGEST_KEY,
     FIELDS_KEY,
     LOG_TOPIC,
     MAGIC,
     OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
+    OP_DATA_END,
     OP_FOOTER,
     OP_MESSAGE,
     OP_METADATA,
@@ -38,6 +52,8 @@ from cosim.recording.mcap_writer import (
     RUN_RECORD,
     SUMMARY_RECORD,
 )
+from cosim.recording.mcap_writer import _map as _encode_map
+from cosim.recording.mcap_writer import _s as _encode_str
 from cosim.recording.scene import LOG_LEVELS
 
 __all__ = ["read_run"]
@@ -80,7 +96,11 @@ class _Walker:
         self.channels: dict[int, tuple[str, int, dict[str, str]]] = {}
         self.messages: dict[int, list[tuple[int, bytes]]] = {}
         self.metadata: dict[str, dict[str, str]] = {}
-        self.attachments: list[str] = []
+        #: names of the metadata records, in file order
+        self.metadata_names: list[str] = []
+        self.attachments: dict[str, bytes] = {}
+        #: damage found in records the reader can step over (a bad attachment)
+        self.damaged: list[str] = []
         #: channels whose messages are kept (signals and the log)
         self.wanted: set[int] = set()
         self._dctx = zstandard.ZstdDecompressor()
@@ -112,10 +132,19 @@ class _Walker:
                 name, pos = _str(body, 0)
                 meta, _ = _strmap(body, pos)
                 self.metadata[name] = meta
+                self.metadata_names.append(name)
             elif op == OP_ATTACHMENT:
-                _lt, _ct = struct.unpack_from("<QQ", body, 0)
-                name, _ = _str(body, 16)
-                self.attachments.append(name)
+                name, pos = _str(body, 16)
+                _media, pos = _str(body, pos)
+                (n,) = _U8.unpack_from(body, pos)
+                end = pos + 8 + n
+                if end + 4 != len(body):
+                    raise _Corrupt(f"attachment {name!r}: data length disagrees with its record")
+                (crc,) = _U4.unpack_from(body, end)
+                if crc and zlib.crc32(body[:end]) != crc:
+                    self.damaged.append(f"attachment {name!r} fails its CRC")
+                else:
+                    self.attachments[name] = bytes(body[pos + 8 : end])
         except (struct.error, UnicodeDecodeError) as exc:
             raise _Corrupt(f"record opcode {op}: {exc}") from exc
 
@@ -279,6 +308,62 @@ def _message_class(name: str, data: bytes):  # noqa: ANN202
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
 
 
+def _damaged(path: Path, what: str) -> RecordingError:
+    return RecordingError(f"{path}: damaged recording: {what}")
+
+
+#: The summary record's keys before :data:`DIGEST_KEY` existed (such files are accepted).
+_SUMMARY_KEYS = ("status", "message", "samples", "events", "last_k")
+
+
+def _check_metadata(
+    path: Path, walker: _Walker, summary: dict[str, str] | None, digest: Any
+) -> None:
+    """Refuse metadata that disagrees with the summary's digest or the attachments.
+
+    ``digest`` is the SHA-256 object fed with every schema, channel and metadata record
+    before the summary record (None if there is no summary record).
+    """
+    if summary is not None:
+        keys = set(summary) - {DIGEST_KEY}
+        if keys != set(_SUMMARY_KEYS):
+            raise _damaged(path, f"the {SUMMARY_RECORD!r} record has keys {sorted(summary)}")
+        if DIGEST_KEY in summary:
+            rest = {k: v for k, v in summary.items() if k != DIGEST_KEY}
+            digest.update(_encode_str(SUMMARY_RECORD) + _encode_map(rest))
+            if digest.hexdigest() != summary[DIGEST_KEY]:
+                raise _damaged(
+                    path,
+                    f"the schema, channel and metadata records do not match the {DIGEST_KEY} "
+                    "of the summary record (one of them was altered)",
+                )
+    meta, att = walker.metadata, walker.attachments
+    toml = meta.get("scenario", {}).get("toml")
+    if toml is not None and "scenario.toml" in att and toml.encode("utf-8") != att["scenario.toml"]:
+        raise _damaged(path, "the scenario text of the metadata differs from the scenario.toml "
+                             "attachment")
+    guid = meta.get("fmu", {}).get("guid")
+    xml = att.get("modelDescription.xml")
+    if guid is not None and xml is not None and f'guid="{guid}"'.encode() not in xml:
+        raise _damaged(path, f"FMU GUID {guid!r} of the metadata is not the one of the "
+                             "modelDescription.xml attachment")
+    dt_a, dt_b = meta.get(RUN_RECORD, {}).get("dt"), meta.get("run", {}).get("dt")
+    if dt_a is not None and dt_b is not None and dt_a != dt_b:
+        raise _damaged(path, f"step dt {dt_a!r} of {RUN_RECORD!r} differs from {dt_b!r} of 'run'")
+
+
+def _check_counts(path: Path, summary: dict[str, str], n_samples: int, n_events: int) -> None:
+    """Refuse a complete file whose samples or events are not the summary record's counts."""
+    want = {"samples": n_samples, "events": n_events, "last_k": n_samples - 1}
+    for key, n in want.items():
+        if summary.get(key) != str(n):
+            raise _damaged(
+                path,
+                f"the file holds {n} for {key!r} but its summary record says "
+                f"{summary.get(key)!r} (chunks lost or duplicated)",
+            )
+
+
 def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     """Read a recording made by :class:`~cosim.recording.McapRecorder`.
 
@@ -317,6 +402,9 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     pos = len(MAGIC)
     complete = False
     problem = ""
+    in_summary = False  # after the data end record: copies and indexes for other readers
+    digest = hashlib.sha256()  # of the CRC-less records, up to the run summary record
+    digest_before_summary: Any = None
     while True:
         if pos + 9 > len(data):
             problem = f"file ends at byte {len(data)} inside a record header"
@@ -330,12 +418,29 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
             complete = data.endswith(MAGIC) and end + len(MAGIC) == len(data)
             if not complete:
                 problem = "footer not followed by the closing magic"
+            elif length != 20:
+                raise _damaged(path, f"footer of {length} bytes (MCAP's has 20)")
+            else:
+                summary_start, _offsets, crc = struct.unpack_from("<QQI", data, pos + 9)
+                if summary_start and crc and (
+                    summary_start > pos or zlib.crc32(view[summary_start : end - 4]) != crc
+                ):
+                    raise _damaged(path, "the summary section (the indexes other MCAP readers "
+                                         "use) fails its CRC")
             break
-        try:
-            walker.record(op, view[pos + 9 : end])
-        except _Corrupt as exc:
-            problem = f"damaged record at byte {pos}: {exc}"
-            break
+        if op == OP_DATA_END:
+            in_summary = True
+        elif not in_summary:
+            try:
+                walker.record(op, view[pos + 9 : end])
+            except _Corrupt as exc:
+                problem = f"damaged record at byte {pos}: {exc}"
+                break
+            if op == OP_METADATA and walker.metadata_names[-1] == SUMMARY_RECORD:
+                if digest_before_summary is None:
+                    digest_before_summary = digest.copy()
+            elif op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA):
+                digest.update(view[pos:end])
         pos = end
     if problem and not recover:
         raise RecordingError(
@@ -344,13 +449,23 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     run = walker.metadata.get(RUN_RECORD)
     if run is None:
         raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")
+    if walker.damaged:
+        raise _damaged(path, "; ".join(walker.damaged))
+    summary = walker.metadata.get(SUMMARY_RECORD)
+    if complete and summary is None:
+        raise _damaged(path, f"a complete file without its {SUMMARY_RECORD!r} record")
+    _check_metadata(path, walker, summary, digest_before_summary)
     try:
         t0, dt = float(run["t0"]), float(run["dt"])
         epoch_ns = int(run["epoch_ns"])
     except (KeyError, ValueError) as exc:
         raise RecordingError(f"{path}: bad {RUN_RECORD!r} metadata record: {exc}") from exc
+    if not (math.isfinite(t0) and math.isfinite(dt) and dt > 0.0 and 0 <= epoch_ns < 2**63):
+        raise _damaged(path, f"{RUN_RECORD!r}: t0 = {t0!r}, dt = {dt!r}, epoch_ns = {epoch_ns}")
     base_ns = epoch_ns + round(t0 * 1e9)
     dt_ns = round(dt * 1e9)
+    if dt_ns < 1 or base_ns < 0:
+        raise _damaged(path, f"{RUN_RECORD!r}: dt = {dt!r} s is below 1 ns or t0 before the epoch")
 
     signals: dict[str, np.ndarray] = {}
     fields: dict[str, tuple[str, ...]] = {}
@@ -394,10 +509,21 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         raise RecordingError(f"{path}: cannot decode messages: {exc}") from exc
     if times is None:
         times = np.zeros(0, dtype=np.int64)
+    # sample k is logged at base + k·dt_ns, k = 0, 1, 2, ...: anything else (chunks swapped,
+    # a log time altered) is a damaged file, not a run with time running backwards
+    expected = base_ns + np.arange(times.size, dtype=np.int64) * dt_ns
+    if not np.array_equal(times, expected):
+        i = int(np.argmax(times != expected))
+        raise _damaged(
+            path,
+            f"sample {i} is logged at t = {(int(times[i]) - base_ns) / 1e9 + t0:.9g} s, expected "
+            f"{i} * dt = {t0 + i * dt:.9g} s (samples must be consecutive; chunks out of "
+            "order or a log time altered)",
+        )
     k_samples = (times - base_ns) // dt_ns
     t = t0 + k_samples.astype(np.float64) * dt
-    summary = walker.metadata.get(SUMMARY_RECORD)
     if complete and summary is not None:
+        _check_counts(path, summary, times.size, len(events))
         status, message = summary.get("status", ""), summary.get("message", "")
     else:
         status = "truncated"
