@@ -171,11 +171,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import run_scenario
     from cosim.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
     if args.duration is not None:
         from cosim.scenario import _real
 
         _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+    # the override is part of the scenario, so its run-size check sees the run that will happen
+    scenario = load_scenario(args.scenario, duration=args.duration)
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
     caught: list[int] = []

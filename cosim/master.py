@@ -502,7 +502,7 @@ def run_scenario(
                 "scenario.toml": toml_text.encode("utf-8"),
                 "modelDescription.xml": plant.model_description_xml,
             },
-            path_ned=traj.path_points(2000),
+            path_ned=traj.path_points(max(2000, traj.segment_times.size)),  # >= 1 per segment
             progress=progress,
         )
     data = memory.data()

@@ -504,11 +504,13 @@ def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario
         raise ScenarioError(f"scenario: {exc}") from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, *, duration: float | None = None) -> Scenario:
     """Read and validate a scenario TOML file.
 
     The dataclasses build the trajectory, the current model and the controller once, so
-    geometry, coefficients and controller options are checked at load time.
+    geometry, coefficients and controller options are checked at load time. ``duration``
+    [s], if given, replaces the file's (the CLI's ``--duration``) before validation, so that
+    the run-size check (:mod:`cosim.limits`) sees the run that will happen.
 
     Raises
     ------
@@ -535,6 +537,8 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario file {str(p)!r}: arrays or tables nested too deeply "
                             f"for the TOML parser (an option nests at most "
                             f"{MAX_OPTION_DEPTH} levels)") from None
+    if duration is not None:
+        data["duration"] = duration
     return scenario_from_dict(data, default_name=p.stem)
 
 
