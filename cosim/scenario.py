@@ -20,7 +20,7 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     radius = 50.0             # corner arc radius [m]
     speed = 2.0578            # along-path speed [m/s] (4 kn)
     laps = 2
-    [trajectory.geometry]     # passed through to cosim.trajectories.make_trajectory
+    [trajectory.geometry]     # the kind's sizes [m]: the keys per kind are listed below
     side = 600.0
 
     [start]                   # default: on the path at cruise
@@ -40,6 +40,17 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     kind = "adaptive"         # pd | adaptive
     [controller.options]      # passed through to the controller's constructor
     gamma_w = 1000.0
+
+A pass-through value (geometry, current coefficients, controller options) is a number, a
+string or a bool, a list of numbers or a matrix (equal-length lists of numbers).
+
+What a run may cost is bounded before anything is allocated: its steps, its in-memory
+recording, the FNN's rule storage, the path's lengths and waypoints (the bounds, their
+values and why: :mod:`cosim.limits`); a scenario beyond one is refused in one line giving
+the estimate and the limit. A scenario file is at most :data:`MAX_SCENARIO_BYTES`.
+
+Geometry keys of each trajectory kind, with their defaults (generated from
+:func:`cosim.trajectories.geometry_keys`; ``cosim/TRAJECTORIES.md`` explains the shapes):
 """
 
 from __future__ import annotations
@@ -57,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import ScenarioError
-from cosim.trajectories import KNOT, PAPER_SPEED, TRAJECTORY_KINDS
+from cosim.trajectories import KNOT, PAPER_SPEED, TRAJECTORY_KINDS, geometry_keys
 
 __all__ = [
     "KNOT",
@@ -74,6 +85,11 @@ __all__ = [
     "stability_limit",
 ]
 
+
+__doc__ = (__doc__ or "") + "".join(
+    f"\n    {kind:9s} " + ", ".join(f"{k} = {v!r}" for k, v in geometry_keys(kind).items())
+    for kind in TRAJECTORY_KINDS
+) + "\n"
 
 CONTROLLER_KINDS = ("pd", "adaptive")
 CURRENT_MODELS = ("paper", "constant", "none")

@@ -60,6 +60,7 @@ __all__ = [
     "RectangleConfig",
     "Trajectory",
     "TriangleConfig",
+    "geometry_keys",
     "make_trajectory",
 ]
 
@@ -786,6 +787,21 @@ def _shift_heading(seg: tuple, dpsi: float) -> tuple:
     return (*seg[:5], seg[5] + dpsi, *seg[6:])
 
 
+def geometry_keys(kind: str) -> dict[str, Any]:
+    """Return the shape parameters of a path kind and their defaults (``{"side": 600.0}``).
+
+    These are the keys ``make_trajectory(kind, **geometry)`` (and a scenario's
+    ``[trajectory.geometry]`` table) accept; the common ones (corners, radius, speed,
+    depth, laps) are not included.
+    """
+    fields = _CONFIGS[kind].__dataclass_fields__
+    return {
+        name: f.default
+        for name, f in fields.items()
+        if f.init and name not in ("corners", "radius", "speed", "depth", "laps")
+    }
+
+
 def make_trajectory(
     kind: str,
     *,
@@ -830,11 +846,7 @@ def make_trajectory(
     if not isinstance(kind, str) or kind not in _CONFIGS:
         raise ScenarioError(f"kind: expected one of {', '.join(TRAJECTORY_KINDS)}, got {kind!r}")
     cls = _CONFIGS[kind]
-    allowed = {
-        f
-        for f in cls.__dataclass_fields__
-        if f not in ("kind", "corners", "radius", "speed", "depth", "laps")
-    }
+    allowed = set(geometry_keys(kind))
     for key in geometry:
         if key not in allowed:
             raise ScenarioError(

@@ -311,3 +311,26 @@ def test_fuzz_recordings(recordings: list[Path], tmp_path: Path) -> None:
     assert not tally.bad, "\n".join(tally.bad[:5])
     refused = sum(v for k, v in tally.outcomes.items() if "refused" in k)
     assert refused > 20 and tally.outcomes["replay: exit 2"] > 0
+
+
+def test_readme_states_the_bounds_the_code_uses() -> None:
+    from controllers._validate import MAX_RULE_STORAGE_BYTES
+    from cosim.recording.memory import MAX_MEMORY_BYTES
+    from cosim.scenario import MAX_SCENARIO_BYTES
+    from cosim.trajectories import MAX_EXTENT_M, MAX_WAYPOINTS
+
+    readme = (ROOT / "README.md").read_text()
+    rows = {
+        "cosim.limits.MAX_STEPS": f"{MAX_STEPS:,}",
+        "cosim.recording.memory.MAX_MEMORY_BYTES": f"{MAX_MEMORY_BYTES // 2**30} GiB",
+        "controllers._validate.MAX_RULE_STORAGE_BYTES": f"{MAX_RULE_STORAGE_BYTES // 2**30} GiB",
+        "cosim.trajectories.MAX_EXTENT_M": f"{MAX_EXTENT_M / 1000:,.0f} km",
+        "cosim.trajectories.MAX_WAYPOINTS": f"{MAX_WAYPOINTS:,}",
+        "cosim.scenario.MAX_SCENARIO_BYTES": f"{MAX_SCENARIO_BYTES // 2**20} MiB",
+    }
+    for name, value in rows.items():
+        assert f"| {value} | `{name}` |" in readme, name
+    h = load_scenario_text(TRIANGLE)
+    with pytest.raises(ScenarioError) as exc:
+        h.replace(h=1e-9)  # type: ignore[attr-defined]
+    assert f"`{str(exc.value).removesuffix(' (cosim.limits.MAX_STEPS)')}`" in readme

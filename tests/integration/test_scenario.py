@@ -149,8 +149,13 @@ def test_the_documented_toml_layout_loads(fmu_file: Path, tmp_path: Path) -> Non
     import cosim.scenario as mod
 
     doc = mod.__doc__ or ""
-    block = textwrap.dedent(doc.split("TOML layout (every table but ``[trajectory]`` is "
-                                      "optional)::", 1)[1])
+    rest = doc.split("TOML layout (every table but ``[trajectory]`` is optional)::", 1)[1]
+    lines = []
+    for line in rest.splitlines():  # the indented block, up to the next paragraph
+        if line and not line.startswith(" "):
+            break
+        lines.append(line)
+    block = textwrap.dedent("\n".join(lines))
     s = load_scenario(write(tmp_path, block))
     assert s.name == "triangle_adaptive" and s.duration == 120.0
     assert s.trajectory.geometry == {"side": 600.0}
