@@ -25,6 +25,7 @@ from cosim.errors import ScenarioError
 __all__ = [
     "CURRENT_KINDS",
     "KNOT",
+    "MAX_SPEED_KN",
     "ConstantCurrent",
     "CurrentModel",
     "NoCurrent",
@@ -48,6 +49,19 @@ class CurrentModel(Protocol):
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(speed (n,) [m/s], direction (n,) [rad])`` at times ``t`` (n,) [s]."""
         ...
+
+
+#: Fastest current a model may give [kn]: above the fastest tidal races (about 20 kn); the
+#: vehicle cruises at 4 kn, and a faster current only makes the plant's state overflow.
+MAX_SPEED_KN = 25.0
+
+
+def _check_speed(name: str, top_kn: float) -> None:
+    if top_kn > MAX_SPEED_KN:
+        raise ScenarioError(
+            f"{name}: the current would reach {top_kn:.4g} kn; the limit is {MAX_SPEED_KN:g} kn "
+            "(MAX_SPEED_KN)"
+        )
 
 
 def _finite(name: str, value: Any) -> float:
@@ -133,6 +147,7 @@ class PaperCurrent(_PaperCoefficients):
                 f"speed_amplitude_kn: |{self.speed_amplitude_kn!r}| exceeds speed_kn = "
                 f"{self.speed_kn!r}, so the current speed would become negative"
             )
+        _check_speed("speed_kn", self.speed_kn + abs(self.speed_amplitude_kn))
         # SI coefficients, computed once.
         object.__setattr__(self, "_v0", self.speed_kn * KNOT)
         object.__setattr__(self, "_v1", self.speed_amplitude_kn * KNOT)
@@ -200,6 +215,7 @@ class ConstantCurrent(_ConstantCoefficients):
         object.__setattr__(self, "direction_deg", _finite("direction_deg", self.direction_deg))
         if self.speed_kn < 0.0:
             raise ScenarioError(f"speed_kn: must be >= 0, got {self.speed_kn!r}")
+        _check_speed("speed_kn", self.speed_kn)
         object.__setattr__(self, "_v", self.speed_kn * KNOT)
         object.__setattr__(self, "_b", math.radians(self.direction_deg))
 

@@ -566,6 +566,10 @@ class Trajectory:
         self.lap_length = float(sum(seg[1] for seg in lap))
         self.length = s
         self.duration = s / self.speed
+        if not math.isfinite(self.duration):
+            raise ScenarioError(
+                f"speed: {self.speed:g} m/s along {s:g} m takes longer than a float can count"
+            )
         self._segs = segs
         self._s0 = starts
         self._s1 = starts[1:] + [s]

@@ -67,6 +67,8 @@ INSERTS: tuple[tuple[str, Any], ...] = (
     ("controller.options.bogus", True), ("start.bogus", 0),
 )
 
+_LIST_INSERTS = [kv for kv in INSERTS if isinstance(kv[1], list)]
+
 
 @dataclass(frozen=True)
 class Deep:
@@ -148,6 +150,12 @@ def _leaves(d: dict[str, Any], prefix: tuple[str, ...] = ()) -> list[tuple[str, 
     return out
 
 
+def _get(d: dict[str, Any], path: tuple[str, ...]) -> Any:
+    for k in path:
+        d = d[k]
+    return d
+
+
 def _set(d: dict[str, Any], path: tuple[str, ...], value: Any) -> None:
     for k in path[:-1]:
         nxt = d.get(k)
@@ -183,8 +191,13 @@ def mutate(data: dict[str, Any], rng: np.random.Generator) -> tuple[dict[str, An
     d = copy.deepcopy(data)
     kinds = []
     for _ in range(int(rng.integers(1, 4))):
-        op = int(rng.integers(0, 5))
+        op = int(rng.integers(0, 6))
         leaves = _leaves(d)
+        lists = [p for p in leaves if isinstance(_get(d, p), list) and _get(d, p)]
+        if op == 5 and not lists:  # give the scenario a list to damage
+            key, value = _LIST_INSERTS[int(rng.integers(0, len(_LIST_INSERTS)))]
+            _set(d, tuple(key.split(".")), copy.deepcopy(value))
+            lists = [tuple(key.split("."))]
         if op == 0 and leaves:  # delete a key
             path = leaves[int(rng.integers(0, len(leaves)))]
             parent = d
@@ -204,6 +217,10 @@ def mutate(data: dict[str, Any], rng: np.random.Generator) -> tuple[dict[str, An
             key, _ = INSERTS[int(rng.integers(0, len(INSERTS)))]
             _set(d, tuple(key.split(".")), EXTREMES[int(rng.integers(0, len(EXTREMES)))])
             kinds.append("extreme")
+        elif op == 5:  # an extreme number or a wrong type inside a list
+            items = _get(d, lists[int(rng.integers(0, len(lists)))])
+            items[int(rng.integers(0, len(items)))] = _random_value(rng)
+            kinds.append("list_element")
         else:  # deep nesting anywhere
             key, _ = INSERTS[int(rng.integers(0, len(INSERTS)))]
             _set(d, tuple(key.split(".")), Deep(int(rng.choice([2, 3, 65, 500, 1000]))))

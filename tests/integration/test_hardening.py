@@ -68,6 +68,11 @@ ISSUE_CASES = [
                                    'corners = "rounded"\nlaps = 1000000000000000000'), [],
      "trajectory.laps"),
     ("duration_override_1e6_s", TRIANGLE, ["--duration", "1e6"], "duration: "),
+    ("speed_5e-324_shortened", TRIANGLE.replace("speed = 2.057777777777778", "speed = 5e-324"),
+     ["--duration", "0.02"], "trajectory.speed"),
+    ("current_1.8e308_kn", TRIANGLE.replace('model = "paper"',
+                                            'model = "paper"\nspeed_kn = 1.7976931348623157e308'),
+     [], "current.speed_kn"),
 ]
 
 
@@ -315,6 +320,7 @@ def test_fuzz_recordings(recordings: list[Path], tmp_path: Path) -> None:
 
 def test_readme_states_the_bounds_the_code_uses() -> None:
     from controllers._validate import MAX_RULE_STORAGE_BYTES
+    from cosim.current import MAX_SPEED_KN
     from cosim.recording.memory import MAX_MEMORY_BYTES
     from cosim.scenario import MAX_SCENARIO_BYTES
     from cosim.trajectories import MAX_EXTENT_M, MAX_WAYPOINTS
@@ -327,6 +333,7 @@ def test_readme_states_the_bounds_the_code_uses() -> None:
         "cosim.trajectories.MAX_EXTENT_M": f"{MAX_EXTENT_M / 1000:,.0f} km",
         "cosim.trajectories.MAX_WAYPOINTS": f"{MAX_WAYPOINTS:,}",
         "cosim.scenario.MAX_SCENARIO_BYTES": f"{MAX_SCENARIO_BYTES // 2**20} MiB",
+        "cosim.current.MAX_SPEED_KN": f"{MAX_SPEED_KN:g} kn",
     }
     for name, value in rows.items():
         assert f"| {value} | `{name}` |" in readme, name
