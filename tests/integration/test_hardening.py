@@ -14,6 +14,7 @@ import resource
 import struct
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ from cosim.limits import MAX_STEPS, check_run_size
 from cosim.observer import RunData
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
 from cosim.recording.mcap_writer import DIGEST_KEY, SUMMARY_RECORD
-from cosim.scenario import TrajectorySpec, load_scenario
+from cosim.scenario import Scenario, TrajectorySpec, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 TRIANGLE = (ROOT / "results" / "scenarios" / "triangle_adaptive.toml").read_text()
@@ -112,9 +113,7 @@ def test_cost_refusals_give_the_estimate_and_the_limit() -> None:
         TrajectorySpec(kind="triangle", laps=10**30)  # Python ints are unbounded
 
 
-def load_scenario_text(text: str, tmp: Path | None = None) -> object:
-    import tempfile
-
+def load_scenario_text(text: str) -> Scenario:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "s.toml"
         p.write_text(text)
@@ -126,7 +125,7 @@ def test_runs_users_want_still_pass(tmp_path: Path) -> None:
     assert check_run_size("h", 2251.0, 0.01) == 225_100
     assert check_run_size("duration", 86_400.0, 0.01) == 8_640_000
     day = load_scenario_text(TRIANGLE.replace("h = 0.01", "h = 0.01\nduration = 86400.0"))
-    assert day.duration == 86_400.0  # type: ignore[attr-defined]
+    assert day.duration == 86_400.0
     # a 1000-leg survey is 75 h long at 4 kn: more steps than a run may take, unless shortened
     survey = COMB.replace("legs = 5", "legs = 1000")
     with pytest.raises(ScenarioError, match=r"^h: 270691 s at h = 0.01 s is 2.71e\+07 steps"):
@@ -339,5 +338,5 @@ def test_readme_states_the_bounds_the_code_uses() -> None:
         assert f"| {value} | `{name}` |" in readme, name
     h = load_scenario_text(TRIANGLE)
     with pytest.raises(ScenarioError) as exc:
-        h.replace(h=1e-9)  # type: ignore[attr-defined]
+        h.replace(h=1e-9)
     assert f"`{str(exc.value).removesuffix(' (cosim.limits.MAX_STEPS)')}`" in readme
