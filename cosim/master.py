@@ -386,12 +386,14 @@ class RunResult:
 
 def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
     """Return the metadata records of a run: scenario, run timing, versions, FMU."""
+    import json
     import platform
 
     import fmpy
 
     import cosim
 
+    spec = getattr(scenario, "plant", None)
     return {
         "scenario": {"name": scenario.name, "toml": toml_text},
         "run": {
@@ -410,6 +412,12 @@ def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -
             "python": platform.python_version(),
         },
         "fmu": {"guid": plant.guid, "file": plant.path.name, "sha256": plant.sha256},
+        # the plant settings replay --verify re-drives with (the scenario's [plant] table)
+        "plant": {
+            "fmu": "" if spec is None or spec.fmu is None else str(spec.fmu),
+            "parameters": json.dumps(plant.parameters, sort_keys=True),
+            "variables": json.dumps(plant.variables, sort_keys=True),
+        },
     }
 
 
@@ -435,7 +443,8 @@ def run_scenario(
     recorders : sequence of Recorder
         Extra observers (an in-memory recorder is always attached).
     plant : PlantFMU, optional
-        An open plant to reuse (reset between runs); default: a fresh one, closed afterwards.
+        An open plant to reuse (reset between runs); default: a fresh one of the scenario's
+        ``[plant]`` (FMU, parameters, variable names), closed afterwards.
     duration : float, optional
         Override of the scenario's duration [s].
     stop : threading.Event, optional
@@ -477,7 +486,9 @@ def run_scenario(
     toml_text = scenario_to_toml(scenario)
     with contextlib.ExitStack() as stack:
         if plant is None:
-            plant = stack.enter_context(PlantFMU())
+            spec = scenario.plant
+            plant = stack.enter_context(PlantFMU(spec.path, parameters=spec.parameters,
+                                                 variables=spec.variables))
         recs: list[Recorder] = [memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder

@@ -16,7 +16,7 @@ import hashlib
 import shutil
 import tempfile
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,6 +69,12 @@ class PlantFMU:
         Instance name passed to ``fmi2Instantiate``.
     logging_on : bool
         Ask the FMU for debug logging. Error and warning messages are always collected.
+    parameters : mapping, optional
+        Parameter values by FMI name (``{"m": 7000.0, "I_o[3,3]": 14000.0}``), set before
+        every initialization (an ``fmi2Reset`` brings back the start values).
+    variables : mapping, optional
+        This toolchain's variable name -> the FMU's (``{"tau.X": "Fx"}``) for a plant FMU
+        whose names differ; unmapped names are looked up as they are.
     """
 
     def __init__(
@@ -77,6 +83,8 @@ class PlantFMU:
         *,
         instance_name: str = "auv",
         logging_on: bool = False,
+        parameters: Mapping[str, float | int | bool] | None = None,
+        variables: Mapping[str, str] | None = None,
     ) -> None:
         from cosim import fmu_path
 
@@ -85,6 +93,10 @@ class PlantFMU:
             raise FMUError(f"FMU file {str(self.path)!r} does not exist")
         self.instance_name = instance_name
         self.logging_on = logging_on
+        self.parameters: dict[str, float | int | bool] = dict(parameters or {})
+        self.variables: dict[str, str] = dict(variables or {})
+        #: (FMI setter name, value references, values) per type, filled on open
+        self._param_sets: list[tuple[str, Any, Any]] = []
         self._state = _FMIState()
         #: warning messages of the FMU not yet reported (the master turns them into events)
         self.warnings: list[str] = []
@@ -144,17 +156,22 @@ class PlantFMU:
             raise FMUError(f"{self.path} does not support FMI 2.0 Co-Simulation")
         self.guid = md.guid
         self.sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
-        vrs = {v.name: v.valueReference for v in md.modelVariables}
-        missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES if n not in vrs]
+        by_name = {v.name: v for v in md.modelVariables}
+        vrs = {n: v.valueReference for n, v in by_name.items()}
+        fmi_name = self.variables.get
+        missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES
+                   if fmi_name(n, n) not in vrs]
         if missing:
-            raise FMUError(f"{self.path} lacks the variables {', '.join(missing)} (plant.md §3)")
+            raise FMUError(f"{self.path} lacks the variables {', '.join(missing)} (plant.md §3); "
+                           "map foreign names with `variables`")
         for buf, names in (
             (self._vr_out, OUTPUT_NAMES),
             (self._vr_in, INPUT_NAMES),
             (self._vr_start, START_NAMES),
         ):
             for i, n in enumerate(names):
-                buf[i] = vrs[n]
+                buf[i] = vrs[fmi_name(n, n)]
+        self._param_sets = self._parameter_buffers(by_name)
         self._unzip_dir = tempfile.mkdtemp(prefix="auv6dof_")
         extract(str(self.path), self._unzip_dir)
         try:
@@ -174,6 +191,28 @@ class PlantFMU:
         self._c_set = self._fmu._functions["fmi2SetReal"]
         self._c_do_step = self._fmu._functions["fmi2DoStep"]
         self._instantiate()
+
+    def _parameter_buffers(self, by_name: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+        """Return (setter, value references, values) ctypes arrays per FMI type."""
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, value in self.parameters.items():
+            var = by_name.get(name)
+            if var is None or var.causality not in ("parameter", "calculatedParameter"):
+                raise FMUError(f"{self.path.name} has no parameter {name!r}")
+            if var.type not in ("Real", "Integer", "Enumeration", "Boolean"):
+                raise FMUError(f"parameter {name!r} of {self.path.name} is a {var.type}: "
+                               "only Real, Integer and Boolean parameters can be set")
+            kind = "Integer" if var.type == "Enumeration" else var.type
+            vr, values = groups.setdefault(kind, ([], []))
+            vr.append(var.valueReference)
+            values.append(value)
+        ctype = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+        out = []
+        for kind, (vr, values) in groups.items():
+            conv = float if kind == "Real" else int
+            out.append((f"fmi2Set{kind}", (ctypes.c_uint * len(vr))(*vr),
+                        (ctype[kind] * len(vr))(*[conv(v) for v in values])))
+        return out
 
     def _make_callbacks(self) -> Any:
         from fmpy import calloc, free
@@ -293,6 +332,8 @@ class PlantFMU:
         self.inputs[:] = 0.0
         c = fmu.component
         with self._fmi_error("initialization"):
+            for setter, vr, values in self._param_sets:
+                getattr(fmu, setter)(c, vr, len(vr), values)
             fmu.fmi2SetReal(c, self._vr_start, self._n_start, self._buf_start)
             fmu.setupExperiment(startTime=float(t0))
             fmu.enterInitializationMode()

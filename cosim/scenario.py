@@ -40,6 +40,18 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     kind = "adaptive"         # pd | adaptive
     [controller.options]      # passed through to the controller's constructor
     gamma_w = 1000.0
+
+    [plant]                   # optional: the plant FMU and its settings
+    fmu = "other.fmu"         # default: the bundled AUV6DOF.fmu; relative to the scenario file
+    [plant.parameters]        # any parameter of the FMU, by its FMI name
+    m = 7000.0
+    "I_o[3,3]" = 14000.0
+    [plant.variables]         # this toolchain's signal -> the FMU's variable (foreign FMUs)
+    "tau.X" = "Fx"
+
+Every ``[plant]`` name is checked against the FMU's modelDescription.xml on load (existence,
+causality, variability, type, min/max; a signal the FMU lacks must be mapped), and the
+stability bound on h uses this vehicle's mass matrix (m, r_g, I_o, M_A as set here).
 """
 
 from __future__ import annotations
@@ -63,6 +75,7 @@ __all__ = [
     "KNOT",
     "ControllerSpec",
     "CurrentSpec",
+    "PlantSpec",
     "Scenario",
     "StartSpec",
     "TrajectorySpec",
@@ -72,6 +85,7 @@ __all__ = [
     "load_scenario",
     "scenario_from_dict",
     "stability_limit",
+    "vehicle_mass_matrix",
 ]
 
 
@@ -243,6 +257,147 @@ class StartSpec:
             _vec6("start.nu0", self.nu0)
 
 
+# -- the plant: FMU, parameters, variable names (checked against modelDescription.xml) ------
+
+
+@functools.lru_cache(maxsize=16)
+def _describe(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    """Return the FMU's model variables by name (cached per file version)."""
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(path)
+    except Exception as exc:  # fmpy raises bare Exception for bad archives
+        raise _err("plant.fmu", f"cannot read {Path(path).name}: {' '.join(str(exc).split())}")
+    return {v.name: v for v in md.modelVariables}
+
+
+def fmu_variables(path: str | Path) -> dict[str, Any]:
+    """Return the model variables (fmpy objects) of the FMU at ``path`` by name."""
+    st = Path(path).stat()
+    return _describe(str(path), st.st_mtime_ns, st.st_size)
+
+
+def _did_you_mean(name: str, names: Any) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> Any:
+    if var.causality != "parameter" or var.variability not in ("fixed", "tunable"):
+        raise _err(key, f"{name!r} in {file} is a {var.variability} {var.causality}, "
+                        "not a fixed or tunable parameter")
+    if var.type == "Boolean":
+        if not isinstance(value, bool):
+            raise _err(key, f"expected true or false (a Boolean parameter), got {value!r}")
+        return value
+    if var.type in ("Integer", "Enumeration"):
+        v: float = _int(key, value, lo=-(2**31))
+    elif var.type == "Real":
+        v = _real(key, value)
+    else:
+        raise _err(key, f"{name!r} in {file} is a {var.type} parameter; only Real, Integer "
+                        "and Boolean parameters can be set")
+    lo = float(var.min) if getattr(var, "min", None) is not None else None
+    hi = float(var.max) if getattr(var, "max", None) is not None else None
+    if lo is not None and v < lo:
+        raise _err(key, f"must be >= {lo:g} (min of {name!r} in {file}), got {v:g}")
+    if hi is not None and v > hi:
+        raise _err(key, f"must be <= {hi:g} (max of {name!r} in {file}), got {v:g}")
+    return value
+
+
+def _signal_causality(signal: str) -> str | None:
+    from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, START_NAMES
+
+    if signal in INPUT_NAMES:
+        return "input"
+    if signal in OUTPUT_NAMES:
+        return "output"
+    return "parameter" if signal in START_NAMES else None
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The plant FMU and its settings (the ``[plant]`` table).
+
+    Attributes
+    ----------
+    fmu : str or None
+        Path of the ``.fmu`` (absolute once loaded from a file); None: :func:`cosim.fmu_path`.
+    parameters : dict
+        FMI parameter name -> value, set before every initialization.
+    variables : dict
+        This toolchain's signal (``tau.X``, ``eta.x``, ``eta0.x``, ...) -> the FMU's variable
+        name, for a plant FMU whose names differ; unmapped signals keep their names.
+    """
+
+    fmu: str | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    variables: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        """The FMU file."""
+        from cosim import fmu_path
+
+        return Path(self.fmu) if self.fmu is not None else fmu_path()
+
+    @property
+    def is_default(self) -> bool:
+        """Whether this is the bundled FMU with its start values and names."""
+        return self.fmu is None and not self.parameters and not self.variables
+
+    def __post_init__(self) -> None:
+        from cosim.errors import FMUError
+
+        if self.fmu is not None:
+            _str("plant.fmu", self.fmu)
+            if not Path(self.fmu).is_file():
+                raise _err("plant.fmu", f"file {self.fmu!r} not found")
+        for key in ("parameters", "variables"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise _err(f"plant.{key}", "expected a table")
+        try:
+            path = self.path
+        except FMUError as exc:
+            raise _err("plant.fmu", str(exc)) from None
+        variables = fmu_variables(path)
+        file = path.name
+        for name, value in self.parameters.items():
+            key = f"plant.parameters.{name}"
+            var = variables.get(name)
+            if var is None:
+                params = [n for n, v in variables.items() if v.causality == "parameter"]
+                raise _err(key, f"no parameter {name!r} in {file}{_did_you_mean(name, params)}")
+            _check_parameter(key, name, value, var, file)
+        from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, START_NAMES
+
+        signals = OUTPUT_NAMES + INPUT_NAMES + START_NAMES
+        for signal, target in self.variables.items():
+            key = f"plant.variables.{signal}"
+            if _signal_causality(signal) is None:
+                raise _err(key, f"not a signal of this toolchain{_did_you_mean(signal, signals)}"
+                                " (fmu_src/VARIABLES.md lists them)")
+            _str(key, target)
+        for signal in signals:
+            name = self.variables.get(signal, signal)
+            key = f"plant.variables.{signal}"
+            var = variables.get(name)
+            want = _signal_causality(signal)
+            if var is None:
+                if signal in self.variables:
+                    raise _err(key, f"no variable {name!r} in {file}"
+                                    f"{_did_you_mean(name, variables)}")
+                raise _err(key, f"{file} has no variable {signal!r}: map it to the FMU's name "
+                                "in [plant.variables]")
+            if var.causality != want or var.type != "Real":
+                raise _err(key, f"{name!r} in {file} is a {var.type} {var.causality}; "
+                                f"{signal} needs a Real {want}")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A scripted run; validated on construction (see the module docstring for the TOML).
@@ -269,6 +424,7 @@ class Scenario:
     current: CurrentSpec = field(default_factory=CurrentSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     start: StartSpec = field(default_factory=StartSpec)
+    plant: PlantSpec = field(default_factory=PlantSpec)
     duration: float | None = None
     h: float = 0.01
     output: str | None = None
@@ -283,6 +439,7 @@ class Scenario:
             ("current", CurrentSpec),
             ("controller", ControllerSpec),
             ("start", StartSpec),
+            ("plant", PlantSpec),
         ):
             if not isinstance(getattr(self, key), typ):
                 raise _err(key, f"expected a {typ.__name__}")
@@ -292,12 +449,13 @@ class Scenario:
         if self.output is not None:
             _str("output", self.output)
         _int("seed", self.seed, lo=0)
-        limit, lam_max = stability_limit(self.controller)
+        limit, lam_max = stability_limit(self.controller, self.plant)
         if h >= limit:
+            vehicle = "the default vehicle" if not self.plant.parameters else "this vehicle"
             raise _err(
                 "h",
                 f"{h:g} s is at or above the discrete-time stability bound {limit:.4g} s of "
-                f"this controller on the default vehicle: h·λ_max(M⁻¹(K_d + (ρ/δ)I)) must be "
+                f"this controller on {vehicle}: h·λ_max(M⁻¹(K_d + (ρ/δ)I)) must be "
                 f"< 2 with λ_max = {lam_max:.4g} 1/s (docs/design/controller.md §5); "
                 "use a smaller h",
             )
@@ -318,6 +476,8 @@ class Scenario:
 
         d = clean(dataclasses.asdict(self))
         d["current"] = {"model": self.current.model, **clean(dict(self.current.params))}
+        if self.plant.is_default:
+            del d["plant"]
         return d
 
 
@@ -380,19 +540,27 @@ def build_controller(spec: ControllerSpec) -> Any:
 # -- the discrete-time stability bound (controller.md §5) --------------------------------
 
 
-@functools.lru_cache(maxsize=4)
-def vehicle_mass_matrix(fmu: str | None = None) -> np.ndarray:
-    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] from the FMU's parameter start values.
+def vehicle_mass_matrix(fmu: str | Path | None = None,
+                        parameters: Mapping[str, Any] | None = None) -> np.ndarray:
+    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle.
 
-    The FMU's modelDescription.xml is the single source of the vehicle's coefficients.
+    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
+    by ``parameters`` (a scenario's ``[plant.parameters]``): m, r_g, I_o and M_A.
     """
-    from fmpy import read_model_description
-
     from cosim import fmu_path
 
-    md = read_model_description(str(fmu if fmu is not None else fmu_path()))
-    p = {v.name: float(v.start) for v in md.modelVariables
+    variables = fmu_variables(fmu if fmu is not None else fmu_path())
+    p = {n: float(v.start) for n, v in variables.items()
          if v.start is not None and v.type == "Real"}
+    p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
+    needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
+                                                 for j in range(1, 4)]
+    needed += [f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7)]
+    lacking = [n for n in needed if n not in p]
+    if lacking:
+        raise ScenarioError(f"plant.fmu: the stability bound on h needs the Real parameters "
+                            f"{', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}, "
+                            "which the FMU lacks")
     m = p["m"]
     r_g = np.array([p["r_g.x"], p["r_g.y"], p["r_g.z"]])
     I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
@@ -402,28 +570,37 @@ def vehicle_mass_matrix(fmu: str | None = None) -> np.ndarray:
     return M_RB + M_A
 
 
-def stability_limit(spec: ControllerSpec) -> tuple[float, float]:
+def stability_limit(spec: ControllerSpec,
+                    plant: PlantSpec | None = None) -> tuple[float, float]:
     """Return (h_max [s], λ_max [1/s]) of the bound h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2.
 
     The controller holds tau over a step; on the default vehicle λ_max ≈ 79 1/s (roll,
     (3e5 + ρ/δ) / M_44) so h < 25 ms for the adaptive controller (controller.md §5). The PD
     controller has no boundary-layer gain ρ/δ. M comes from the FMU
-    (:func:`vehicle_mass_matrix`), the gains from the controller built from ``spec``.
+    (:func:`vehicle_mass_matrix`, with ``plant``'s parameters), the gains from the controller
+    built from ``spec``.
     """
-    h_max = float(build_controller(spec).max_step(vehicle_mass_matrix()))
+    plant = plant if plant is not None else PlantSpec()
+    M = vehicle_mass_matrix(plant.path, plant.parameters)
+    h_max = float(build_controller(spec).max_step(M))
     return h_max, 2.0 / h_max
 
 
 # -- loading -----------------------------------------------------------------------------
 
-_TOP_KEYS = ("name", "trajectory", "current", "controller", "start", "duration", "h", "output",
-             "seed")
+_TOP_KEYS = ("name", "trajectory", "current", "controller", "start", "plant", "duration", "h",
+             "output", "seed")
+_PLANT_KEYS = ("fmu", "parameters", "variables")
 _CTRL_KEYS = ("kind", "options")
 _START_KEYS = ("eta0", "nu0")
 
 
-def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario") -> Scenario:
+def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario",
+                       base_dir: str | Path | None = None) -> Scenario:
     """Build and validate a :class:`Scenario` from plain data (the TOML layout).
+
+    A relative ``plant.fmu`` is taken relative to ``base_dir`` (default: the working
+    directory) and stored absolute.
 
     Raises
     ------
@@ -456,6 +633,13 @@ def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario
     for key in ("eta0", "nu0"):
         if key in start:
             start[key] = _vec6(f"start.{key}", start[key])
+    plant = dict(_check_keys("plant", top.get("plant", {}), _PLANT_KEYS))
+    if isinstance(plant.get("fmu"), str):
+        plant["fmu"] = str((Path(base_dir or ".") / plant["fmu"]).resolve())
+    for key in ("parameters", "variables"):
+        if key in plant:
+            plant[key] = dict(_check_keys(f"plant.{key}", plant[key], tuple(plant[key])
+                                          if isinstance(plant[key], Mapping) else ()))
     try:
         return Scenario(
             name=top.get("name", default_name),
@@ -463,6 +647,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario
             current=CurrentSpec(**cur),
             controller=ControllerSpec(**ctrl),
             start=StartSpec(**start),
+            plant=PlantSpec(**plant),
             duration=top.get("duration"),
             h=top.get("h", 0.01),
             output=top.get("output"),
@@ -495,7 +680,7 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
-    return scenario_from_dict(data, default_name=p.stem)
+    return scenario_from_dict(data, default_name=p.stem, base_dir=p.parent)
 
 
 
@@ -516,13 +701,17 @@ def _toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
+def _toml_key(k: str) -> str:
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _toml_value(k)
+
+
 def _toml_table(prefix: str, table: Mapping[str, Any], lines: list[str]) -> None:
     subtables = []
     for k, v in table.items():
         if isinstance(v, Mapping):
             subtables.append((k, v))
         else:
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
     for k, v in subtables:
         if not v:
             continue

@@ -1,0 +1,18 @@
+"""How many bytes a recording takes: the one constant the disk-space estimates use.
+
+:data:`ESTIMATED_BYTES_PER_SAMPLE` is measured on the paper runs (an MCAP file of a full
+adaptive run divided by its samples, every channel and the zstd chunks included); update
+it here when the writer's encoding changes.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ESTIMATED_BYTES_PER_SAMPLE", "estimated_bytes"]
+
+#: Bytes of MCAP per recorded sample (one sample = one step of every channel).
+ESTIMATED_BYTES_PER_SAMPLE = 724
+
+
+def estimated_bytes(n_samples: int) -> int:
+    """Return the estimated size [bytes] of a recording of ``n_samples`` samples."""
+    return int(n_samples) * ESTIMATED_BYTES_PER_SAMPLE
