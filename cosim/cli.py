@@ -36,6 +36,7 @@ examples:
   auv-cosim replay triangle.mcap --plot triangle.png --verify
   auv-cosim paper --out-dir results --jobs 2
   auv-cosim paper --out-dir /tmp/quick --quick
+  auv-cosim sweep results/robustness/study.toml --out-dir /tmp/robustness --workers 2
 
 exit status: 0 ok, 1 run failed or verification missed, 2 bad input,
 130/143 interrupted by SIGINT/SIGTERM (the recording is still complete)
@@ -87,7 +88,28 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
                     help="only the 8 main runs (rounded corners, pd and adaptive)")
+    pp.add_argument("--record", choices=("all", "main", "none"), default="all",
+                    help="recordings to write: all runs, main (the main and sharp-corner "
+                    "tables' runs) or none (default: all)")
     pp.set_defaults(func=_cmd_paper)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="run a study (a scenario over a grid of settings and random draws) on Dask",
+        epilog="examples:\n  auv-cosim sweep study.toml --out-dir out --workers 2\n"
+        "  auv-cosim sweep study.toml --out-dir out --scheduler tcp://host:8786",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sw.add_argument("study", metavar="STUDY.toml", help="study file (TOML)")
+    sw.add_argument("--out-dir", metavar="DIR", required=True,
+                    help="results folder (the same command again resumes)")
+    sw.add_argument("--workers", metavar="N", type=int, default=None,
+                    help="worker processes of a local Dask cluster (default: CPU count)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="submit to a running Dask scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--record", choices=("none", "failed", "all"), default="failed",
+                    help="recordings to keep under DIR/runs (default: failed)")
+    sw.set_defaults(func=_cmd_sweep)
 
     rp = sub.add_parser(
         "replay",
@@ -144,6 +166,62 @@ def _progress_bar(label: str) -> Callable[[int, int], None] | None:
     return show
 
 
+class _RunsProgress:
+    """Progress of many runs on stderr (runs done / total, failed, ETA) when it is a terminal.
+
+    :meth:`log` prints a line above the bar (or plainly when stderr is not a terminal).
+    """
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.tty = sys.stderr.isatty()
+        self.t_start = time.monotonic()
+        self.first: int | None = None
+        self.line = ""
+
+    def __call__(self, done: int, total: int, failed: int) -> None:
+        if self.first is None:
+            self.first = done
+        if not self.tty:
+            return
+        width = 30
+        frac = done / total if total else 1.0
+        el = time.monotonic() - self.t_start
+        new = done - self.first
+        eta = f"ETA {_hms(el / new * (total - done))}" if new and done < total else (
+            f"{_hms(el)}" if done >= total else "ETA ?")
+        self.line = (f"\r{self.label} [{'#' * int(frac * width):<{width}}] {done}/{total} runs, "
+                     f"{failed} failed, {eta}")
+        sys.stderr.write(self.line + ("\n" if done >= total else ""))
+        sys.stderr.flush()
+        if done >= total:
+            self.line = ""
+
+    def log(self, msg: str) -> None:
+        if self.tty and self.line:
+            sys.stderr.write("\r\033[K" + msg + "\n" + self.line)
+        else:
+            sys.stderr.write(msg + "\n")
+        sys.stderr.flush()
+
+
+def _hms(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
+    """Say how much a command will write; refuse if the file system has less free."""
+    from cosim.paper import free_bytes
+
+    free = free_bytes(out_dir)
+    print(f"{what}: about {n_bytes / 1e9:.2f} GB of recordings under {out_dir / 'runs'} "
+          f"({free / 1e9:.1f} GB free)", file=sys.stderr, flush=True)
+    if n_bytes > free:
+        raise _UserError(f"--record: {n_bytes / 1e9:.2f} GB of recordings do not fit in the "
+                         f"{free / 1e9:.1f} GB free on {out_dir}; {fix}")
+
+
 def _summary(data: RunData, metrics: Metrics) -> str:
     d = data
     m = metrics
@@ -194,19 +272,63 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from cosim.paper import run_paper
+    from cosim.paper import paper_tasks, recorded_samples, run_paper
+    from cosim.recording.size import estimated_bytes
 
     if args.jobs is not None and args.jobs < 1:
         raise _UserError(f"--jobs: must be >= 1, got {args.jobs}")
+    out_dir = Path(args.out_dir)
+    _, _, _, tasks = paper_tasks(out_dir, quick=args.quick, main_only=args.main_only,
+                                 record=args.record)
+    print(f"paper: {len(tasks)} runs", file=sys.stderr, flush=True)
+    if args.record != "none":
+        _check_space(out_dir, estimated_bytes(recorded_samples(tasks)), "paper",
+                     "free some space or use --record main or --record none")
+    bar = _RunsProgress("paper")
     results = run_paper(
-        Path(args.out_dir),
+        out_dir,
         jobs=args.jobs or os.cpu_count() or 1,
         quick=args.quick,
         main_only=args.main_only,
-        log=lambda msg: print(msg, file=sys.stderr, flush=True),
+        record=args.record,
+        log=bar.log,
+        progress=bar,
     )
-    print(f"wrote {Path(args.out_dir) / 'table1.md'} and {Path(args.out_dir) / 'table1.csv'}")
+    print(f"tables: {out_dir / 'table1.md'}, {out_dir / 'table1.csv'}"
+          + ("" if args.main_only else f", {out_dir / 'sensitivity.md'}")
+          + f", {out_dir / 'regression.json'}")
+    print(f"figures: {out_dir}/fig_*.png, {out_dir / 'rules.png'}")
+    if args.record != "none":
+        print(f"recordings: {out_dir / 'runs'}/*.mcap")
     return 0 if all(r["status"] == "completed" for r in results.values()) else 1
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from cosim.recording.size import estimated_bytes
+    from cosim.study import load_study, run_study, samples_of
+
+    if args.workers is not None and args.workers < 1:
+        raise _UserError(f"--workers: must be >= 1, got {args.workers}")
+    study = load_study(args.study)
+    out_dir = Path(args.out_dir)
+    print(f"study {study.name}: {len(study.runs)} runs -> {out_dir}", file=sys.stderr, flush=True)
+    if args.record == "all":
+        n = sum(samples_of(r.scenario) for r in study.runs)
+        _check_space(out_dir, estimated_bytes(n), "sweep", "use --record failed or none")
+    bar = _RunsProgress(study.name)
+    try:
+        rows = run_study(study, out_dir, workers=args.workers, scheduler=args.scheduler,
+                         record=args.record, progress=bar, log=bar.log)
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted; the runs done are in {out_dir / 'results.csv'}; "
+              "the same command resumes", file=sys.stderr)
+        return 128 + signal.SIGINT
+    failed = [r for r in rows if r["status"] != "completed"]
+    print(f"{len(rows)} runs: {len(rows) - len(failed)} completed, {len(failed)} failed")
+    print(f"table: {out_dir / 'results.parquet'}, {out_dir / 'results.csv'}")
+    if args.record != "none" and (out_dir / "runs").is_dir():
+        print(f"recordings: {out_dir / 'runs'}")
+    return 0
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:

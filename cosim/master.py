@@ -458,7 +458,7 @@ def run_scenario(
     -------
     RunResult
     """
-    from cosim.analysis import compute_metrics
+    from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
     from cosim.recording import InMemoryRecorder
     from cosim.scenario import (
         build_controller,
@@ -515,9 +515,13 @@ def run_scenario(
             progress=progress,
         )
     data = memory.data()
+    if data.t.size:
+        metrics = compute_metrics(data)
+    else:  # the FMU refused to initialize: no sample, no statistics
+        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
     return RunResult(
         data=data,
-        metrics=compute_metrics(data),
+        metrics=metrics,
         status=outcome.status,
         message=outcome.message,
         path=out_path,

@@ -1,4 +1,4 @@
-"""Reproduce the paper's Table 1: runs in parallel processes, tables, figures, regression file.
+"""Reproduce the paper's Table 1: one study of runs on Dask, tables, figures, regression file.
 
 ``auv-cosim paper --out-dir results`` runs
 
@@ -13,7 +13,9 @@ h = 0.01 s, starting on the path at cruise, for the trajectory's full duration. 
 ``table1.csv``, ``table1.md``, ``fig_<path>[_sharp].png``, ``rules.png``,
 ``regression.json`` (120 s of each main run on quarter-size paths, recomputed by the
 regression test),
-``scenarios/*.toml`` (the 8 main scenarios) and the MCAP recordings under ``runs/``.
+``scenarios/*.toml`` (the 8 main scenarios) and the MCAP recordings under ``runs/``
+(``record``: "all", "main" = the main and sharp-corner tables' runs, or "none").
+The runs go through :func:`cosim.study.run_many` on a Dask LocalCluster, like every study.
 
 Metrics: position error norm; RMS and max over the whole run, min over t ≥ 100 s
 (:mod:`cosim.analysis`).
@@ -23,16 +25,13 @@ from __future__ import annotations
 
 import csv
 import json
-import multiprocessing
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from cosim.observer import RunData
 from cosim.scenario import (
     ControllerSpec,
     CurrentSpec,
@@ -46,6 +45,7 @@ __all__ = [
     "PaperRun",
     "paper_runs",
     "paper_scenarios",
+    "paper_tasks",
     "regression_scenarios",
     "run_paper",
 ]
@@ -187,49 +187,6 @@ def paper_runs(*, quick: bool = False, main_only: bool = False) -> list[PaperRun
         for corners, c in rows
         for t in TRAJECTORIES
     ]
-
-
-# -- worker side --------------------------------------------------------------------------
-
-
-def _decimate(data: RunData, every: int) -> RunData:
-    """Keep every ``every``-th sample and the last one (for figures)."""
-    idx = np.arange(0, data.t.size, every)
-    if data.t.size and idx[-1] != data.t.size - 1:
-        idx = np.append(idx, data.t.size - 1)
-    return RunData(
-        t=data.t[idx],
-        signals={k: v[idx] for k, v in data.signals.items()},
-        fields=dict(data.fields),
-        events=[],
-        metadata=data.metadata,
-        status=data.status,
-        message=data.message,
-    )
-
-
-def _worker_init() -> None:
-    """Workers ignore SIGINT: the parent gets the KeyboardInterrupt and terminates the pool."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _run_one(task: tuple[Scenario, str | None, bool]) -> dict[str, Any]:
-    """Run one scenario in a worker process; return its metrics (and decimated data)."""
-    from cosim.master import run_scenario
-
-    scenario, out, keep = task
-    t_wall = time.perf_counter()
-    res = run_scenario(scenario, out=out)
-    return {
-        "name": scenario.name,
-        "status": res.status,
-        "message": res.message,
-        "metrics": res.metrics.as_dict(),
-        "wall_s": time.perf_counter() - t_wall,
-        "data": _decimate(res.data, DECIMATE) if keep else None,
-    }
 
 
 # -- writing results ----------------------------------------------------------------------
@@ -397,13 +354,63 @@ def regression_record(results: list[dict[str, Any]]) -> dict[str, Any]:
 def write_regression(out_dir: Path, results: list[dict[str, Any]] | None = None) -> None:
     """Write ``out_dir/regression.json``; run the regression scenarios first if not given."""
     if results is None:
-        results = [_run_one((s, None, False)) for s in regression_scenarios()]
+        from cosim.study import RunTask, run_task
+
+        results = [dict(run_task(RunTask(s.name, s)), name=s.name)
+                   for s in regression_scenarios()]
     (out_dir / "regression.json").write_text(
         json.dumps(regression_record(results), indent=2, sort_keys=True) + "\n")
 
 
+RECORD_CHOICES = ("all", "main", "none")
+
+
+def paper_tasks(out_dir: Path, *, quick: bool = False, main_only: bool = False,
+                record: str = "all") -> tuple[list[PaperRun], list[Scenario], list[Scenario],
+                                              list[Any]]:
+    """Return (table runs, sensitivity scenarios, regression scenarios, run tasks).
+
+    The tasks are :class:`cosim.study.RunTask` named by run, longest first (so the
+    workers stay busy); the table runs keep decimated data for the figures.
+    """
+    from cosim.study import RunTask
+
+    if record not in RECORD_CHOICES:
+        raise ValueError(f"record must be one of {', '.join(RECORD_CHOICES)}, got {record!r}")
+    runs = paper_runs(quick=quick, main_only=main_only)
+    tasks = []
+    for r in runs:
+        keep = record == "all" or (record == "main" and r.controller in ("pd", "adaptive"))
+        tasks.append(RunTask(r.key, r.scenario, str(out_dir / "runs" / f"{r.key}.mcap"),
+                             "all" if keep else "none", DECIMATE))
+    sens = [] if main_only else sensitivity_scenarios(quick=quick)
+    tasks += [RunTask(s.name, s, None, "none") for s in sens]
+    reg = regression_scenarios()
+    tasks += [RunTask(f"regression_{s.name}", s.replace(name=f"regression_{s.name}"))
+              for s in reg]
+    tasks.sort(key=lambda t: -(t.scenario.duration or 1e9))
+    return runs, sens, reg, tasks
+
+
+def recorded_samples(tasks: list[Any]) -> int:
+    """Return the samples the tasks will record (for the disk-space estimate)."""
+    from cosim.scenario import build_trajectory
+
+    n = 0
+    for t in tasks:
+        if t.out is None or t.record == "none":
+            continue
+        s = t.scenario
+        duration = s.duration if s.duration is not None else build_trajectory(
+            s.trajectory).duration
+        n += int(round(duration / s.h)) + 1
+    return n
+
+
 def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: bool = False,
-              log: Callable[[str], None] = print) -> dict[str, dict[str, Any]]:
+              record: str = "all", log: Callable[[str], None] = print,
+              progress: Callable[[int, int, int], None] | None = None,
+              client: Any = None) -> dict[str, dict[str, Any]]:
     """Run the whole experiment and write every result file into ``out_dir``.
 
     Parameters
@@ -411,43 +418,57 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
     out_dir : Path
         Output folder (created); recordings go to ``out_dir/runs``.
     jobs : int
-        Worker processes.
+        Worker processes of the Dask LocalCluster (ignored if ``client`` is given).
     quick : bool
         Every run lasts 120 s (a smoke test of the pipeline, not the paper's numbers).
     main_only : bool
         Only the 8 main runs.
+    record : str
+        Recordings to write: "all", "main" (the main and sharp-corner tables' runs) or
+        "none".
     log : callable
-        Progress messages.
+        Messages (one line per finished run).
+    progress : callable(done, total, failed), optional
+        Called after each run.
+    client : dask.distributed.Client, optional
+        Run on this client instead of a new LocalCluster of ``jobs`` workers.
 
     Returns
     -------
     dict
         Run name -> result (status, metrics, wall time).
     """
+    import contextlib
+
+    from cosim.study import dask_client, run_many
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "runs").mkdir(exist_ok=True)
+    runs, sens, reg, tasks = paper_tasks(out_dir, quick=quick, main_only=main_only,
+                                         record=record)
+    if record != "none":
+        (out_dir / "runs").mkdir(exist_ok=True)
     (out_dir / "scenarios").mkdir(exist_ok=True)
     for s in paper_scenarios():
         (out_dir / "scenarios" / f"{s.name}.toml").write_text(scenario_to_toml(s))
-    runs = paper_runs(quick=quick, main_only=main_only)
-    tasks: list[tuple[Scenario, str | None, bool]] = [
-        (r.scenario, str(out_dir / "runs" / f"{r.key}.mcap"), True) for r in runs
-    ]
-    sens = [] if main_only else sensitivity_scenarios(quick=quick)
-    tasks += [(s, None, False) for s in sens]
-    reg = regression_scenarios()
-    tasks += [(s.replace(name=f"regression_{s.name}"), None, False) for s in reg]
     t_start = time.perf_counter()
     results: dict[str, dict[str, Any]] = {}
-    ctx = multiprocessing.get_context("spawn")
-    # longest runs first so the pool stays busy
-    order = sorted(range(len(tasks)), key=lambda i: -(tasks[i][0].duration or 1e9))
-    with ctx.Pool(processes=max(1, min(jobs, len(tasks))), initializer=_worker_init) as pool:
-        for r in pool.imap_unordered(_run_one, [tasks[i] for i in order]):
-            results[r["name"]] = r
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(dask_client(max(1, min(jobs, len(tasks)))))
+        if progress is not None:
+            progress(0, len(tasks), 0)
+        failed = 0
+        for row in run_many(tasks, client):
+            name = row["run_id"]
+            r = results[name] = {"name": name, "status": row["status"],
+                                 "message": row["message"], "metrics": row["metrics"],
+                                 "wall_s": row["wall_s"], "data": row["data"]}
+            failed += r["status"] != "completed"
             m = r["metrics"]
-            log(f"{r['name']}: {r['status']} RMS {m['rms_m']:.3f} m max {m['max_m']:.3f} m "
+            log(f"{name}: {r['status']} RMS {m['rms_m']:.3f} m max {m['max_m']:.3f} m "
                 f"min {m['min_m']:.4f} m rules {m['final_rules']} ({r['wall_s']:.1f} s wall)")
+            if progress is not None:
+                progress(len(results), len(tasks), failed)
     log(f"all {len(tasks)} runs in {time.perf_counter() - t_start:.1f} s wall")
     main = {r.key: results[r.key] for r in runs}
     _write_csv(out_dir / "table1.csv", runs, main)
@@ -457,7 +478,15 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
         _write_sensitivity(out_dir, main, {s.name: results[s.name] for s in sens}, quick)
     reg_results = [dict(results[f"regression_{s.name}"], name=s.name) for s in reg]
     write_regression(out_dir, reg_results)
-    failed = [k for k, v in results.items() if v["status"] != "completed"]
-    if failed:
-        log(f"runs that did not complete: {', '.join(failed)}")
+    failed_runs = [k for k, v in results.items() if v["status"] != "completed"]
+    if failed_runs:
+        log(f"runs that did not complete: {', '.join(failed_runs)}")
     return results
+
+
+def free_bytes(path: Path) -> int:
+    """Return the free bytes of the file system holding ``path`` (or its nearest parent)."""
+    p = path.resolve()
+    while not p.exists():
+        p = p.parent
+    return shutil.disk_usage(p).free

@@ -206,7 +206,8 @@ class PlantFMU:
             vr, values = groups.setdefault(kind, ([], []))
             vr.append(var.valueReference)
             values.append(value)
-        ctype = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+        ctype: dict[str, Any] = {"Real": ctypes.c_double, "Integer": ctypes.c_int,
+                                 "Boolean": ctypes.c_int}
         out = []
         for kind, (vr, values) in groups.items():
             conv = float if kind == "Real" else int

@@ -268,7 +268,8 @@ def _describe(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
     try:
         md = read_model_description(path)
     except Exception as exc:  # fmpy raises bare Exception for bad archives
-        raise _err("plant.fmu", f"cannot read {Path(path).name}: {' '.join(str(exc).split())}")
+        raise _err("plant.fmu",
+                   f"cannot read {Path(path).name}: {' '.join(str(exc).split())}") from None
     return {v.name: v for v in md.modelVariables}
 
 

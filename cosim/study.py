@@ -44,8 +44,8 @@ the same vehicles. Every run's scenario is built and validated when the study is
 
 A run's ``run_id`` is the first 16 hex digits of the SHA-256 of the run's full scenario as
 canonical TOML (:func:`cosim.scenario.scenario_to_toml`), with ``plant.fmu`` replaced by the
-SHA-256 of the FMU file: the same run on another machine or FMU path has the same id, a
-rebuilt FMU gets new ids.
+SHA-256 of the FMU file and the plant parameters equal to the FMU's start values left out:
+the same run on another machine or FMU path has the same id, a rebuilt FMU gets new ids.
 """
 
 from __future__ import annotations
@@ -85,6 +85,7 @@ __all__ = [
     "run_many",
     "run_study",
     "run_task",
+    "samples_of",
 ]
 
 RECORD_CHOICES = ("none", "failed", "all")
@@ -153,6 +154,8 @@ class Study:
     base: Scenario
     columns: tuple[str, ...]
     runs: tuple[StudyRun, ...] = field(repr=False)
+    #: the [[vary]] columns and their values at the base point
+    vary_base: dict[str, Any] = field(default_factory=dict)
 
 
 def _split_key(key: str) -> list[str]:
@@ -308,13 +311,26 @@ def _canonical(scenario: Scenario) -> str:
     from cosim.scenario import _toml_table
 
     d = scenario.to_dict()
-    if "plant" in d:
-        d["plant"]["fmu"] = "sha256:" + _file_sha256(scenario.plant.path)
-    else:
-        d["plant"] = {"fmu": "sha256:" + _file_sha256(scenario.plant.path)}
+    plant = d.setdefault("plant", {})
+    plant["fmu"] = "sha256:" + _file_sha256(scenario.plant.path)
+    if plant.get("parameters"):  # a parameter at its start value changes nothing
+        start = {n: v.start for n, v in fmu_variables(scenario.plant.path).items()}
+        plant["parameters"] = {k: v for k, v in plant["parameters"].items()
+                               if not _same_value(v, start.get(k))}
     lines: list[str] = []
     _toml_table("", d, lines)
     return "\n".join(lines) + "\n"
+
+
+def _same_value(value: Any, start: Any) -> bool:
+    if start is None:
+        return False
+    if isinstance(value, bool):
+        return str(start).lower() == str(value).lower()
+    try:
+        return float(value) == float(start)
+    except (TypeError, ValueError):
+        return False
 
 
 _SHA_CACHE: dict[tuple[str, int, int], str] = {}
@@ -383,8 +399,8 @@ def load_study(path: str | Path) -> Study:
         rng = np.random.default_rng(seed)
         draws = np.empty((n, len(rkeys)))
         for i in range(n):
-            for j, (_, kind, a, b) in enumerate(rkeys):
-                draws[i, j] = rng.uniform(a, b) if kind == "uniform" else rng.normal(a, b)
+            for j, (_, kind, p1, p2) in enumerate(rkeys):
+                draws[i, j] = rng.uniform(p1, p2) if kind == "uniform" else rng.normal(p1, p2)
     columns = [a.name for a in axes + vary] + [k for k, *_ in rkeys]
     if rkeys:
         columns.append("draw")
@@ -420,14 +436,14 @@ def load_study(path: str | Path) -> Study:
                 for a, i in zip(axes, grid, strict=True):
                     apply(data, a, a.values[i], f"axis (key {a.keys[0]}, value {a.labels[i]!r})")
                     values[a.name] = a.labels[i]
-                for j, v in enumerate(vary):
+                for j, va in enumerate(vary):
                     if vp is not None and vp[0] == j:
-                        apply(data, v, v.values[vp[1]],
-                              f"vary (key {v.keys[0]}, value {v.labels[vp[1]]!r})")
-                        values[v.name] = v.labels[vp[1]]
+                        apply(data, va, va.values[vp[1]],
+                              f"vary (key {va.keys[0]}, value {va.labels[vp[1]]!r})")
+                        values[va.name] = va.labels[vp[1]]
                     else:
-                        values[v.name] = 1.0 if v.scale else _label(
-                            _base_value(v.keys[0], base_data, base))
+                        values[va.name] = 1.0 if va.scale else _label(
+                            _base_value(va.keys[0], base_data, base))
                 for j, (key, *_) in enumerate(rkeys):
                     x = float(draws[d, j])
                     try:
@@ -444,7 +460,9 @@ def load_study(path: str | Path) -> Study:
                     raise StudyError(f"{exc} (in the run {where})") from None
                 rid = run_id_of(scenario)
                 runs.setdefault(rid, StudyRun(rid, values, scenario))
-    return Study(name, p, text, base, tuple(columns), tuple(runs.values()))
+    vary_base = {va.name: 1.0 if va.scale else _label(_base_value(va.keys[0], base_data, base))
+                 for va in vary}
+    return Study(name, p, text, base, tuple(columns), tuple(runs.values()), vary_base)
 
 
 def _list_of_tables(key: str, top: Mapping[str, Any]) -> list[Any]:
@@ -452,6 +470,16 @@ def _list_of_tables(key: str, top: Mapping[str, Any]) -> list[Any]:
     if not isinstance(v, list):
         raise StudyError(f"{key}: expected [[{key}]] tables")
     return v
+
+
+def samples_of(scenario: Scenario) -> int:
+    """Return the samples a run of ``scenario`` records (duration / h + 1)."""
+    from cosim.scenario import build_trajectory
+
+    duration = scenario.duration
+    if duration is None:
+        duration = float(build_trajectory(scenario.trajectory).duration)
+    return int(round(duration / scenario.h)) + 1
 
 
 # -- one run (the worker side) -------------------------------------------------------------
@@ -484,7 +512,9 @@ class RunTask:
 
 def _metrics_row(task: RunTask, status: str, message: str, metrics: Mapping[str, Any] | None,
                  wall_s: float) -> dict[str, Any]:
-    m = metrics or {}
+    m = dict(metrics) if metrics else {
+        "rms_m": math.nan, "max_m": math.nan, "min_m": math.nan, "min_from_s": math.nan,
+        "duration_s": 0.0, "n_samples": 0, "final_rules": 0}
     return {
         "run_id": task.run_id,
         "status": status,
@@ -744,7 +774,9 @@ def run_study(
     Parameters
     ----------
     study : Study
+        The loaded study.
     out_dir : Path
+        The results folder (created).
     workers, scheduler
         See :func:`dask_client`; ignored if ``client`` is given.
     record : str
@@ -810,4 +842,53 @@ def run_study(
         order = {r.run_id: i for i, r in enumerate(study.runs)}
         rows.sort(key=lambda r: order[r["run_id"]])
         write_parquet(out_dir / "results.parquet", rows, header)
+    if len(rows) == total and plot_study(study, rows, out_dir / "rms.png"):
+        log(f"figure: {out_dir / 'rms.png'}")
     return rows
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def plot_study(study: Study, rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
+    """Plot RMS error against each numeric swept column; return False if there is none.
+
+    One panel per numeric column (``draw`` excepted), one line per combination of the text
+    columns (e.g. the controller). A ``[[vary]]`` column is plotted over the runs whose
+    other ``[[vary]]`` columns are at their base value (a one-at-a-time curve through the
+    base point); other numeric columns are scattered over every run.
+    """
+    from cosim.plots import _plt
+
+    ok = [r for r in rows if r["status"] == "completed" and _is_number(r["rms_m"])]
+    numeric = [c for c in study.columns if c != "draw" and ok
+               and all(_is_number(r.get(c)) for r in ok)]
+    if not numeric:
+        return False
+    text_cols = [c for c in study.columns if c not in numeric and c != "draw"]
+    groups = sorted({tuple(str(r.get(c)) for c in text_cols) for r in ok})
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(numeric), figsize=(4.2 * len(numeric), 3.6), squeeze=False)
+    for ax, col in zip(axes[0], numeric, strict=True):
+        for g in groups:
+            sel = [r for r in ok if tuple(str(r.get(c)) for c in text_cols) == g]
+            label = ", ".join(g) if g else "runs"
+            if col in study.vary_base:
+                sel = [r for r in sel if all(r.get(c) == b for c, b in study.vary_base.items()
+                                             if c != col)]
+                sel.sort(key=lambda r: r[col])
+                ax.plot([r[col] for r in sel], [r["rms_m"] for r in sel], "o-", label=label)
+            else:
+                ax.plot([r[col] for r in sel], [r["rms_m"] for r in sel], "o", ms=3,
+                        label=label)
+        ax.set_xlabel(col)
+        ax.set_ylabel("RMS position error [m]")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"study {study.name}: RMS error ‖p_d − p‖ per run")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

@@ -61,7 +61,9 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     data : RunData
         A recording read back (or a live run).
     fmu : str or Path, optional
-        The FMU; default :func:`cosim.fmu_path`.
+        The FMU; default: the one the run was recorded with (the ``plant`` metadata) if that
+        file exists, else :func:`cosim.fmu_path`. The recorded plant parameters and variable
+        names are applied either way.
 
     Returns
     -------
@@ -90,7 +92,10 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     n = t.size
     worst = (0.0, fields[0], float(t[0]) if n else 0.0)
     steps = 0
-    with PlantFMU(fmu) as plant:
+    parameters, variables, recorded_fmu = _plant_settings(data)
+    if fmu is None and recorded_fmu and Path(recorded_fmu).is_file():
+        fmu = recorded_fmu
+    with PlantFMU(fmu, parameters=parameters, variables=variables) as plant:
         plant.initialize(t0, state[0, 0:6], state[0, 6:12])
         y = plant.read()
         dev = np.abs(y - state[0])
@@ -114,3 +119,16 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
         recorded = data.metadata.get("fmu", {}).get("sha256")
         same = None if not recorded else recorded == plant.sha256
     return Verification(worst[0], worst[1], worst[2], steps, same)
+
+
+def _plant_settings(data: RunData) -> tuple[dict, dict, str]:
+    """Return the recorded (parameters, variables, FMU path) of the run's plant."""
+    import json
+
+    rec = data.metadata.get("plant", {})
+    try:
+        parameters = json.loads(rec.get("parameters", "{}"))
+        variables = json.loads(rec.get("variables", "{}"))
+    except ValueError:
+        raise RecordingError("cannot verify: the recording's plant metadata is not JSON") from None
+    return dict(parameters), dict(variables), str(rec.get("fmu", ""))
