@@ -31,7 +31,7 @@ def test_readme_opens_with_the_two_commands():
 
 
 def test_readme_scenario_toml_is_a_valid_scenario():
-    (toml_text,) = _blocks("toml")
+    toml_text = _blocks("toml")[0]
     scenario = scenario_from_dict(tomllib.loads(toml_text))
     assert scenario.name == "triangle_adaptive"
     assert scenario.trajectory.kind == "triangle"

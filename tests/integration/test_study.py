@@ -288,3 +288,48 @@ values = [4000.0, 7000.0]
         assert b["status"] == "completed"
         for topic in a["data"].signals:
             assert np.array_equal(a["data"].signals[topic], b["data"].signals[topic]), topic
+
+
+# -- the README's [plant] and study examples -------------------------------------------------
+
+
+def _readme_toml_blocks() -> list[str]:
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+
+
+def test_readme_plant_table_is_valid(fmu_file: Path) -> None:
+    import tomllib
+
+    from cosim.scenario import scenario_from_dict
+
+    (block,) = [b for b in _readme_toml_blocks() if b.startswith("[plant]")]
+    plant = tomllib.loads(block)["plant"]
+    assert plant.pop("fmu") and plant.pop("variables") == {"tau.X": "Fx"}  # a foreign FMU's
+    s = scenario_from_dict({"trajectory": {"kind": "triangle"}, "plant": plant})
+    assert s.plant.parameters == {"m": 7000.0, "I_o[3,3]": 14000.0, "r_g.x": 0.05}
+
+
+def test_readme_study_is_valid(fmu_file: Path, tmp_path: Path) -> None:
+    (block,) = [b for b in _readme_toml_blocks() if b.startswith('name = "robustness"')]
+    base = (ROOT / "results/scenarios/rectangle_adaptive.toml").as_posix()
+    path = tmp_path / "study.toml"
+    path.write_text(block.replace('"../scenarios/rectangle_adaptive.toml"', f'"{base}"'))
+    s = load_study(path)
+    # 2 x 3 grid points x (1 + 2 vary values) x 20 draws; m = 5443.4 kg is the FMU's default
+    assert len(s.runs) == 2 * 3 * 3 * 20
+    assert all(r.scenario.duration == 300.0 for r in s.runs)
+
+
+def test_committed_robustness_study_matches_its_table() -> None:
+    s = load_study(ROOT / "results/robustness/study.toml")
+    rows = read_csv(ROOT / "results/robustness/results.csv")
+    # the run ids hash the FMU build, so compare the swept values
+    def point(values: dict) -> tuple:
+        return tuple(str(values[c]) for c in s.columns)
+
+    assert sorted(point(r) for r in rows) == sorted(point(r.values) for r in s.runs)
+    assert all(r["status"] == "completed" for r in rows)
+    assert len(pq.read_table(ROOT / "results/robustness/results.parquet")) == len(rows)
