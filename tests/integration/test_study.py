@@ -1,4 +1,4 @@
-"""Studies (`auv-cosim sweep`): expansion, Dask runs on a 2-worker LocalCluster, resume, failures."""
+"""Studies (`auv-cosim sweep`): expansion, Dask runs on 2 LocalCluster workers, resume, failures."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The [plant] table of a scenario: parameters, a foreign-named FMU (renamed with fmutool), verify."""
+"""The [plant] table: parameters, a foreign-named FMU (renamed with fmutool), verify."""
 
 from __future__ import annotations
 
