@@ -8,9 +8,10 @@ The same runs (the rectangle, PD and adaptive, over vehicle masses) are done
 2. as a study (``run_study``: results table, Dask tasks) on a 1-worker LocalCluster,
 3. the same on a 2-worker LocalCluster,
 
-and it prints runs per second, the 2-worker speedup, the cluster's start-up time and the
-per-run overhead of the study machinery: (study wall time − cluster start − the runs' own
-time) / runs, with 1 worker (where nothing runs in parallel).
+and it prints runs per second, the 2-worker speedup, the cluster's start-up time, the
+workers' first imports (numba-cached controllers, fmpy: a 1 s run on every worker before
+timing) and the per-run overhead of the study machinery: (study wall time − the runs' own
+time in this process) / runs, with 1 worker (where nothing runs in parallel).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ values = {masses}
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=8, help="runs (even; default 8)")
-    ap.add_argument("--duration", type=float, default=120.0, help="simulated s per run")
+    ap.add_argument("--duration", type=float, default=600.0, help="simulated s per run")
     args = ap.parse_args()
     root = Path(__file__).resolve().parents[1]
     n_mass = max(1, args.runs // 2)
@@ -64,6 +65,10 @@ def main() -> None:
             t0 = time.perf_counter()
             with dask_client(workers) as client:
                 startup = time.perf_counter() - t0
+                warm = study.runs[0].scenario.replace(duration=1.0)
+                t1 = time.perf_counter()
+                client.run(run_task, RunTask("warm-up", warm))
+                first = time.perf_counter() - t1
                 t1 = time.perf_counter()
                 rows = run_study(study, Path(d) / f"out{workers}", client=client,
                                  record="none", log=lambda m: None)
@@ -73,13 +78,15 @@ def main() -> None:
             walls[workers] = wall
             in_runs = sum(r["wall_s"] for r in rows)
             print(f"study, {workers} worker(s): {wall:7.2f} s wall for the runs "
-                  f"({n / wall:.3f} runs/s), {total:.2f} s with the cluster's start "
-                  f"({startup:.2f} s) and stop; runs' own time in the workers {in_runs:.2f} s")
+                  f"({n / wall:.3f} runs/s); cluster start {startup:.2f} s, first imports "
+                  f"{first:.2f} s, {total:.2f} s in all; runs' own time in the workers "
+                  f"{in_runs:.2f} s")
             if workers == 1:
                 per_run = (wall - own) / n
                 print(f"  study machinery per run (1 worker, vs this process): "
                       f"{1e3 * per_run:.1f} ms = {100 * per_run * n / own:.1f} % of the runs' "
-                      f"own time (includes the worker's first imports)")
+                      f"own time; of which outside the runs (tasks, table): "
+                      f"{1e3 * (wall - in_runs) / n:.1f} ms")
         print(f"speedup 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x "
               f"(2 cores shared with whatever else runs)")
 

@@ -4,6 +4,8 @@ Exit status: 0 success; 1 a run failed (FMU error) or a verification missed its
 tolerance; 2 a user error (bad or missing scenario or recording file, unknown key, wrong
 type, out-of-range value), reported as one line naming the key; 130 / 143 a run
 interrupted by SIGINT / SIGTERM (the recording is complete and says "interrupted").
+``sweep`` exits 0 once every run has its row (failed runs are rows too) and 130 on SIGINT
+(the rows so far are kept; the same command resumes).
 """
 
 from __future__ import annotations

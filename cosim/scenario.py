@@ -6,6 +6,14 @@ the duration (default: the trajectory's), the communication step h, an output pa
 seed. Every problem is reported as :class:`cosim.errors.ScenarioError` whose message starts
 with the dotted key (``trajectory.radius: ...``).
 
+An optional ``[plant]`` table chooses the plant FMU (``fmu``, relative to the scenario
+file; default the bundled AUV6DOF.fmu), sets its parameters by FMI name
+(``[plant.parameters]``: ``m = 7000.0``, ``"I_o[3,3]" = 14000.0``) and maps this
+toolchain's signals to a foreign FMU's variable names (``[plant.variables]``:
+``"tau.X" = "Fx"``). Every name is checked against the FMU's modelDescription.xml on load
+(existence, causality, variability, type, min/max; a signal the FMU lacks must be mapped),
+and the stability bound on h uses this vehicle's mass matrix (m, r_g, I_o, M_A as set).
+
 TOML layout (every table but ``[trajectory]`` is optional)::
 
     name = "triangle_adaptive"
@@ -40,18 +48,6 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     kind = "adaptive"         # pd | adaptive
     [controller.options]      # passed through to the controller's constructor
     gamma_w = 1000.0
-
-    [plant]                   # optional: the plant FMU and its settings
-    fmu = "other.fmu"         # default: the bundled AUV6DOF.fmu; relative to the scenario file
-    [plant.parameters]        # any parameter of the FMU, by its FMI name
-    m = 7000.0
-    "I_o[3,3]" = 14000.0
-    [plant.variables]         # this toolchain's signal -> the FMU's variable (foreign FMUs)
-    "tau.X" = "Fx"
-
-Every ``[plant]`` name is checked against the FMU's modelDescription.xml on load (existence,
-causality, variability, type, min/max; a signal the FMU lacks must be mapped), and the
-stability bound on h uses this vehicle's mass matrix (m, r_g, I_o, M_A as set here).
 """
 
 from __future__ import annotations

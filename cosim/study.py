@@ -621,7 +621,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     from distributed import Client, LocalCluster
 
     _quiet_dask_logging()
+    # the workers' statistical profiler samples every thread's stack each 10 ms, which costs
+    # the runs' thread its GIL: off (the dashboard then lacks its profile page)
     with dask.config.set({"distributed.scheduler.allowed-failures": 3,
+                          "distributed.worker.profile.enabled": False,
                           "distributed.admin.system-monitor.gil.enabled": False}):
         if scheduler is not None:
             try:

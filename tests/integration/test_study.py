@@ -270,6 +270,23 @@ values = [13.58, 500.0]
     assert read_run(kept[0]).status == "failed"
 
 
+def test_sweep_submits_to_a_running_scheduler(fmu_file: Path, tmp_path: Path, capsys) -> None:
+    from distributed import LocalCluster
+
+    path = write_study(tmp_path, """
+[[axis]]
+key = "controller.kind"
+values = ["pd", "adaptive"]
+""")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster:
+        rc = cli.main(["sweep", str(path), "--out-dir", str(tmp_path / "out"), "--scheduler",
+                       cluster.scheduler_address, "--record", "none"])
+    assert rc == 0
+    assert "2 runs: 2 completed, 0 failed" in capsys.readouterr().out
+    assert len(read_csv(tmp_path / "out" / "results.csv")) == 2
+
+
 def test_runs_in_threads_of_one_process_do_not_disturb_each_other(fmu_file: Path,
                                                                   tmp_path: Path) -> None:
     s = load_study(write_study(tmp_path, """
