@@ -328,7 +328,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     failed = [r for r in rows if r["status"] != "completed"]
     print(f"{len(rows)} runs: {len(rows) - len(failed)} completed, {len(failed)} failed")
     print(f"table: {out_dir / 'results.parquet'}, {out_dir / 'results.csv'}")
-    if args.record != "none" and (out_dir / "runs").is_dir():
+    if args.record != "none" and any((out_dir / "runs").glob("*.mcap")):
         print(f"recordings: {out_dir / 'runs'}")
     return 0
 

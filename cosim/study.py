@@ -643,6 +643,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
 
 def dashboard_address(client: Any) -> str | None:
     """Return the Dask dashboard address of ``client``, or None if it serves none."""
+    import importlib.util
+
+    if importlib.util.find_spec("bokeh") is None:  # the page would only say "install bokeh"
+        return None
     try:
         info = client.scheduler_info()
         if "dashboard" not in info.get("services", {}):

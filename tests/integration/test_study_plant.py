@@ -143,3 +143,26 @@ def test_paper_record_main_records_only_the_two_tables(tmp_path: Path) -> None:
     # the paper's 24 table runs at h = 0.01 s: about 2.7 GB at today's bytes per sample
     assert estimated_bytes(recorded_samples(every)) == (recorded_samples(every)
                                                         * ESTIMATED_BYTES_PER_SAMPLE)
+
+
+def test_min_and_max_of_the_model_description_bound_a_parameter(fmu_file: Path,
+                                                                tmp_path: Path) -> None:
+    import re
+    import zipfile
+
+    # a copy of the FMU whose modelDescription.xml bounds m to [4000, 8000] kg
+    bounded = tmp_path / "bounded.fmu"
+    with zipfile.ZipFile(fmu_file) as src, zipfile.ZipFile(bounded, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                text, n = re.subn(r'(name="m"[^>]*>\s*<Real unit="kg")',
+                                  r'\1 min="4000" max="8000"', data.decode())
+                assert n == 1
+                data = text.encode()
+            dst.writestr(item, data)
+    scenario_from_dict(with_plant(fmu=str(bounded), parameters={"m": 7000.0}))
+    for value, bound in ((3000.0, ">= 4000"), (9000.0, "<= 8000")):
+        with pytest.raises(ScenarioError, match=rf"^plant.parameters.m: must be {bound} "
+                                                r"\((min|max) of 'm' in bounded.fmu\)"):
+            scenario_from_dict(with_plant(fmu=str(bounded), parameters={"m": value}))
