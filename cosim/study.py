@@ -600,6 +600,17 @@ def _quiet_dask_logging() -> None:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
+def dask_setup(worker: Any) -> None:
+    """Dask preload hook of the LocalCluster's workers: they ignore SIGINT.
+
+    A Ctrl-C at the terminal reaches every process of the group; the command itself stops
+    the study (rows so far kept) and closes the cluster, so the workers need not react.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """Yield a ``dask.distributed.Client``: a new LocalCluster, or an existing scheduler.
@@ -636,7 +647,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
             return
         n = workers or os.cpu_count() or 1
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                          dashboard_address=":0", silence_logs=logging.CRITICAL) as cluster:
+                          dashboard_address=":0", preload=["cosim.study"],
+                          silence_logs=logging.CRITICAL) as cluster:
             with Client(cluster) as client:
                 yield client
 
