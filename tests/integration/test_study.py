@@ -197,7 +197,7 @@ def test_sigint_then_the_same_command_resumes(fmu_file: Path, tmp_path: Path) ->
 [[axis]]
 key = "plant.parameters.m"
 values = [4000.0, 4500.0, 5000.0, 5500.0, 6000.0, 6500.0, 7000.0, 7500.0]
-""", duration=400.0)
+""", duration=200.0)
     out = tmp_path / "out"
     args = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--out-dir", str(out),
             "--workers", "2", "--record", "none"]
