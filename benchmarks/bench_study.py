@@ -53,7 +53,12 @@ def main() -> None:
         print(f"{n} runs of {args.duration:g} s simulated (rectangle, PD and adaptive, "
               f"m = {masses[0]:g}..{masses[-1]:g} kg)")
 
-        run_task(RunTask("warm-up", study.runs[0].scenario.replace(duration=1.0)))
+        # one 1 s run of each controller first (imports, numba-cached kernels), here and on
+        # every worker
+        warm = [RunTask(f"warm-up-{r.run_id}", r.scenario.replace(duration=1.0))
+                for r in (study.runs[0], study.runs[-1])]
+        for t in warm:
+            run_task(t)
         t0 = time.perf_counter()
         own = sum(run_task(RunTask(r.run_id, r.scenario))["wall_s"] for r in study.runs)
         serial = time.perf_counter() - t0
@@ -65,9 +70,9 @@ def main() -> None:
             t0 = time.perf_counter()
             with dask_client(workers) as client:
                 startup = time.perf_counter() - t0
-                warm = study.runs[0].scenario.replace(duration=1.0)
                 t1 = time.perf_counter()
-                client.run(run_task, RunTask("warm-up", warm))
+                for t in warm:
+                    client.run(run_task, t)
                 first = time.perf_counter() - t1
                 t1 = time.perf_counter()
                 rows = run_study(study, Path(d) / f"out{workers}", client=client,
