@@ -388,12 +388,14 @@ class RunResult:
 
 def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
     """Return the metadata records of a run: scenario, run timing, versions, FMU."""
+    import json
     import platform
 
     import fmpy
 
     import cosim
 
+    spec = getattr(scenario, "plant", None)
     return {
         "scenario": {"name": scenario.name, "toml": toml_text},
         "run": {
@@ -412,6 +414,12 @@ def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -
             "python": platform.python_version(),
         },
         "fmu": {"guid": plant.guid, "file": plant.path.name, "sha256": plant.sha256},
+        # the plant settings replay --verify re-drives with (the scenario's [plant] table)
+        "plant": {
+            "fmu": "" if spec is None or spec.fmu is None else str(spec.fmu),
+            "parameters": json.dumps(plant.parameters, sort_keys=True),
+            "variables": json.dumps(plant.variables, sort_keys=True),
+        },
     }
 
 
@@ -437,7 +445,8 @@ def run_scenario(
     recorders : sequence of Recorder
         Extra observers (an in-memory recorder is always attached).
     plant : PlantFMU, optional
-        An open plant to reuse (reset between runs); default: a fresh one, closed afterwards.
+        An open plant to reuse (reset between runs); default: a fresh one of the scenario's
+        ``[plant]`` (FMU, parameters, variable names), closed afterwards.
     duration : float, optional
         Override of the scenario's duration [s].
     stop : threading.Event, optional
@@ -451,7 +460,7 @@ def run_scenario(
     -------
     RunResult
     """
-    from cosim.analysis import compute_metrics
+    from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
     from cosim.recording import InMemoryRecorder
     from cosim.scenario import (
         build_controller,
@@ -479,7 +488,9 @@ def run_scenario(
     toml_text = scenario_to_toml(scenario)
     with contextlib.ExitStack() as stack:
         if plant is None:
-            plant = stack.enter_context(PlantFMU())
+            spec = scenario.plant
+            plant = stack.enter_context(PlantFMU(spec.path, parameters=spec.parameters,
+                                                 variables=spec.variables))
         recs: list[Recorder] = [memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder
@@ -506,9 +517,13 @@ def run_scenario(
             progress=progress,
         )
     data = memory.data()
+    if data.t.size:
+        metrics = compute_metrics(data)
+    else:  # the FMU refused to initialize: no sample, no statistics
+        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
     return RunResult(
         data=data,
-        metrics=compute_metrics(data),
+        metrics=metrics,
         status=outcome.status,
         message=outcome.message,
         path=out_path,
