@@ -136,7 +136,14 @@ std::string model_description_xml(const ModelInfo& info) {
     x += "    canNotUseMemoryManagementFunctions=\"true\"\n";
     x += "    canInterpolateInputs=\"false\"\n    maxOutputDerivativeOrder=\"0\"\n";
     x += "    canRunAsynchronuously=\"false\"\n    canBeInstantiatedOnlyOncePerProcess=\"false\"\n";
-    x += "    providesDirectionalDerivative=\"false\"/>\n";
+    x += "    providesDirectionalDerivative=\"false\"";
+    if (info.source_files.empty()) {
+        x += "/>\n";
+    } else {
+        x += ">\n    <SourceFiles>\n";
+        for (const std::string& f : info.source_files) x += "      <File name=\"" + esc(f) + "\"/>\n";
+        x += "    </SourceFiles>\n  </CoSimulation>\n";
+    }
 
     x += "  <UnitDefinitions>\n";
     for (const Unit& u : info.units) {

@@ -78,6 +78,7 @@ struct ModelInfo {
     bool can_handle_variable_step = true;
     bool can_get_and_set_state = true;
     bool can_serialize_state = true;
+    std::vector<std::string> source_files;  ///< <SourceFiles> of <CoSimulation>, relative to sources/
 };
 
 /// The FMU's GUID: two FNV-1a 64-bit hashes of the model identifier, the FMI version and the

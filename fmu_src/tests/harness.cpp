@@ -1,19 +1,56 @@
-// Native harness: dlopens the built AUV6DOF.so and drives the whole FMI 2.0 CS API, including
-// every bad call of plant.md section 4. Built and run under ASan/UBSan with -DAUV_SANITIZE=ON.
-// Usage: fmi2_harness path/to/AUV6DOF.so path/to/modelDescription.xml
-#include <dlfcn.h>
+// Native harness: loads the built FMU library (dlopen, or LoadLibrary when cross-compiled for
+// Windows and run under wine) and drives the whole FMI 2.0 CS API, including every bad call of
+// plant.md section 4. Built and run under ASan/UBSan with -DAUV_SANITIZE=ON.
+// Usage: fmi2_harness LIBRARY modelDescription.xml                     the checks below
+//        fmi2_harness LIBRARY modelDescription.xml --schedule IN OUT   a run for agreement tests:
+//          IN has one line per step "h tau.X .. tau.N current.speed current.direction", OUT gets
+//          one line per communication point (t0 first) with the 18 outputs; every number as the
+//          16 hex digits of its IEEE-754 bits, so nothing is lost to decimal conversion.
 #include <fmi2FunctionTypes.h>
 
 #include <cmath>
 #include <cstdarg>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#ifdef _WIN32
+#ifndef WIN32_LEAN_AND_MEAN
+#define WIN32_LEAN_AND_MEAN
+#endif
+#ifndef NOMINMAX
+#define NOMINMAX
+#endif
+#include <windows.h>
+#else
+#include <dlfcn.h>
+#endif
+
 namespace {
+
+// ---- loader shim: the same harness drives AUV6DOF.so (dlopen) and AUV6DOF.dll (LoadLibrary)
+using Symbol = void (*)();
+#ifdef _WIN32
+using Library = HMODULE;
+Library open_library(const char* path) { return LoadLibraryA(path); }
+Symbol find_symbol(Library lib, const char* name) { return reinterpret_cast<Symbol>(GetProcAddress(lib, name)); }
+void close_library(Library lib) { FreeLibrary(lib); }
+std::string load_error() { return "LoadLibrary error " + std::to_string(GetLastError()); }
+#else
+using Library = void*;
+Library open_library(const char* path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+Symbol find_symbol(Library lib, const char* name) { return reinterpret_cast<Symbol>(dlsym(lib, name)); }
+void close_library(Library lib) { dlclose(lib); }
+std::string load_error() {
+    const char* e = dlerror();
+    return e ? e : "";
+}
+#endif
 
 int g_failures = 0, g_checks = 0;
 #define CHECK(cond, ...)                                                \
@@ -41,7 +78,7 @@ void logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2St
 }
 
 struct Api {
-    void* lib = nullptr;
+    Library lib = nullptr;
 #define FMI2_FUNCS(X)                                                                                    \
     X(GetTypesPlatform) X(GetVersion) X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) \
     X(EnterInitializationMode) X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger)    \
@@ -492,27 +529,97 @@ std::string read_guid(const char* xml_path) {
     return x.substr(p + 6, e - p - 6);
 }
 
+std::uint64_t bits(double x) {
+    std::uint64_t b;
+    std::memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+double from_bits(const std::string& hex) {
+    const std::uint64_t b = std::strtoull(hex.c_str(), nullptr, 16);
+    double x;
+    std::memcpy(&x, &b, sizeof x);
+    return x;
+}
+
+// The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
+int run_schedule(const char* in_path, const char* out_path) {
+    std::ifstream in(in_path);
+    std::FILE* out = std::fopen(out_path, "w");
+    if (!in || !out) {
+        std::fprintf(stderr, "cannot open %s or %s\n", in_path, out_path);
+        if (out) std::fclose(out);
+        return 2;
+    }
+    fmi2Component c = ready();
+    if (!c) {
+        std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
+        std::fclose(out);
+        return 1;
+    }
+    auto write_outputs = [&](fmi2Component comp) {
+        const std::vector<double> y = outputs(comp);
+        for (std::size_t i = 0; i < y.size(); ++i)
+            std::fprintf(out, "%016llx%c", static_cast<unsigned long long>(bits(y[i])), i + 1 < y.size() ? ' ' : '\n');
+    };
+    write_outputs(c);
+    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    double t = 0.0;
+    std::string line;
+    int steps = 0, status = 0;
+    while (std::getline(in, line)) {
+        std::istringstream fields(line);
+        std::string word;
+        std::vector<double> v;
+        while (fields >> word) v.push_back(from_bits(word));
+        if (v.empty()) continue;
+        if (v.size() != 9) {
+            std::fprintf(stderr, "%s: line %d has %zu numbers, expected 9\n", in_path, steps + 1, v.size());
+            status = 2;
+            break;
+        }
+        if (api.SetReal(c, vr, 8, v.data() + 1) != fmi2OK || api.DoStep(c, t, v[0], fmi2True) != fmi2OK) {
+            std::fprintf(stderr, "step %d at t = %.17g failed: %s\n", steps, t, g_last.c_str());
+            status = 1;
+            break;
+        }
+        t += v[0];
+        ++steps;
+        write_outputs(c);
+    }
+    api.FreeInstance(c);
+    std::fclose(out);
+    std::printf("%d steps\n", steps);
+    return status;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 3) {
-        std::fprintf(stderr, "usage: %s AUV6DOF.so modelDescription.xml\n", argv[0]);
+    const bool schedule = argc == 6 && std::string(argv[3]) == "--schedule";
+    if (argc != 3 && !schedule) {
+        std::fprintf(stderr, "usage: %s LIBRARY modelDescription.xml [--schedule IN OUT]\n", argv[0]);
         return 2;
     }
     guid = read_guid(argv[2]);
-    api.lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    api.lib = open_library(argv[1]);
     if (!api.lib || guid.empty()) {
-        std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], dlerror(), argv[2]);
+        std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], load_error().c_str(), argv[2]);
         return 2;
     }
 #define LOAD(n)                                                                        \
-    api.n = reinterpret_cast<fmi2##n##TYPE*>(dlsym(api.lib, "fmi2" #n));               \
+    api.n = reinterpret_cast<fmi2##n##TYPE*>(find_symbol(api.lib, "fmi2" #n));         \
     if (!api.n) {                                                                      \
         std::fprintf(stderr, "missing export fmi2" #n "\n");                           \
         return 1;                                                                      \
     }
     FMI2_FUNCS(LOAD)
 #undef LOAD
+    if (schedule) {
+        const int rc = run_schedule(argv[4], argv[5]);
+        close_library(api.lib);
+        return rc;
+    }
     const struct {
         const char* name;
         void (*fn)();
@@ -530,6 +637,6 @@ int main(int argc, char** argv) {
         std::printf("%s %s\n", g_failures == before ? "ok  " : "FAIL", t.name);
     }
     std::printf("%d checks, %d failures\n", g_checks, g_failures);
-    dlclose(api.lib);
+    close_library(api.lib);
     return g_failures == 0 ? 0 : 1;
 }

@@ -1,6 +1,7 @@
 // Build-time tool: writes modelDescription.xml from the variable table that the .so uses, or
 // (with --markdown) the variable table as Markdown for the docs (checked current by ctest).
-// Usage: auv6dof_model_description OUTPUT.xml | --markdown OUTPUT.md
+// Usage: auv6dof_model_description OUTPUT.xml [SOURCE_FILE...] | --markdown OUTPUT.md
+// The source files (relative to sources/ of the FMU) are listed in <CoSimulation><SourceFiles>.
 #include <cstdio>
 #include <exception>
 #include <fstream>
@@ -39,13 +40,14 @@ std::string markdown(const fmi2cs::ModelInfo& info) {
 
 int main(int argc, char** argv) {
     const bool md = argc == 3 && std::string(argv[1]) == "--markdown";
-    if (argc != 2 && !md) {
-        std::fprintf(stderr, "usage: %s OUTPUT.xml | --markdown OUTPUT.md\n", argv[0]);
+    if (argc < 2 || (!md && std::string(argv[1]).rfind("--", 0) == 0)) {
+        std::fprintf(stderr, "usage: %s OUTPUT.xml [SOURCE_FILE...] | --markdown OUTPUT.md\n", argv[0]);
         return 2;
     }
-    const char* path = argv[argc - 1];
+    const char* path = md ? argv[2] : argv[1];
     try {
-        const fmi2cs::ModelInfo& info = auv6dof::table();
+        fmi2cs::ModelInfo info = auv6dof::table();
+        if (!md) info.source_files.assign(argv + 2, argv + argc);
         const std::string text = md ? markdown(info) : fmi2cs::model_description_xml(info);
         std::ofstream out(path, std::ios::binary);
         out << text;

@@ -1,0 +1,67 @@
+# FMI 2.0 platform of the current target and the per-platform link rules of the FMU library.
+#
+#   auv_fmi2_platform(<var>)                   win64 | win32 | linux64 | linux32 | darwin64 (FMI 2.0 §2.3)
+#   auv_fmi2_exports_def(<map> <name> <var>)   a .def file with the global names of an ELF version script
+#   auv_fmu_link_rules(<target> <map>)         export exactly the names of <map>, no runtime DLL/.so needed
+
+function(auv_fmi2_platform out)
+  if(CMAKE_SIZEOF_VOID_P EQUAL 8)
+    set(_bits 64)
+  else()
+    set(_bits 32)
+  endif()
+  if(WIN32)
+    set(_os win)
+  elseif(APPLE)
+    set(_os darwin)
+  elseif(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+    set(_os linux)
+  else()
+    message(FATAL_ERROR "No FMI 2.0 platform folder for ${CMAKE_SYSTEM_NAME}")
+  endif()
+  set(${out} "${_os}${_bits}" PARENT_SCOPE)
+endfunction()
+
+# The export list exists once, as the ELF version script; the Windows .def is derived from it.
+function(auv_fmi2_exports_def map library out)
+  file(STRINGS "${map}" _lines)
+  set(_def "; generated from ${map}: the FMI functions the DLL exports, nothing else\nLIBRARY ${library}\nEXPORTS\n")
+  set(_in_global FALSE)
+  foreach(_line IN LISTS _lines)
+    if(_line MATCHES "^[ \t]*global:")
+      set(_in_global TRUE)
+    elseif(_line MATCHES "^[ \t]*local:")
+      set(_in_global FALSE)
+    elseif(_in_global AND _line MATCHES "^[ \t]*([A-Za-z_][A-Za-z0-9_]*)[ \t]*;")
+      string(APPEND _def "    ${CMAKE_MATCH_1}\n")
+    endif()
+  endforeach()
+  set(_file "${CMAKE_CURRENT_BINARY_DIR}/${library}.def")
+  file(CONFIGURE OUTPUT "${_file}" CONTENT "${_def}" @ONLY)
+  set(${out} "${_file}" PARENT_SCOPE)
+endfunction()
+
+function(auv_fmu_link_rules target map)
+  set_target_properties(${target} PROPERTIES PREFIX "" LINK_DEPENDS "${map}")
+  if(WIN32)
+    get_target_property(_name ${target} OUTPUT_NAME)
+    if(NOT _name)
+      set(_name ${target})
+    endif()
+    auv_fmi2_exports_def("${map}" "${_name}" _def)
+    target_sources(${target} PRIVATE "${_def}")
+    if(MINGW)
+      # everything static (libstdc++, libgcc, winpthread): the DLL imports only Windows system DLLs;
+      # no link time in the PE header, so that the same sources give the same DLL
+      target_link_options(${target} PRIVATE -static -static-libgcc -static-libstdc++ -Wl,--no-undefined
+                                            -Wl,--no-insert-timestamp)
+    endif()
+  elseif(APPLE)
+    # not built by this project's CI; visibility=hidden leaves the FMI2_Export functions exported
+  else()
+    target_link_options(${target} PRIVATE "-Wl,--version-script=${map}")
+    if(NOT AUV_SANITIZE)
+      target_link_options(${target} PRIVATE -static-libstdc++ -static-libgcc -Wl,--no-undefined)
+    endif()
+  endif()
+endfunction()
