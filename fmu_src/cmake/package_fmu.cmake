@@ -5,6 +5,7 @@
 # entries in byte order of their names, one fixed timestamp, fixed permissions (zip_fmu.py). Without
 # a Python interpreter it falls back to `cmake -E tar` (same entries and order, but libarchive
 # stores the staged files' access/change times, so two builds differ in those bytes).
+cmake_minimum_required(VERSION 3.18)
 foreach(_var MANIFEST STAGE OUTPUT)
   if(NOT DEFINED ${_var})
     message(FATAL_ERROR "package_fmu.cmake: -D${_var}=... missing")

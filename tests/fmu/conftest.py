@@ -14,6 +14,7 @@ if str(HERE) not in sys.path:  # the helper modules next to the tests, whatever 
     sys.path.insert(0, str(HERE))
 
 from fmi_harness import Slave  # noqa: E402
+from native_build import build, configure  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -42,3 +43,22 @@ def make_slave(fmu_dir: Path) -> Iterator[Callable[..., Slave]]:
     yield factory
     for slave in reversed(made):
         slave.free()
+
+
+@pytest.fixture(scope="session")
+def test_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """fmu_src/ built with warnings as errors and the native tests, once per session.
+
+    The FMU, ctest's tests, the harness, and (with MinGW-w64) win64/AUV6DOF.dll and
+    win64/fmi2_harness.exe.
+    """
+    folder = tmp_path_factory.mktemp("fmu_build")
+    configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON")
+    build(folder)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def wine_prefix(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A private wine prefix for the session (wine creates it on first use)."""
+    return tmp_path_factory.mktemp("wineprefix")

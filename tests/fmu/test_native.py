@@ -1,65 +1,30 @@
-"""Native tests of fmu_src/: build it, run the C++ model tests and the dlopen harness (ctest),
-then again under AddressSanitizer + UBSan, and check the exported symbols of the .so.
+"""Native tests of fmu_src/: build it, run the C++ model tests and the harness (ctest: on the .so,
+and with MinGW-w64 on the .dll under wine), then again under AddressSanitizer + UBSan, and check
+the exported symbols of the .so.
 
-The builds go to a pytest temporary directory with ``-j2``; Eigen comes from the cmeel-eigen
-prefix of this interpreter when it is installed (else CMake's own search, e.g. Debian's
-libeigen3-dev), the FMI headers from this interpreter's fmpy.
+The builds go to pytest temporary directories with ``-j2`` (``native_build.py``; the ``test_build``
+fixture is shared with the win64 and archive tests).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import pytest
 from fmi_harness import FMI2_CS_FUNCTIONS
+from native_build import build, cmake, configure
+from native_build import run as _run
 
 pytestmark = pytest.mark.slow
 
-SOURCE = Path(__file__).resolve().parents[2] / "fmu_src"
-
-
-def _run(cmd: list[str], cwd: Path | None = None, env: dict[str, str] | None = None,
-         timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, (
-        f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout[-6000:]}\n{proc.stderr[-6000:]}"
-    )
-    return proc
-
-
-def _cmake() -> str:
-    cmake = shutil.which("cmake")
-    if cmake is None:
-        pytest.fail("cmake not found on PATH (pip install cmake, or apt-get install cmake)")
-    return cmake
-
-
-def _configure(build: Path, *options: str) -> None:
-    args = [_cmake(), "-S", str(SOURCE), "-B", str(build), f"-DPython3_EXECUTABLE={sys.executable}"]
-    cmeel = subprocess.run([sys.executable, "-m", "cmeel", "cmake"], capture_output=True, text=True)
-    if cmeel.returncode == 0 and cmeel.stdout.strip():
-        args.append(f"-DCMAKE_PREFIX_PATH={cmeel.stdout.strip()}")
-    _run(args + list(options))
-
-
-@pytest.fixture(scope="module")
-def test_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    build = tmp_path_factory.mktemp("fmu_build")
-    _configure(build, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON")
-    _run([_cmake(), "--build", str(build), "-j2"])
-    return build
-
 
 def test_ctest_model_core_and_harness(test_build: Path) -> None:
-    ctest = Path(_cmake()).with_name("ctest")  # the ctest of the same CMake
+    ctest = Path(cmake()).with_name("ctest")  # the ctest of the same CMake
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
-    for name in ("model_core", "fmi2_harness", "variables_md_current"):
+    for name in ("model_core", "fmi2_harness", "variables_md_current", "fmi2_harness_win64"):
         assert name in proc.stdout
 
 
@@ -78,25 +43,18 @@ def test_so_exports_exactly_the_34_fmi2_functions(test_build: Path) -> None:
     assert "libstdc++" not in needed and "libgcc_s" not in needed
 
 
-def test_fmu_archive_layout(test_build: Path) -> None:
-    with zipfile.ZipFile(test_build / "AUV6DOF.fmu") as z:
-        names = set(z.namelist())
-        assert {"modelDescription.xml", "binaries/linux64/AUV6DOF.so"} <= names
-        assert z.read("modelDescription.xml") == (test_build / "modelDescription.xml").read_bytes()
-
-
 def test_harness_under_asan_and_ubsan(tmp_path_factory: pytest.TempPathFactory) -> None:
-    build = tmp_path_factory.mktemp("fmu_build_sanitize")
-    _configure(build, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    _run([_cmake(), "--build", str(build), "-j2", "--target", "fmi2_harness"])
-    so = build / "AUV6DOF.so"
+    folder = tmp_path_factory.mktemp("fmu_build_sanitize")
+    configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
+    build(folder, "fmi2_harness")
+    so = folder / "AUV6DOF.so"
     undefined = _run(["nm", "-D", "--undefined-only", str(so)]).stdout
     assert "__asan_" in undefined and "__ubsan_" in undefined, "the .so is not instrumented"
     env = dict(os.environ)
     env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=99"
     env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
     proc = subprocess.run(
-        [str(build / "fmi2_harness"), str(so), str(build / "modelDescription.xml")],
+        [str(folder / "fmi2_harness"), str(so), str(folder / "modelDescription.xml")],
         capture_output=True, text=True, env=env, timeout=300,
     )
     report = proc.stdout + proc.stderr

@@ -1,0 +1,78 @@
+"""sources/ of the FMU: an importer compiles the FMU from it alone.
+
+The FMU minus binaries/ goes through ``fmpy compile`` (fmpy's own CMake project: the files of
+``<CoSimulation><SourceFiles>``, sources/ as the include folder, the host's C++ compiler with its
+default options, Release), and the binary it builds must give the same outputs as the shipped
+linux64 binary on a 60 s schedule. Both are compiled by the same GCC from the same files with
+IEEE-754 semantics (fmpy's -O3 against the project's -O2; neither allows reassociation or FMA
+contraction on x86-64), so the outputs are required to be bit-identical.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmi_harness import Slave, run_open_loop
+from fmpy import extract
+from native_build import cmake, run, schedule_60s
+
+pytestmark = pytest.mark.slow
+
+
+def test_source_files_are_listed_and_present(fmu_dir: Path) -> None:
+    root = ET.parse(fmu_dir / "modelDescription.xml").getroot()
+    listed = [f.get("name") for f in root.find("CoSimulation").find("SourceFiles")]
+    assert listed and all(name.endswith(".cpp") for name in listed), listed
+    for name in listed:
+        assert (fmu_dir / "sources" / name).is_file(), name
+    build = ET.parse(fmu_dir / "sources" / "buildDescription.xml").getroot()
+    assert build.get("fmiVersion") == "3.0"
+    config = build.find("BuildConfiguration")
+    assert config.get("modelIdentifier") == "AUV6DOF"
+    file_set = config.find("SourceFileSet")
+    assert file_set.get("language") == "C++17"
+    assert [f.get("name") for f in file_set.findall("SourceFile")] == listed
+    for header in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h",
+                   "Eigen/Dense", "Eigen/Core", "Eigen/COPYING.MPL2"):
+        assert (fmu_dir / "sources" / header).is_file(), header
+    assert "Mozilla Public License" in (fmu_dir / "sources/Eigen/COPYING.MPL2").read_text()
+    licence = (fmu_dir / "documentation/licenses/license.txt").read_text()
+    assert "sources/Eigen/COPYING.MPL2" in licence and "MIT" in licence
+
+
+def test_fmpy_compile_from_sources_matches_the_shipped_binary(fmu_file: Path, fmu_dir: Path,
+                                                              make_slave, tmp_path: Path) -> None:
+    source_fmu = tmp_path / "AUV6DOF_sources.fmu"
+    with zipfile.ZipFile(fmu_file) as full, zipfile.ZipFile(source_fmu, "w",
+                                                            zipfile.ZIP_DEFLATED) as out:
+        for info in full.infolist():
+            if not info.filename.startswith("binaries/"):
+                out.writestr(info, full.read(info.filename))
+    env = dict(os.environ)  # fmpy runs `cmake` from PATH
+    env["PATH"] = os.pathsep.join([str(Path(cmake()).parent), env.get("PATH", "")])
+    proc = run([sys.executable, "-m", "fmpy.cli", "compile", str(source_fmu)], env=env)
+    assert "AUV6DOF" in proc.stdout + proc.stderr
+    with zipfile.ZipFile(source_fmu) as z:
+        built = [n for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/")]
+    assert built == ["binaries/linux64/AUV6DOF.so"], built
+    compiled_dir = tmp_path / "compiled"
+    extract(str(source_fmu), unzipdir=str(compiled_dir))
+
+    steps = schedule_60s()
+    shipped = make_slave("shipped")
+    shipped.initialize()
+    y_shipped = run_open_loop(shipped, steps)
+    with Slave(compiled_dir, "compiled") as compiled:
+        compiled.initialize()
+        y_compiled = run_open_loop(compiled, steps)
+    for key in ("eta", "nu", "nu_dot"):
+        diff = np.abs(y_compiled[key] - y_shipped[key]).max()
+        print(f"{key}: max |compiled from sources - shipped| = {diff:.3g}")
+        assert np.array_equal(y_compiled[key], y_shipped[key]), key
+    assert abs(y_shipped["eta"][-1, 0]) > 10.0
