@@ -1,8 +1,8 @@
 # Toolchain: 64-bit Windows DLLs cross-compiled on Linux with MinGW-w64 (Debian: g++-mingw-w64-x86-64).
-#   cmake -S fmu_src -B build-win64 -DCMAKE_TOOLCHAIN_FILE=fmu_src/cmake/mingw-w64-x86_64.cmake
+#   cmake -S fmu_src -B build-win64 -DCMAKE_TOOLCHAIN_FILE=$PWD/fmu_src/cmake/mingw-w64-x86_64.cmake -DAUV_LIBRARY_ONLY=ON
 # The top-level build uses it for binaries/win64 by itself (AUV_FMU_WIN64). The posix-thread
-# variant is preferred; linked with -static (fmi_platform.cmake) either variant gives a DLL that
-# imports only KERNEL32 and msvcrt.
+# variant is preferred: linked with -static (fmi_platform.cmake) its DLL imports only KERNEL32 and
+# msvcrt (winpthread linked in; checked by tests/fmu/test_fmu_win64.py).
 set(CMAKE_SYSTEM_NAME Windows)
 set(CMAKE_SYSTEM_PROCESSOR x86_64)
 set(_mingw x86_64-w64-mingw32)

@@ -22,6 +22,8 @@ import numpy as np
 import pytest
 
 SOURCE = Path(__file__).resolve().parents[2] / "fmu_src"
+#: FMI 2.0 platform folder -> the binary a complete AUV6DOF.fmu holds there.
+PLATFORM_BINARIES = {"linux64": "AUV6DOF.so", "win64": "AUV6DOF.dll"}
 #: DLLs a Windows FMU binary may import: the system's own (C runtime included), nothing of MinGW.
 WINDOWS_SYSTEM_DLLS = ("kernel32.dll", "msvcrt.dll", "ucrtbase.dll", "api-ms-win-", "user32.dll",
                        "advapi32.dll", "ntdll.dll")

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from fmi_harness import ETA, ETA0, FMI2_CS_FUNCTIONS, NU, NU0, NU_DOT, TAU, Slave
 from fmpy.validation import validate_fmu
+from native_build import PLATFORM_BINARIES
 from reference_model import VehicleParameters
 
 
@@ -148,13 +149,15 @@ def test_capabilities_and_default_experiment(xml_root, fmu_dir):
     experiment = xml_root.find("DefaultExperiment")
     assert experiment is not None
     assert float(experiment.get("stopTime")) > float(experiment.get("startTime", "0"))
-    assert (fmu_dir / "binaries" / "linux64" / "AUV6DOF.so").is_file()
+    for platform, binary in PLATFORM_BINARIES.items():
+        assert (fmu_dir / "binaries" / platform / binary).is_file(), f"binaries/{platform}"
 
 
-def test_binary_exports_exactly_the_34_fmi2_functions(fmu_dir):
+def test_linux64_binary_exports_exactly_the_34_fmi2_functions(fmu_dir):
+    # the win64 DLL's exports and imports: test_fmu_win64.py
     nm = shutil.which("nm")
     assert nm, "binutils nm is needed for this check"
-    lib = fmu_dir / "binaries" / "linux64" / "AUV6DOF.so"
+    lib = fmu_dir / "binaries" / "linux64" / PLATFORM_BINARIES["linux64"]
     out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True,
                          check=True).stdout
     symbols = {}
