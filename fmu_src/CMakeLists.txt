@@ -315,6 +315,6 @@ if(AUV_BUILD_TESTS)
              COMMAND "${AUV_WINE}" "${_win64_dir}/fmi2_harness.exe" "${_win64_dll}"
                      "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
     set_tests_properties(fmi2_harness_win64 PROPERTIES
-                         ENVIRONMENT "WINEDEBUG=-all;WINEPREFIX=${CMAKE_CURRENT_BINARY_DIR}/wineprefix")
+                         ENVIRONMENT "WINEDEBUG=-all;WINEARCH=win64;WINEPREFIX=${CMAKE_CURRENT_BINARY_DIR}/wineprefix")
   endif()
 endif()

@@ -72,6 +72,7 @@ def wine_env(prefix: Path) -> dict[str, str]:
     env = dict(os.environ)
     env["WINEPREFIX"] = str(prefix)
     env["WINEDEBUG"] = "-all"
+    env["WINEARCH"] = "win64"  # a 64-bit prefix is all the DLL needs
     env["WINEDLLOVERRIDES"] = "mscoree,mshtml="  # no Mono/Gecko installer dialogs on first run
     return env
 
