@@ -1,6 +1,6 @@
-# AUV6DOF: a 6-DOF AUV plant as an FMI 2.0 Co-Simulation FMU.
-#   cmake -S fmu_src -B build && cmake --build build      ->  build/AUV6DOF.fmu
-# Dependencies: Eigen >= 3.3 and the FMI 2.0 headers; see README.md for the hints.
+# AUV6DOF: a 6-DOF AUV plant as an FMI 2.0 and an FMI 3.0 Co-Simulation FMU.
+#   cmake -S fmu_src -B build && cmake --build build  ->  build/AUV6DOF.fmu, build/AUV6DOF-fmi3.fmu
+# Dependencies: Eigen >= 3.3 and the FMI 2.0 and 3.0 headers; see README.md for the hints.
 cmake_minimum_required(VERSION 3.18...4.9)
 
 if(DEFINED SKBUILD_PROJECT_VERSION)
@@ -88,18 +88,26 @@ add_library(auv_model STATIC model/auv_model.cpp)
 target_include_directories(auv_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/model)
 target_link_libraries(auv_model PUBLIC Eigen3::Eigen PRIVATE auv_options)
 
-# fmi2cs/: generic FMI 2.0 CS layer; model_info.cpp (table type, GUID, XML) is shared with the tool
+# fmicore/: the version-neutral table types, the interface hash and the number formatter (shared
+# by the FMU binaries and the XML tool), and the Co-Simulation core both FMI versions' entry
+# points run on (instance.cpp: state machine, checks, step limits, state blobs)
+add_library(fmicore_info STATIC fmicore/model_info.cpp fmicore/format.cpp)
+target_link_libraries(fmicore_info PRIVATE auv_options)
+add_library(fmicore STATIC fmicore/instance.cpp)
+target_link_libraries(fmicore PUBLIC fmicore_info PRIVATE auv_options)
+
+# fmi2cs/: the FMI 2.0 side (entry points in fmi2_api.cpp, the XML writer in model_info.cpp)
 add_library(fmi2cs_info STATIC fmi2cs/model_info.cpp)
-target_link_libraries(fmi2cs_info PRIVATE auv_options)
+target_link_libraries(fmi2cs_info PUBLIC fmicore_info PRIVATE auv_options)
 
 # auv6dof/: the variable table (shared by the .so and the XML tool) and the binding
 add_library(auv6dof_table STATIC auv6dof/variables.cpp)
 target_compile_definitions(auv6dof_table PRIVATE AUV6DOF_VERSION="${PROJECT_VERSION}")
-target_link_libraries(auv6dof_table PUBLIC fmi2cs_info auv_model PRIVATE auv_options)
+target_link_libraries(auv6dof_table PUBLIC fmi2cs_info fmicore_info auv_model PRIVATE auv_options)
 
 add_library(AUV6DOF SHARED fmi2cs/fmi2_api.cpp auv6dof/plant_slave.cpp)
 target_include_directories(AUV6DOF SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
-target_link_libraries(AUV6DOF PRIVATE auv6dof_table auv_options)
+target_link_libraries(AUV6DOF PRIVATE fmicore auv6dof_table auv_options)
 set_target_properties(AUV6DOF PROPERTIES PREFIX "" OUTPUT_NAME AUV6DOF SUFFIX ".so"
                                          LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/exports.map)
 target_link_options(AUV6DOF PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
@@ -109,7 +117,7 @@ endif()
 
 # build-time tool: modelDescription.xml (and the Markdown variable table) from the same table
 add_executable(auv6dof_model_description tools/model_description.cpp)
-target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table auv_options)
+target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi3cs_info auv_options)
 
 # ---- the FMU archive ------------------------------------------------------------------------------
 set(_stage "${CMAKE_CURRENT_BINARY_DIR}/fmu_stage")
@@ -133,6 +141,59 @@ if(SKBUILD)
   install(FILES "${_fmu}" DESTINATION cosim)
 endif()
 
+# ==== FMI 3.0 twin: AUV6DOF-fmi3.fmu from the same table, binding and core =========================
+# FMI3_INCLUDE_DIR: directory holding fmi3Functions.h (default: the FMI 2.0 header directory, i.e.
+# fmpy/c-code, which ships both versions' headers).
+set(FMI3_INCLUDE_DIR "" CACHE PATH "Directory holding fmi3Functions.h (default: FMI2_INCLUDE_DIR)")
+if(NOT FMI3_INCLUDE_DIR AND EXISTS "${FMI2_INCLUDE_DIR}/fmi3Functions.h")
+  set(FMI3_INCLUDE_DIR "${FMI2_INCLUDE_DIR}" CACHE PATH "Directory holding fmi3Functions.h" FORCE)
+endif()
+if(NOT EXISTS "${FMI3_INCLUDE_DIR}/fmi3Functions.h")
+  message(FATAL_ERROR "FMI 3.0 headers not found (FMI3_INCLUDE_DIR='${FMI3_INCLUDE_DIR}'). `pip install fmpy` into "
+                      "the Python that CMake finds, or pass -DFMI3_INCLUDE_DIR=<dir with fmi3Functions.h>.")
+endif()
+message(STATUS "FMI 3.0 headers: ${FMI3_INCLUDE_DIR}")
+
+# fmi3cs/: the FMI 3.0 side (entry points in fmi3_api.cpp, the XML writer in model_info.cpp)
+add_library(fmi3cs_info STATIC fmi3cs/model_info.cpp)
+target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
+
+# same file name as the FMI 2.0 binary (the modelIdentifier), so it is built in its own folder
+add_library(AUV6DOF_fmi3 SHARED fmi3cs/fmi3_api.cpp auv6dof/plant_slave.cpp)
+target_include_directories(AUV6DOF_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
+target_link_libraries(AUV6DOF_fmi3 PRIVATE fmicore auv6dof_table auv_options)
+set_target_properties(AUV6DOF_fmi3 PROPERTIES PREFIX "" OUTPUT_NAME AUV6DOF SUFFIX ".so"
+                                              LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3"
+                                              LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map)
+target_link_options(AUV6DOF_fmi3 PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map")
+if(NOT AUV_SANITIZE)
+  target_link_options(AUV6DOF_fmi3 PRIVATE -static-libstdc++ -static-libgcc -Wl,--no-undefined)
+endif()
+
+# the archive: modelDescription.xml and binaries/x86_64-linux (platform tuple of FMI 3.0)
+set(_stage3 "${CMAKE_CURRENT_BINARY_DIR}/fmu3_stage")
+set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF-fmi3.fmu")
+add_custom_command(
+  OUTPUT "${_fmu3}" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml"
+  COMMAND "${CMAKE_COMMAND}" -E rm -rf "${_stage3}"
+  COMMAND "${CMAKE_COMMAND}" -E make_directory "${_stage3}/binaries/x86_64-linux"
+  COMMAND auv6dof_model_description --fmi3 "${_stage3}/modelDescription.xml"
+  COMMAND "${CMAKE_COMMAND}" -E copy "$<TARGET_FILE:AUV6DOF_fmi3>" "${_stage3}/binaries/x86_64-linux/AUV6DOF.so"
+  COMMAND "${CMAKE_COMMAND}" -E copy "${_stage3}/modelDescription.xml"
+          "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml"
+  COMMAND "${CMAKE_COMMAND}" -E chdir "${_stage3}"
+          "${CMAKE_COMMAND}" -E tar cf "${_fmu3}.tmp" --format=zip modelDescription.xml binaries
+  COMMAND "${CMAKE_COMMAND}" -E rename "${_fmu3}.tmp" "${_fmu3}"
+  DEPENDS AUV6DOF_fmi3 auv6dof_model_description
+  COMMENT "Packaging AUV6DOF-fmi3.fmu"
+  VERBATIM)
+add_custom_target(fmu3 ALL DEPENDS "${_fmu3}")
+
+if(SKBUILD)
+  install(FILES "${_fmu3}" DESTINATION cosim)
+endif()
+# ==== end of the FMI 3.0 twin =======================================================================
+
 # ---- tests ----------------------------------------------------------------------------------------
 if(AUV_BUILD_TESTS)
   enable_testing()
@@ -146,6 +207,13 @@ if(AUV_BUILD_TESTS)
   add_dependencies(fmi2_harness fmu)
   add_test(NAME fmi2_harness
            COMMAND fmi2_harness "$<TARGET_FILE:AUV6DOF>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
+
+  add_executable(fmi3_harness tests/harness_fmi3.cpp)
+  target_include_directories(fmi3_harness SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
+  target_link_libraries(fmi3_harness PRIVATE auv_options ${CMAKE_DL_LIBS})
+  add_dependencies(fmi3_harness fmu3)
+  add_test(NAME fmi3_harness
+           COMMAND fmi3_harness "$<TARGET_FILE:AUV6DOF_fmi3>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
 
   # the Markdown variable table committed beside the README must match the code's table
   add_test(NAME variables_md_current

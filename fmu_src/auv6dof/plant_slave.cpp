@@ -5,20 +5,15 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "../fmicore/format.hpp"
+#include "../fmicore/limits.hpp"
+
 namespace auv6dof {
 namespace {
 
 const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
 
-// shortest decimal form that reads back as the same double
-std::string g17(double x) {
-    char b[40];
-    for (int prec = 1; prec <= 17; ++prec) {
-        std::snprintf(b, sizeof b, "%.*g", prec, x);
-        if (std::strtod(b, nullptr) == x) break;
-    }
-    return b;
-}
+std::string g17(double x) { return fmicore::shortest(x); }
 
 std::string g3(double x) {
     char b[40];
@@ -55,8 +50,8 @@ auv::Inputs inputs_of(const PlantState& s) {
 PlantState start_state() {
     PlantState s;
     std::memset(&s, 0, sizeof s);
-    for (const fmi2cs::Variable& v : table().variables) {
-        if (v.type == fmi2cs::Type::Real && v.has_start()) s.real[v.vr] = v.start;
+    for (const fmicore::Variable& v : table().variables) {
+        if (v.type == fmicore::Type::Float64 && v.has_start()) s.real[v.vr] = v.start;
     }
     s.munk = table().variables[vr::munk].start != 0.0 ? 1u : 0u;
     s.q[0] = 1.0;
@@ -115,8 +110,9 @@ bool validate(const PlantState& s, std::string& error) {
             error = prefix + name_of(k) + " = " + g17(s.real[k]) + " must be >= 0 (D must be passive)";
             return false;
         }
-    if (!(s.real[vr::h_max] > 0.0)) {
-        error = prefix + "h_max = " + g17(s.real[vr::h_max]) + " s must be > 0";
+    if (!(s.real[vr::h_max] >= fmicore::kMinSubstep && s.real[vr::h_max] <= fmicore::kMaxSubstep)) {
+        error = prefix + "h_max = " + g17(s.real[vr::h_max]) + " s lies outside the sub-step limits [" +
+                g17(fmicore::kMinSubstep) + ", " + g17(fmicore::kMaxSubstep) + "] s";
         return false;
     }
     if (!(std::fabs(s.real[vr::eta0 + 4]) < 0.5 * auv::pi)) {
@@ -140,13 +136,13 @@ bool validate(const PlantState& s, std::string& error) {
 
 PlantSlave::PlantSlave() : s_(start_state()) {}
 
-void PlantSlave::set_real(std::size_t index, double value) { s_.real[index] = value; }
+void PlantSlave::set_float64(std::size_t index, double value) { s_.real[index] = value; }
 
 void PlantSlave::set_boolean(std::size_t index, bool value) {
     if (index == vr::munk) s_.munk = value ? 1u : 0u;
 }
 
-double PlantSlave::get_real(std::size_t index) const { return s_.real[index]; }
+double PlantSlave::get_float64(std::size_t index) const { return s_.real[index]; }
 
 bool PlantSlave::get_boolean(std::size_t index) const { return index == vr::munk && s_.munk != 0; }
 
@@ -178,7 +174,7 @@ bool PlantSlave::exit_initialization(std::string& error) {
     return true;
 }
 
-bool PlantSlave::do_step(double t_c, double h, std::string& error) {
+bool PlantSlave::do_step(double t_c, double h, long n, std::string& error) {
     if (!vehicle_) {
         error = "internal: no vehicle";
         return false;
@@ -191,7 +187,6 @@ bool PlantSlave::do_step(double t_c, double h, std::string& error) {
     for (int i = 0; i < 6; ++i) x.nu(i) = s_.real[vr::nu + i];
     double psi = s_.real[vr::eta + 5];
 
-    const long n = auv::substeps(h, vehicle.parameters().h_max);
     const double dt = h / static_cast<double>(n);
     for (long i = 1; i <= n; ++i) {
         vehicle.rk4_step(x, dt, in);
@@ -283,10 +278,10 @@ bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::stri
 
 }  // namespace auv6dof
 
-namespace fmi2cs {
+namespace fmicore {
 
 const ModelInfo& model_info() { return auv6dof::table(); }
 
 std::unique_ptr<Slave> create_slave() { return std::make_unique<auv6dof::PlantSlave>(); }
 
-}  // namespace fmi2cs
+}  // namespace fmicore

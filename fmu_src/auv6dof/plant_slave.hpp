@@ -1,4 +1,4 @@
-// The one binding between the generic FMI 2.0 CS layer and the AUV model.
+// The one binding between the generic Co-Simulation core (both FMI versions) and the AUV model.
 #pragma once
 
 #include <cstdint>
@@ -6,13 +6,13 @@
 #include <string>
 #include <type_traits>
 
-#include "../fmi2cs/slave.hpp"
+#include "../fmicore/slave.hpp"
 #include "../model/auv_model.hpp"
 #include "variables.hpp"
 
 namespace auv6dof {
 
-/// Everything an FMU state holds besides the generic layer's time and machine state:
+/// Everything an FMU state holds besides the core's time and machine state:
 /// every Real variable by value reference (inputs, outputs with the continuous state, parameters),
 /// the attitude quaternion and munk. Trivially copyable: get/set/serialize are copies.
 struct PlantState {
@@ -32,17 +32,18 @@ auv::Parameters parameters_of(const PlantState& s);
 /// Checks the parameters as ExitInitializationMode does; on failure names the parameter.
 bool validate(const PlantState& s, std::string& error);
 
-class PlantSlave final : public fmi2cs::Slave {
+class PlantSlave final : public fmicore::Slave {
 public:
     PlantSlave();
 
-    void set_real(std::size_t index, double value) override;
+    void set_float64(std::size_t index, double value) override;
     void set_boolean(std::size_t index, bool value) override;
-    double get_real(std::size_t index) const override;
+    double get_float64(std::size_t index) const override;
     bool get_boolean(std::size_t index) const override;
     bool refresh_initial_outputs(std::string& error) override;
     bool exit_initialization(std::string& error) override;
-    bool do_step(double t_c, double h, std::string& error) override;
+    double max_substep() const override { return s_.real[vr::h_max]; }
+    bool do_step(double t_c, double h, long n, std::string& error) override;
     void reset() override;
     std::size_t state_size() const override { return sizeof(PlantState); }
     void save_state(unsigned char* out) const override;

@@ -12,12 +12,12 @@
 namespace auv6dof {
 namespace {
 
-using fmi2cs::Causality;
-using fmi2cs::Initial;
-using fmi2cs::ModelInfo;
-using fmi2cs::Type;
-using fmi2cs::Variability;
-using fmi2cs::Variable;
+using fmicore::Causality;
+using fmicore::Initial;
+using fmicore::ModelInfo;
+using fmicore::Type;
+using fmicore::Variability;
+using fmicore::Variable;
 
 const char* const kDof6[6] = {"x", "y", "z", "phi", "theta", "psi"};
 const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
@@ -48,21 +48,21 @@ public:
         return info_.variables.back();
     }
     Variable& input(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
-        return add(vr, name, Type::Real, Causality::input, Variability::continuous, Initial::none, unit, d, 0.0);
+        return add(vr, name, Type::Float64, Causality::input, Variability::continuous, Initial::none, unit, d, 0.0);
     }
     Variable& output(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
-        return add(vr, name, Type::Real, Causality::output, Variability::continuous, Initial::calculated, unit, d);
+        return add(vr, name, Type::Float64, Causality::output, Variability::continuous, Initial::calculated, unit, d);
     }
     Variable& param(unsigned vr, const std::string& name, const std::string& unit, const std::string& d, double start) {
-        return add(vr, name, Type::Real, Causality::parameter, Variability::fixed, Initial::exact, unit, d, start);
+        return add(vr, name, Type::Float64, Causality::parameter, Variability::fixed, Initial::exact, unit, d, start);
     }
 
 private:
     ModelInfo& info_;
 };
 
-fmi2cs::Unit unit(const char* name, int kg, int m, int s, int rad) {
-    fmi2cs::Unit u;
+fmicore::Unit unit(const char* name, int kg, int m, int s, int rad) {
+    fmicore::Unit u;
     u.name = name;
     u.kg = kg;
     u.m = m;
@@ -85,6 +85,7 @@ ModelInfo build() {
     info.generation_tool = "auv6dof_model_description (from the variable table in fmu_src/auv6dof)";
     info.license = "MIT";
     info.experiment = {0.0, 60.0, 1e-6, 0.01};
+    info.time_vr = vr::time;
     info.log_categories = {{"logStatusWarning", "warnings"},
                            {"logStatusError", "errors (always logged)"},
                            {"logStatusFatal", "internal failures (always logged)"},
@@ -94,7 +95,7 @@ ModelInfo build() {
                   unit("m/s2", 0, 1, -2, 0),    unit("rad/s2", 0, 0, -2, 1), unit("kg", 1, 0, 0, 0),
                   unit("kg.m", 1, 1, 0, 0),     unit("kg.m2", 1, 2, 0, 0), unit("kg/s", 1, 0, -1, 0),
                   unit("kg.m2/s", 1, 2, -1, 0), unit("kg/m", 1, -1, 0, 0), unit("s", 0, 0, 1, 0)};
-    for (fmi2cs::Unit& u : info.units)
+    for (fmicore::Unit& u : info.units)
         if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / auv::pi, 0.0});
 
     const auv::Parameters p = auv::Parameters::nps_auv2();
@@ -117,12 +118,12 @@ ModelInfo build() {
     for (int i = 0; i < 6; ++i) {
         Variable& v = b.output(vr::eta + i, std::string("eta.") + kDof6[i], i < 3 ? "m" : "rad", eta_desc[i]);
         v.depends_on_all = false;
-        v.initial_dependencies = {vr::eta0 + static_cast<std::size_t>(i)};
+        v.initial_dependencies = {vr::eta0 + static_cast<unsigned>(i)};
     }
     for (int i = 0; i < 6; ++i) {
         Variable& v = b.output(vr::nu + i, std::string("nu.") + kNu6[i], i < 3 ? "m/s" : "rad/s", nu_desc[i]);
         v.depends_on_all = false;
-        v.initial_dependencies = {vr::nu0 + static_cast<std::size_t>(i)};
+        v.initial_dependencies = {vr::nu0 + static_cast<unsigned>(i)};
     }
     for (int i = 0; i < 6; ++i)
         b.output(vr::nu_dot + i, std::string("nu_dot.") + kNu6[i], i < 3 ? "m/s2" : "rad/s2",
@@ -173,8 +174,8 @@ ModelInfo build() {
 
 }  // namespace
 
-const fmi2cs::ModelInfo& table() {
-    static const fmi2cs::ModelInfo info = build();
+const fmicore::ModelInfo& table() {
+    static const fmicore::ModelInfo info = build();
     return info;
 }
 

@@ -2,7 +2,7 @@
 // Real value references equal the variable's index in the table; the Boolean `munk` follows.
 #pragma once
 
-#include "../fmi2cs/model_info.hpp"
+#include "../fmicore/model_info.hpp"
 
 namespace auv6dof {
 namespace vr {
@@ -27,9 +27,10 @@ constexpr unsigned D_Q = 104;        // (6)
 constexpr unsigned h_max = 110;
 constexpr unsigned n_real = 111;
 constexpr unsigned munk = 111;       // Boolean
+constexpr unsigned time = 112;       // the independent variable (FMI 3.0 only; not in the table)
 }  // namespace vr
 
 /// The table (built once, on first use).
-const fmi2cs::ModelInfo& table();
+const fmicore::ModelInfo& table();
 
 }  // namespace auv6dof

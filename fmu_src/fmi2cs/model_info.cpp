@@ -1,117 +1,16 @@
 #include "model_info.hpp"
 
-#include <cstdio>
+#include "../fmicore/format.hpp"
 
 namespace fmi2cs {
 
-const char* to_string(Type t) {
-    switch (t) {
-        case Type::Real: return "Real";
-        case Type::Boolean: return "Boolean";
-    }
-    return "?";
-}
-
-const char* to_string(Causality c) {
-    switch (c) {
-        case Causality::parameter: return "parameter";
-        case Causality::input: return "input";
-        case Causality::output: return "output";
-    }
-    return "?";
-}
-
-const char* to_string(Variability v) {
-    switch (v) {
-        case Variability::fixed: return "fixed";
-        case Variability::tunable: return "tunable";
-        case Variability::continuous: return "continuous";
-    }
-    return "?";
-}
-
-const char* to_string(Initial i) {
-    switch (i) {
-        case Initial::none: return "";
-        case Initial::exact: return "exact";
-        case Initial::calculated: return "calculated";
-    }
-    return "?";
-}
-
-unsigned long long fnv1a64(const void* data, std::size_t size, unsigned long long basis) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    unsigned long long h = basis;
-    for (std::size_t i = 0; i < size; ++i) {
-        h ^= p[i];
-        h *= 1099511628211ULL;
-    }
-    return h;
-}
-
-std::string interface_guid(const ModelInfo& info) {
-    std::string key = info.model_identifier + "\n2.0\n";
-    for (const Variable& v : info.variables) {
-        key += std::to_string(v.vr);
-        key += '\x1f';
-        key += v.name;
-        key += '\x1f';
-        key += to_string(v.type);
-        key += '\x1f';
-        key += to_string(v.causality);
-        key += '\x1f';
-        key += to_string(v.variability);
-        key += '\x1f';
-        key += v.unit;
-        key += '\n';
-    }
-    const unsigned long long h1 = fnv1a64(key.data(), key.size());
-    const unsigned long long h2 = fnv1a64(key.data(), key.size(), h1 ^ 0x9e3779b97f4a7c15ULL);
-    unsigned char b[16];
-    for (int i = 0; i < 8; ++i) {
-        b[i] = static_cast<unsigned char>(h1 >> (56 - 8 * i));
-        b[8 + i] = static_cast<unsigned char>(h2 >> (56 - 8 * i));
-    }
-    b[6] = static_cast<unsigned char>((b[6] & 0x0f) | 0x80);  // RFC 9562 version 8 (custom)
-    b[8] = static_cast<unsigned char>((b[8] & 0x3f) | 0x80);  // RFC variant
-    char out[40];
-    std::snprintf(out, sizeof out,
-                  "{%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x}", b[0], b[1],
-                  b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12], b[13], b[14],
-                  b[15]);
-    return out;
-}
+std::string interface_guid(const ModelInfo& info) { return fmicore::interface_guid(info, FmiVersion::v2); }
 
 namespace {
 
-std::string esc(const std::string& s) {
-    std::string o;
-    for (char c : s) {
-        switch (c) {
-            case '&': o += "&amp;"; break;
-            case '<': o += "&lt;"; break;
-            case '>': o += "&gt;"; break;
-            case '"': o += "&quot;"; break;
-            case '\'': o += "&apos;"; break;
-            default: o += c;
-        }
-    }
-    return o;
-}
+std::string esc(const std::string& s) { return fmicore::xml_escape(s); }
 
-std::string num(double x) {
-    char buf[40];
-    std::snprintf(buf, sizeof buf, "%.17g", x);
-    // shortest form that round-trips
-    for (int prec = 1; prec <= 17; ++prec) {
-        char b2[40];
-        std::snprintf(b2, sizeof b2, "%.*g", prec, x);
-        double back = 0.0;
-        std::sscanf(b2, "%lf", &back);
-        if (back == x) return b2;
-    }
-    return buf;
-}
+std::string num(double x) { return fmicore::shortest(x); }
 
 const char* boolstr(bool b) { return b ? "true" : "false"; }
 
@@ -175,8 +74,8 @@ std::string model_description_xml(const ModelInfo& info) {
              "\" variability=\"" + to_string(v.variability) + "\"";
         if (v.initial != Initial::none) x += std::string(" initial=\"") + to_string(v.initial) + "\"";
         x += ">\n      <";
-        x += to_string(v.type);
-        if (v.type == Type::Real) {
+        x += type_name(v.type, FmiVersion::v2);
+        if (v.type == Type::Float64) {
             if (!v.unit.empty()) x += " unit=\"" + esc(v.unit) + "\"";
             if (!v.display_unit.empty()) x += " displayUnit=\"" + esc(v.display_unit) + "\"";
             if (v.has_start()) x += " start=\"" + num(v.start) + "\"";
@@ -204,7 +103,7 @@ std::string model_description_xml(const ModelInfo& info) {
             x += " dependencies=\"";
             for (std::size_t k = 0; k < v.initial_dependencies.size(); ++k) {
                 if (k) x += ' ';
-                x += std::to_string(v.initial_dependencies[k] + 1);
+                x += std::to_string(index_of(info, v.initial_dependencies[k]) + 1);  // 1-based index
             }
             x += "\"";
         }

@@ -1,26 +1,27 @@
-// Build-time tool: writes modelDescription.xml from the variable table that the .so uses, or
-// (with --markdown) the variable table as Markdown for the docs (checked current by ctest).
-// Usage: auv6dof_model_description OUTPUT.xml | --markdown OUTPUT.md
+// Build-time tool: writes the FMI 2.0 modelDescription.xml from the variable table that the .so
+// uses, the FMI 3.0 one (--fmi3) from the same table, or (with --markdown) the variable table as
+// Markdown for the docs (checked current by ctest).
+// Usage: auv6dof_model_description OUTPUT.xml | --fmi3 OUTPUT.xml | --markdown OUTPUT.md
 #include <cstdio>
 #include <exception>
 #include <fstream>
 #include <string>
 
 #include "../auv6dof/variables.hpp"
+#include "../fmi2cs/model_info.hpp"
+#include "../fmi3cs/model_info.hpp"
+#include "../fmicore/format.hpp"
 
 namespace {
 
-std::string num(double x) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%.10g", x);
-    return b;
-}
+std::string num(double x) { return fmicore::shortest(x); }
 
 std::string markdown(const fmi2cs::ModelInfo& info) {
     std::string s = "# AUV6DOF variables\n\n"
                     "Generated from the variable table in `auv6dof/variables.cpp` by "
                     "`auv6dof_model_description --markdown`; ctest (`variables_md_current`) checks that it is "
-                    "current. GUID of this interface: `" + fmi2cs::interface_guid(info) + "`.\n\n"
+                    "current. GUID of this interface (FMI 2.0): `" + fmi2cs::interface_guid(info) +
+                    "`; instantiationToken (FMI 3.0): `" + fmi3cs::instantiation_token(info) + "`.\n\n"
                     "| vr | name | type | causality | variability | unit | start | description |\n"
                     "|---:|---|---|---|---|---|---:|---|\n";
     for (const fmi2cs::Variable& v : info.variables) {
@@ -28,7 +29,7 @@ std::string markdown(const fmi2cs::ModelInfo& info) {
         if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
         std::string start;
         if (v.has_start()) start = v.type == fmi2cs::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : num(v.start);
-        s += "| " + std::to_string(v.vr) + " | `" + v.name + "` | " + fmi2cs::to_string(v.type) + " | " +
+        s += "| " + std::to_string(v.vr) + " | `" + v.name + "` | " + fmi2cs::type_name(v.type, fmicore::FmiVersion::v2) + " | " +
              fmi2cs::to_string(v.causality) + " | " + fmi2cs::to_string(v.variability) + " | " + unit + " | " +
              start + " | " + v.description + " |\n";
     }
@@ -39,14 +40,17 @@ std::string markdown(const fmi2cs::ModelInfo& info) {
 
 int main(int argc, char** argv) {
     const bool md = argc == 3 && std::string(argv[1]) == "--markdown";
-    if (argc != 2 && !md) {
-        std::fprintf(stderr, "usage: %s OUTPUT.xml | --markdown OUTPUT.md\n", argv[0]);
+    const bool fmi3 = argc == 3 && std::string(argv[1]) == "--fmi3";
+    if (argc != 2 && !md && !fmi3) {
+        std::fprintf(stderr, "usage: %s OUTPUT.xml | --fmi3 OUTPUT.xml | --markdown OUTPUT.md\n", argv[0]);
         return 2;
     }
     const char* path = argv[argc - 1];
     try {
         const fmi2cs::ModelInfo& info = auv6dof::table();
-        const std::string text = md ? markdown(info) : fmi2cs::model_description_xml(info);
+        const std::string text = md     ? markdown(info)
+                                 : fmi3 ? fmi3cs::model_description_xml(info)
+                                        : fmi2cs::model_description_xml(info);
         std::ofstream out(path, std::ios::binary);
         out << text;
         out.close();

@@ -1,6 +1,7 @@
-// The interface a model binding implements for the generic FMI 2.0 CS layer (fmi2_api.cpp).
-// The generic layer owns the state machine, time, argument checks, logging and the exception
-// firewall; a Slave owns the values and the dynamics. Every mutating call is all-or-nothing:
+// The interface a model binding implements for the generic Co-Simulation core (instance.hpp), which
+// the FMI 2.0 (fmi2cs/) and FMI 3.0 (fmi3cs/) entry points share. The core owns the state machine,
+// time, argument checks, step limits, logging and the exception firewall; a Slave owns the values
+// and the dynamics. Every mutating call is all-or-nothing:
 // on failure it returns false with a message and leaves the slave exactly as it was.
 #pragma once
 
@@ -10,16 +11,16 @@
 
 #include "model_info.hpp"
 
-namespace fmi2cs {
+namespace fmicore {
 
 class Slave {
 public:
     virtual ~Slave() = default;
 
     /// Stores a value; the caller has checked the index, type, causality, state and finiteness.
-    virtual void set_real(std::size_t index, double value) = 0;
+    virtual void set_float64(std::size_t index, double value) = 0;
     virtual void set_boolean(std::size_t index, bool value) = 0;
-    virtual double get_real(std::size_t index) const = 0;
+    virtual double get_float64(std::size_t index) const = 0;
     virtual bool get_boolean(std::size_t index) const = 0;
 
     /// Initialization Mode: make the outputs those of the initial state with the current
@@ -27,8 +28,12 @@ public:
     virtual bool refresh_initial_outputs(std::string& error) = 0;
     /// Validates the parameters and sets up the initial state.
     virtual bool exit_initialization(std::string& error) = 0;
-    /// Advances from t_c to t_c + h (already checked: h > 0, t_c matches); all or nothing.
-    virtual bool do_step(double t_c, double h, std::string& error) = 0;
+    /// The largest internal sub-step [s] of the fixed-step integrator (after initialization); the
+    /// core checks it against the limits of limits.hpp and derives the sub-step count from it.
+    virtual double max_substep() const = 0;
+    /// Advances from t_c to t_c + h in n equal sub-steps (already checked: h within the limits,
+    /// t_c matches, 1 <= n <= kMaxSubsteps); all or nothing.
+    virtual bool do_step(double t_c, double h, long n, std::string& error) = 0;
     /// Back to the start values (the state after instantiation).
     virtual void reset() = 0;
 
@@ -44,4 +49,4 @@ public:
 const ModelInfo& model_info();
 std::unique_ptr<Slave> create_slave();
 
-}  // namespace fmi2cs
+}  // namespace fmicore

@@ -1,0 +1,115 @@
+#include "model_info.hpp"
+
+#include "../fmicore/format.hpp"
+
+namespace fmi3cs {
+
+using fmicore::Causality;
+using fmicore::FmiVersion;
+using fmicore::Initial;
+using fmicore::ModelInfo;
+using fmicore::Type;
+using fmicore::Variable;
+
+namespace {
+
+std::string esc(const std::string& s) { return fmicore::xml_escape(s); }
+std::string num(double x) { return fmicore::shortest(x); }
+const char* boolstr(bool b) { return b ? "true" : "false"; }
+
+}  // namespace
+
+std::string instantiation_token(const ModelInfo& info) { return fmicore::interface_guid(info, FmiVersion::v3); }
+
+std::string model_description_xml(const ModelInfo& info) {
+    std::string x;
+    x += "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+    x += "<fmiModelDescription\n  fmiVersion=\"3.0\"\n  modelName=\"" + esc(info.model_name) + "\"\n";
+    x += "  instantiationToken=\"" + instantiation_token(info) + "\"\n";
+    x += "  description=\"" + esc(info.description) + "\"\n";
+    x += "  author=\"" + esc(info.author) + "\"\n";
+    x += "  version=\"" + esc(info.version) + "\"\n";
+    if (!info.license.empty()) x += "  license=\"" + esc(info.license) + "\"\n";
+    x += "  generationTool=\"" + esc(info.generation_tool) + "\"\n";
+    x += "  variableNamingConvention=\"structured\">\n";
+    x += "  <CoSimulation\n    modelIdentifier=\"" + esc(info.model_identifier) + "\"\n";
+    x += "    needsExecutionTool=\"false\"\n    canBeInstantiatedOnlyOncePerProcess=\"false\"\n";
+    x += std::string("    canGetAndSetFMUState=\"") + boolstr(info.can_get_and_set_state) + "\"\n";
+    x += std::string("    canSerializeFMUState=\"") + boolstr(info.can_serialize_state) + "\"\n";
+    x += "    providesDirectionalDerivatives=\"false\"\n    providesAdjointDerivatives=\"false\"\n";
+    x += "    providesPerElementDependencies=\"false\"\n";
+    x += std::string("    canHandleVariableCommunicationStepSize=\"") + boolstr(info.can_handle_variable_step) +
+         "\"\n";
+    x += "    maxOutputDerivativeOrder=\"0\"\n    providesIntermediateUpdate=\"false\"\n";
+    x += "    mightReturnEarlyFromDoStep=\"false\"\n    canReturnEarlyAfterIntermediateUpdate=\"false\"\n";
+    x += "    hasEventMode=\"false\"\n    providesEvaluateDiscreteStates=\"false\"/>\n";
+
+    x += "  <UnitDefinitions>\n";
+    for (const fmicore::Unit& u : info.units) {
+        x += "    <Unit name=\"" + esc(u.name) + "\">\n      <BaseUnit";
+        const std::pair<const char*, int> exps[] = {{"kg", u.kg}, {"m", u.m},     {"s", u.s},
+                                                    {"A", u.A},   {"K", u.K},     {"mol", u.mol},
+                                                    {"cd", u.cd}, {"rad", u.rad}};
+        for (const auto& e : exps)
+            if (e.second != 0) x += std::string(" ") + e.first + "=\"" + std::to_string(e.second) + "\"";
+        x += "/>\n";
+        for (const fmicore::DisplayUnit& d : u.display_units) {
+            x += "      <DisplayUnit name=\"" + esc(d.name) + "\" factor=\"" + num(d.factor) + "\"";
+            if (d.offset != 0.0) x += " offset=\"" + num(d.offset) + "\"";
+            x += "/>\n";
+        }
+        x += "    </Unit>\n";
+    }
+    x += "  </UnitDefinitions>\n";
+
+    x += "  <LogCategories>\n";
+    for (const fmicore::LogCategory& c : info.log_categories)
+        x += "    <Category name=\"" + esc(c.name) + "\" description=\"" + esc(c.description) + "\"/>\n";
+    x += "  </LogCategories>\n";
+
+    const fmicore::DefaultExperiment& e = info.experiment;
+    x += "  <DefaultExperiment startTime=\"" + num(e.start_time) + "\" stopTime=\"" + num(e.stop_time) +
+         "\" tolerance=\"" + num(e.tolerance) + "\" stepSize=\"" + num(e.step_size) + "\"/>\n";
+
+    x += "  <ModelVariables>\n";
+    x += "    <Float64 name=\"" + esc(info.time_name) + "\" valueReference=\"" + std::to_string(info.time_vr) +
+         "\" description=\"simulation time\" causality=\"independent\" variability=\"continuous\" unit=\"s\"/>\n";
+    for (const Variable& v : info.variables) {
+        x += std::string("    <") + fmicore::type_name(v.type, FmiVersion::v3) + " name=\"" + esc(v.name) +
+             "\" valueReference=\"" + std::to_string(v.vr) + "\" description=\"" + esc(v.description) +
+             "\" causality=\"" + to_string(v.causality) + "\" variability=\"" + to_string(v.variability) + "\"";
+        if (v.initial != Initial::none) x += std::string(" initial=\"") + to_string(v.initial) + "\"";
+        if (v.type == Type::Float64) {
+            if (!v.unit.empty()) x += " unit=\"" + esc(v.unit) + "\"";
+            if (!v.display_unit.empty()) x += " displayUnit=\"" + esc(v.display_unit) + "\"";
+            if (v.has_start()) x += " start=\"" + num(v.start) + "\"";
+        } else if (v.has_start()) {
+            x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
+        }
+        x += "/>\n";
+    }
+    x += "  </ModelVariables>\n";
+
+    // outputs at communication points depend on the state only, not directly on the inputs
+    x += "  <ModelStructure>\n";
+    for (const Variable& v : info.variables)
+        if (v.causality == Causality::output)
+            x += "    <Output valueReference=\"" + std::to_string(v.vr) + "\" dependencies=\"\"/>\n";
+    for (const Variable& v : info.variables) {
+        if (v.causality != Causality::output || v.initial != Initial::calculated) continue;
+        x += "    <InitialUnknown valueReference=\"" + std::to_string(v.vr) + "\"";
+        if (!v.depends_on_all) {
+            x += " dependencies=\"";
+            for (std::size_t k = 0; k < v.initial_dependencies.size(); ++k) {
+                if (k) x += ' ';
+                x += std::to_string(v.initial_dependencies[k]);
+            }
+            x += "\"";
+        }
+        x += "/>\n";
+    }
+    x += "  </ModelStructure>\n</fmiModelDescription>\n";
+    return x;
+}
+
+}  // namespace fmi3cs

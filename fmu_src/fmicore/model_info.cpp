@@ -1,0 +1,112 @@
+#include "model_info.hpp"
+
+#include <cstdio>
+
+namespace fmicore {
+
+const char* type_name(Type t, FmiVersion version) {
+    switch (t) {
+        case Type::Float64: return version == FmiVersion::v2 ? "Real" : "Float64";
+        case Type::Boolean: return "Boolean";
+    }
+    return "?";
+}
+
+const char* to_string(FmiVersion version) { return version == FmiVersion::v2 ? "2.0" : "3.0"; }
+
+const char* to_string(Causality c) {
+    switch (c) {
+        case Causality::parameter: return "parameter";
+        case Causality::input: return "input";
+        case Causality::output: return "output";
+    }
+    return "?";
+}
+
+const char* to_string(Variability v) {
+    switch (v) {
+        case Variability::fixed: return "fixed";
+        case Variability::tunable: return "tunable";
+        case Variability::continuous: return "continuous";
+    }
+    return "?";
+}
+
+const char* to_string(Initial i) {
+    switch (i) {
+        case Initial::none: return "";
+        case Initial::exact: return "exact";
+        case Initial::calculated: return "calculated";
+    }
+    return "?";
+}
+
+unsigned long long fnv1a64(const void* data, std::size_t size, unsigned long long basis) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    unsigned long long h = basis;
+    for (std::size_t i = 0; i < size; ++i) {
+        h ^= p[i];
+        h *= 1099511628211ULL;
+    }
+    return h;
+}
+
+std::string interface_guid(const ModelInfo& info, FmiVersion version) {
+    std::string key = info.model_identifier + "\n" + to_string(version) + "\n";
+    for (const Variable& v : info.variables) {
+        key += std::to_string(v.vr);
+        key += '\x1f';
+        key += v.name;
+        key += '\x1f';
+        key += type_name(v.type, version);
+        key += '\x1f';
+        key += to_string(v.causality);
+        key += '\x1f';
+        key += to_string(v.variability);
+        key += '\x1f';
+        key += v.unit;
+        key += '\n';
+    }
+    if (version != FmiVersion::v2) {  // the independent variable exists from FMI 3.0 on
+        key += std::to_string(info.time_vr) + '\x1f' + info.time_name + '\x1f' + type_name(Type::Float64, version) +
+               "\x1f" "independent" "\x1f" "continuous" "\x1f" "s\n";
+    }
+    const unsigned long long h1 = fnv1a64(key.data(), key.size());
+    const unsigned long long h2 = fnv1a64(key.data(), key.size(), h1 ^ 0x9e3779b97f4a7c15ULL);
+    unsigned char b[16];
+    for (int i = 0; i < 8; ++i) {
+        b[i] = static_cast<unsigned char>(h1 >> (56 - 8 * i));
+        b[8 + i] = static_cast<unsigned char>(h2 >> (56 - 8 * i));
+    }
+    b[6] = static_cast<unsigned char>((b[6] & 0x0f) | 0x80);  // RFC 9562 version 8 (custom)
+    b[8] = static_cast<unsigned char>((b[8] & 0x3f) | 0x80);  // RFC variant
+    char out[40];
+    std::snprintf(out, sizeof out,
+                  "{%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x}", b[0], b[1],
+                  b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12], b[13], b[14],
+                  b[15]);
+    return out;
+}
+
+long index_of(const ModelInfo& info, unsigned vr) {
+    for (std::size_t i = 0; i < info.variables.size(); ++i)
+        if (info.variables[i].vr == vr) return static_cast<long>(i);
+    return -1;
+}
+
+std::string xml_escape(const std::string& s) {
+    std::string o;
+    for (char c : s) {
+        switch (c) {
+            case '&': o += "&amp;"; break;
+            case '<': o += "&lt;"; break;
+            case '>': o += "&gt;"; break;
+            case '"': o += "&quot;"; break;
+            case '\'': o += "&apos;"; break;
+            default: o += c;
+        }
+    }
+    return o;
+}
+
+}  // namespace fmicore
