@@ -112,7 +112,7 @@ bool validate(const PlantState& s, std::string& error) {
         }
     if (!(s.real[vr::h_max] >= fmicore::kMinSubstep && s.real[vr::h_max] <= fmicore::kMaxSubstep)) {
         error = prefix + "h_max = " + g17(s.real[vr::h_max]) + " s lies outside the sub-step limits [" +
-                g17(fmicore::kMinSubstep) + ", " + g17(fmicore::kMaxSubstep) + "] s";
+                fmicore::fmt_g(fmicore::kMinSubstep) + ", " + fmicore::fmt_g(fmicore::kMaxSubstep) + "] s";
         return false;
     }
     if (!(std::fabs(s.real[vr::eta0 + 4]) < 0.5 * auv::pi)) {

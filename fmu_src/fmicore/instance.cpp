@@ -398,7 +398,7 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " must be finite and > 0");
     if (h > kMaxCommunicationStep)
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s exceeds the largest step of " +
-                                shortest(kMaxCommunicationStep) + " s (step limits: fmu_src/README.md)");
+                                fmt_g(kMaxCommunicationStep) + " s (step limits: fmu_src/README.md)");
     if (!std::isfinite(t_c))
         return fail(in, fn, "currentCommunicationPoint = " + fmt_g(t_c) + " is not finite");
     const double tol = 1e-9 * std::fmax(1.0, std::fabs(in.time));
@@ -414,8 +414,8 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
                                 shortest(in.stop_time) + " s");
     const double h_sub = in.slave->max_substep();
     if (!(h_sub >= kMinSubstep && h_sub <= kMaxSubstep))  // validated at initialization; kept as a guard
-        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + shortest(kMinSubstep) +
-                                ", " + shortest(kMaxSubstep) + "] s");
+        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + fmt_g(kMinSubstep) +
+                                ", " + fmt_g(kMaxSubstep) + "] s");
     const double n = substeps_needed(h, h_sub);
     if (n > static_cast<double>(kMaxSubsteps))
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s needs " + shortest(n) +

@@ -14,7 +14,8 @@
 
 namespace {
 
-std::string num(double x) { return fmicore::shortest(x); }
+// display form for the docs table (the XML uses the shortest round-trip form)
+std::string num(double x) { return fmicore::fmt_g(x, 10); }
 
 std::string markdown(const fmi2cs::ModelInfo& info) {
     std::string s = "# AUV6DOF variables\n\n"
