@@ -72,6 +72,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (TOML)")
     r.add_argument("--out", metavar="RUN.mcap", help="MCAP recording to write")
     r.add_argument("--duration", metavar="S", type=float, help="simulated time [s] (overrides)")
+    r.add_argument("--fmu", metavar="FMU",
+                   help="plant FMU file (FMI 2.0 or 3.0), or 2.0 / 3.0 for the installed one "
+                        "(default 2.0)")
     r.set_defaults(func=_cmd_run)
 
     pp = sub.add_parser(
@@ -171,6 +174,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from cosim.scenario import _real
 
         _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+    if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
+        raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
     caught: list[int] = []
@@ -178,6 +183,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         result = run_scenario(
             scenario,
             out=out,
+            fmu=args.fmu,
             duration=args.duration,
             stop=stop,
             progress=_progress_bar(scenario.name),

@@ -409,7 +409,12 @@ def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
-        "fmu": {"guid": plant.guid, "file": plant.path.name, "sha256": plant.sha256},
+        "fmu": {
+            "guid": plant.guid,
+            "file": plant.path.name,
+            "sha256": plant.sha256,
+            "fmi_version": plant.fmi_version,
+        },
     }
 
 
@@ -419,6 +424,7 @@ def run_scenario(
     recorders: Sequence[Recorder] = (),
     *,
     plant: PlantFMU | None = None,
+    fmu: str | Path | None = None,
     duration: float | None = None,
     stop: threading.Event | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -436,6 +442,10 @@ def run_scenario(
         Extra observers (an in-memory recorder is always attached).
     plant : PlantFMU, optional
         An open plant to reuse (reset between runs); default: a fresh one, closed afterwards.
+    fmu : str or Path, optional
+        The plant FMU file of a fresh plant (FMI 2.0 or 3.0), or ``"2.0"`` / ``"3.0"`` for
+        the installed one of that version (:func:`cosim.fmu_path`); default the FMI 2.0 one.
+        Not allowed together with ``plant``.
     duration : float, optional
         Override of the scenario's duration [s].
     stop : threading.Event, optional
@@ -449,6 +459,7 @@ def run_scenario(
     -------
     RunResult
     """
+    from cosim import FMU_FILES, fmu_path
     from cosim.analysis import compute_metrics
     from cosim.recording import InMemoryRecorder
     from cosim.scenario import (
@@ -458,6 +469,9 @@ def run_scenario(
         scenario_to_toml,
     )
 
+    if fmu is not None and plant is not None:
+        raise ValueError("run_scenario: give either plant or fmu, not both")
+    fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
     traj = build_trajectory(scenario.trajectory)
     current = build_current(scenario.current)
     ctrl = controller if controller is not None else build_controller(scenario.controller)
@@ -477,7 +491,7 @@ def run_scenario(
     toml_text = scenario_to_toml(scenario)
     with contextlib.ExitStack() as stack:
         if plant is None:
-            plant = stack.enter_context(PlantFMU())
+            plant = stack.enter_context(PlantFMU(fmu_file))
         recs: list[Recorder] = [memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder

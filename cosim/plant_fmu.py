@@ -2,10 +2,13 @@
 
 :class:`PlantFMU` owns one FMU instance (the unzipped folder, the shared library, the FMI
 state machine) behind a context manager, looks value references up once and moves values
-through preallocated ctypes buffers with the low-level ``fmi2GetReal`` / ``fmi2SetReal`` /
-``fmi2DoStep`` functions fmpy loaded. Every failure (an fmpy ``FMICallException`` or an
-error status) becomes :class:`cosim.errors.FMUError` in :meth:`PlantFMU._to_fmu_error`,
-carrying the FMU's recent log lines.
+through preallocated ctypes buffers with the low-level functions fmpy loaded. It opens an
+FMI 2.0 or an FMI 3.0 Co-Simulation FMU: ``PlantFMU(path)`` reads ``fmiVersion`` from the
+file's modelDescription.xml and gives a :class:`PlantFMU2` (``fmi2SetReal`` /
+``fmi2DoStep`` / ``fmi2GetReal``) or a :class:`PlantFMU3` (``fmi3SetFloat64`` /
+``fmi3DoStep`` / ``fmi3GetFloat64``); the base class holds everything else. Every failure
+(an fmpy ``FMICallException`` or an error status) becomes :class:`cosim.errors.FMUError` in
+:meth:`PlantFMU._to_fmu_error`, carrying the FMU's recent log lines.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 
 from cosim.errors import FMUError
 
-__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "START_NAMES", "PlantFMU"]
+__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "START_NAMES", "PlantFMU", "PlantFMU2", "PlantFMU3", "fmi_version_of"]
 
 _DOF = ("X", "Y", "Z", "K", "M", "N")
 _ETA = ("x", "y", "z", "phi", "theta", "psi")
@@ -51,25 +54,64 @@ class _FMIState:
     log: deque[str] = field(default_factory=lambda: deque(maxlen=50))
 
 
+def fmi_version_of(path: str | Path) -> str:
+    """Return the ``fmiVersion`` attribute of the FMU file's modelDescription.xml ("2.0", "3.0").
+
+    Raises
+    ------
+    FMUError
+        If the file is no readable FMU archive.
+    """
+    import zipfile
+    import xml.etree.ElementTree as ET
+
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
+            for _, elem in ET.iterparse(f, events=("start",)):
+                return str(elem.get("fmiVersion", ""))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError) as exc:
+        raise FMUError(f"cannot read {path}: {exc}") from exc
+    raise FMUError(f"cannot read {path}: empty modelDescription.xml")
+
+
 class PlantFMU:
     """One instance of the AUV plant FMU, with its unzipped folder, as a context manager.
+
+    ``PlantFMU(path)`` opens an FMI 2.0 or an FMI 3.0 Co-Simulation FMU: it reads the
+    file's ``fmiVersion`` and constructs a :class:`PlantFMU2` or a :class:`PlantFMU3`
+    (the variants differ only in the FMI calls; the per-step path of both calls the loaded
+    C functions directly on the same preallocated buffers).
 
     ``with PlantFMU(path) as plant:`` extracts and loads the FMU and instantiates it;
     leaving the block terminates (when initialized), frees the instance and removes the
     unzipped folder, also when an exception is propagating. :meth:`initialize` starts a
     new experiment from a given state; a second call resets the same instance with
-    ``fmi2Reset`` (cheaper than a fresh instantiate), falling back to a new instance if the
-    reset is refused.
+    ``fmi2Reset``/``fmi3Reset`` (cheaper than a fresh instantiate), falling back to a new
+    instance if the reset is refused.
 
     Parameters
     ----------
     path : str or Path, optional
-        The ``.fmu`` file; default :func:`cosim.fmu_path`.
+        The ``.fmu`` file (FMI 2.0 or 3.0); default :func:`cosim.fmu_path` (FMI 2.0).
     instance_name : str
-        Instance name passed to ``fmi2Instantiate``.
+        Instance name passed to the FMU's instantiate function.
     logging_on : bool
         Ask the FMU for debug logging. Error and warning messages are always collected.
     """
+
+    #: the FMI version this class drives ("2.0" or "3.0")
+    fmi_version = ""
+
+    def __new__(cls, path: str | Path | None = None, **kwargs: Any) -> PlantFMU:
+        if cls is PlantFMU:  # dispatch on the file's fmiVersion
+            cls = PlantFMU2
+            if path is not None and Path(path).is_file():
+                version = fmi_version_of(path)
+                variants: dict[str, type[PlantFMU]] = {"2.0": PlantFMU2, "3.0": PlantFMU3}
+                if version not in variants:
+                    raise FMUError(f"{path} is an FMI {version or '?'} FMU; FMI 2.0 and 3.0 are supported")
+                cls = variants[version]
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -131,7 +173,6 @@ class PlantFMU:
         import zipfile
 
         from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
 
         try:
             self.model_description = read_model_description(str(self.path))
@@ -140,9 +181,9 @@ class PlantFMU:
         except Exception as exc:  # fmpy raises bare Exception for bad archives
             raise FMUError(f"cannot read {self.path}: {exc}") from exc
         md = self.model_description
-        if md.coSimulation is None:
-            raise FMUError(f"{self.path} does not support FMI 2.0 Co-Simulation")
-        self.guid = md.guid
+        if md.fmiVersion != self.fmi_version or md.coSimulation is None:
+            raise FMUError(f"{self.path} is not an FMI {self.fmi_version} Co-Simulation FMU")
+        self.guid = md.guid  # FMI 3.0: the instantiationToken
         self.sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
         vrs = {v.name: v.valueReference for v in md.modelVariables}
         missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES if n not in vrs]
@@ -158,7 +199,7 @@ class PlantFMU:
         self._unzip_dir = tempfile.mkdtemp(prefix="auv6dof_")
         extract(str(self.path), self._unzip_dir)
         try:
-            self._fmu = FMU2Slave(
+            self._fmu = self._slave_class()(
                 guid=md.guid,
                 unzipDirectory=self._unzip_dir,
                 modelIdentifier=md.coSimulation.modelIdentifier,
@@ -170,53 +211,64 @@ class PlantFMU:
         # the per-step path calls the FMU's functions directly (fmpy loaded them with their
         # argtypes); skipping its Python wrapper (_call) saves ~0.3 us per call: 4.5 -> 3.6 us
         # per set + doStep + get exchange on this machine
-        self._c_get = self._fmu._functions["fmi2GetReal"]
-        self._c_set = self._fmu._functions["fmi2SetReal"]
-        self._c_do_step = self._fmu._functions["fmi2DoStep"]
+        self._bind_step_functions()
         self._instantiate()
 
+    # -- the FMI-version-specific part (PlantFMU2, PlantFMU3) ------------------------------
+    def _slave_class(self) -> Any:
+        """The fmpy class of the FMU (``FMU2Slave``, ``FMU3Slave``)."""
+        raise NotImplementedError
+
     def _make_callbacks(self) -> Any:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
+        """The logger callback (kept alive by self) that fills the log and :attr:`warnings`."""
+        raise NotImplementedError
 
-        log = self._state.log
-        labels = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+    def _bind_step_functions(self) -> None:
+        """Look up the loaded C functions of the per-step path."""
+        raise NotImplementedError
 
-        warnings = self.warnings
+    def _call_instantiate(self) -> None:
+        raise NotImplementedError
 
-        def logger(env: object, instance: bytes, status: int, category: bytes, msg: bytes) -> None:
-            label = labels[status] if 0 <= status < len(labels) else str(status)
-            text = (msg or b"").decode("utf-8", "replace")
-            log.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
-            if status == 1:
-                warnings.append(text)
+    def _call_free_instance(self) -> None:
+        raise NotImplementedError
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # a native proxy formats printf-style varargs before calling the Python logger
-            from fmpy.logging import addLoggerProxy
+    def _call_reset(self) -> None:
+        raise NotImplementedError
 
-            addLoggerProxy(ctypes.byref(cb))
-        except Exception:  # pragma: no cover - the proxy ships with every fmpy wheel
-            pass
-        self._logger_ref = logger  # keep the Python callable alive with the ctypes thunk
-        return cb
+    def _call_initialize(self, t0: float) -> None:
+        """Set the start values, enter Initialization Mode at t0, set the inputs, leave it."""
+        raise NotImplementedError
+
+    def read(self) -> np.ndarray:
+        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        raise NotImplementedError
+
+    def exchange_and_step(self, t: float, h: float) -> np.ndarray:
+        """Write :attr:`inputs`, step from ``t`` by ``h`` [s], read :attr:`outputs`.
+
+        This is the per-step path: three calls of the FMU's own set, doStep and get
+        functions (the ctypes functions fmpy loaded, called directly on the preallocated
+        buffers, statuses checked here).
+        """
+        raise NotImplementedError
+
+    def _logger_entry(self, status: int, category: bytes | None, msg: bytes | None) -> None:
+        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+        text = (msg or b"").decode("utf-8", "replace")
+        self._state.log.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
+        if status == 1:
+            self.warnings.append(text)
 
     def _instantiate(self) -> None:
-        with self._fmi_error("fmi2Instantiate"):
+        fn = "fmi2Instantiate" if self.fmi_version == "2.0" else "fmi3InstantiateCoSimulation"
+        with self._fmi_error(fn):
             try:
-                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+                self._call_instantiate()
             except Exception as exc:
                 if type(exc).__name__ == "FMICallException":
                     raise
-                raise FMUError(f"fmi2Instantiate failed: {exc}{self._log_suffix()}") from exc
+                raise FMUError(f"{fn} failed: {exc}{self._log_suffix()}") from exc
         self._state.instantiated = True
         self._state.initialized = False
         self._state.broken = False
@@ -231,7 +283,7 @@ class PlantFMU:
                     fmu.terminate()
             if st.instantiated:
                 with contextlib.suppress(Exception):
-                    fmu.freeInstance()  # also unloads the shared library
+                    self._call_free_instance()  # also unloads the shared library
             else:
                 with contextlib.suppress(Exception):
                     fmu.freeLibrary()
@@ -275,15 +327,15 @@ class PlantFMU:
             raise FMUError("PlantFMU used outside its `with` block")
         if st.initialized or st.broken:
             try:
-                with self._fmi_error("fmi2Reset"):
+                with self._fmi_error("reset"):
                     if st.initialized and not st.broken:
                         fmu.terminate()
                     st.initialized = False
-                    fmu.reset()
+                    self._call_reset()
                 st.broken = False
             except FMUError:
                 with contextlib.suppress(Exception):
-                    fmu.fmi2FreeInstance(fmu.component)
+                    self._call_free_instance_keep_library()
                 st.instantiated = False
                 self._instantiate()
         st.log.clear()
@@ -291,14 +343,79 @@ class PlantFMU:
         self._start[:6] = eta0
         self._start[6:] = nu0
         self.inputs[:] = 0.0
-        c = fmu.component
         with self._fmi_error("initialization"):
-            fmu.fmi2SetReal(c, self._vr_start, self._n_start, self._buf_start)
-            fmu.setupExperiment(startTime=float(t0))
-            fmu.enterInitializationMode()
-            fmu.fmi2SetReal(c, self._vr_in, self._n_in, self._buf_in)
-            fmu.exitInitializationMode()
+            self._call_initialize(float(t0))
         st.initialized = True
+
+    def _call_free_instance_keep_library(self) -> None:
+        raise NotImplementedError
+
+
+_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class PlantFMU2(PlantFMU):
+    """The FMI 2.0 variant of :class:`PlantFMU` (fmpy's ``FMU2Slave``)."""
+
+    fmi_version = "2.0"
+
+    def _slave_class(self) -> Any:
+        from fmpy.fmi2 import FMU2Slave
+
+        return FMU2Slave
+
+    def _make_callbacks(self) -> Any:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        entry = self._logger_entry
+
+        def logger(env: object, instance: bytes, status: int, category: bytes, msg: bytes) -> None:
+            entry(status, category, msg)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # a native proxy formats printf-style varargs before calling the Python logger
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # pragma: no cover - the proxy ships with every fmpy wheel
+            pass
+        self._logger_ref = logger  # keep the Python callable alive with the ctypes thunk
+        return cb
+
+    def _bind_step_functions(self) -> None:
+        self._c_get = self._fmu._functions["fmi2GetReal"]
+        self._c_set = self._fmu._functions["fmi2SetReal"]
+        self._c_do_step = self._fmu._functions["fmi2DoStep"]
+
+    def _call_instantiate(self) -> None:
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self.logging_on)
+
+    def _call_free_instance(self) -> None:
+        self._fmu.freeInstance()
+
+    def _call_free_instance_keep_library(self) -> None:
+        self._fmu.fmi2FreeInstance(self._fmu.component)
+
+    def _call_reset(self) -> None:
+        self._fmu.reset()
+
+    def _call_initialize(self, t0: float) -> None:
+        fmu = self._fmu
+        c = fmu.component
+        fmu.fmi2SetReal(c, self._vr_start, self._n_start, self._buf_start)
+        fmu.setupExperiment(startTime=t0)
+        fmu.enterInitializationMode()
+        fmu.fmi2SetReal(c, self._vr_in, self._n_in, self._buf_in)
+        fmu.exitInitializationMode()
 
     def read(self) -> np.ndarray:
         """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
@@ -310,9 +427,7 @@ class PlantFMU:
     def exchange_and_step(self, t: float, h: float) -> np.ndarray:
         """Write :attr:`inputs`, step from ``t`` by ``h`` [s], read :attr:`outputs`.
 
-        This is the per-step path: three calls of the FMU's own ``fmi2SetReal``,
-        ``fmi2DoStep`` and ``fmi2GetReal`` (the ctypes functions fmpy loaded, called
-        directly on the preallocated buffers, statuses checked here).
+        The per-step path: ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal`` called directly.
         """
         c = self._fmu.component
         status = self._c_set(c, self._vr_in, self._n_in, self._buf_in)
@@ -324,4 +439,95 @@ class PlantFMU:
         status = self._c_get(c, self._vr_out, self._n_out, self._buf_out)
         if status > 1:
             raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2GetReal", status)
+        return self.outputs
+
+
+class PlantFMU3(PlantFMU):
+    """The FMI 3.0 variant of :class:`PlantFMU` (fmpy's ``FMU3Slave``).
+
+    Instantiated without event mode, early return or intermediate variables; ``fmi3DoStep``'s
+    four out-parameters are preallocated once, and a ``terminateSimulation`` the FMU sets is
+    an :class:`FMUError`.
+    """
+
+    fmi_version = "3.0"
+
+    def _slave_class(self) -> Any:
+        from fmpy.fmi3 import FMU3Slave
+
+        return FMU3Slave
+
+    def _make_callbacks(self) -> Any:
+        # fmpy's FMU3Slave.instantiate wraps (and keeps) the Python callable itself
+        entry = self._logger_entry
+
+        def logger(env: object, status: int, category: bytes, msg: bytes) -> None:
+            entry(status, category, msg)
+
+        self._logger_ref = logger
+        return logger
+
+    def _bind_step_functions(self) -> None:
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+        self._c_get = self._fmu._functions["fmi3GetFloat64"]
+        self._c_set = self._fmu._functions["fmi3SetFloat64"]
+        self._c_do_step = self._fmu._functions["fmi3DoStep"]
+        self._event = fmi3Boolean()
+        self._terminate = fmi3Boolean()
+        self._early = fmi3Boolean()
+        self._last_time = fmi3Float64()
+        self._p_event = ctypes.byref(self._event)
+        self._p_terminate = ctypes.byref(self._terminate)
+        self._p_early = ctypes.byref(self._early)
+        self._p_last_time = ctypes.byref(self._last_time)
+
+    def _call_instantiate(self) -> None:
+        # fmpy keeps its own reference to the callback it is given
+        self._fmu.instantiate(loggingOn=self.logging_on, logMessage=self._logger_ref)
+
+    def _call_free_instance(self) -> None:
+        self._fmu.freeInstance()
+
+    def _call_free_instance_keep_library(self) -> None:
+        self._fmu.fmi3FreeInstance(self._fmu.component)
+
+    def _call_reset(self) -> None:
+        self._fmu.reset()
+
+    def _call_initialize(self, t0: float) -> None:
+        fmu = self._fmu
+        c = fmu.component
+        fmu.fmi3SetFloat64(c, self._vr_start, self._n_start, self._buf_start, self._n_start)
+        fmu.enterInitializationMode(startTime=t0)
+        fmu.fmi3SetFloat64(c, self._vr_in, self._n_in, self._buf_in, self._n_in)
+        fmu.exitInitializationMode()
+
+    def read(self) -> np.ndarray:
+        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        status = self._c_get(self._fmu.component, self._vr_out, self._n_out, self._buf_out, self._n_out)
+        if status > 1:
+            raise self._to_fmu_error("reading the outputs", "fmi3GetFloat64", status)
+        return self.outputs
+
+    def exchange_and_step(self, t: float, h: float) -> np.ndarray:
+        """Write :attr:`inputs`, step from ``t`` by ``h`` [s], read :attr:`outputs`.
+
+        The per-step path: ``fmi3SetFloat64``, ``fmi3DoStep``, ``fmi3GetFloat64`` called directly.
+        """
+        c = self._fmu.component
+        status = self._c_set(c, self._vr_in, self._n_in, self._buf_in, self._n_in)
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3SetFloat64", status)
+        status = self._c_do_step(
+            c, t, h, True, self._p_event, self._p_terminate, self._p_early, self._p_last_time
+        )
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3DoStep", status)
+        if self._terminate.value:
+            self._state.broken = True
+            raise FMUError(f"step at t = {t:.6g} s: the FMU asked to terminate the simulation{self._log_suffix()}")
+        status = self._c_get(c, self._vr_out, self._n_out, self._buf_out, self._n_out)
+        if status > 1:
+            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3GetFloat64", status)
         return self.outputs
