@@ -7,9 +7,10 @@ namespace fmicore {
 
 /// Largest communication step h [s] one doStep accepts (one hour of simulated time).
 constexpr double kMaxCommunicationStep = 3600.0;
-/// Smallest and largest internal sub-step h_max [s].
+/// Smallest and largest internal sub-step h_max [s]. RK4 on the default vehicle diverges from
+/// h_max = 0.7 s on (a 3600 s step with tau.X = 1000 N, tau.N = 2000 N.m); 0.1 s keeps a 7x margin.
 constexpr double kMinSubstep = 1e-6;
-constexpr double kMaxSubstep = 1.0;
+constexpr double kMaxSubstep = 0.1;
 /// Most internal sub-steps per doStep call, ceil(h / h_max): bounds the time of one call
 /// (about 0.3 s at 0.3 us per RK4 sub-step).
 constexpr long kMaxSubsteps = 1000000;
