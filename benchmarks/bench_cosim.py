@@ -6,6 +6,9 @@ on the same FMU. Not a test: nothing here asserts a time.
     python benchmarks/bench_cosim.py            # per-step figures (about a minute)
     python benchmarks/bench_cosim.py --paper    # also time `auv-cosim paper --main-only`
 
+It ends with the master's per-step cost with the FMI 2.0 and the FMI 3.0 FMU (the same plant
+built twice), measured alternately in the same run.
+
 Targets (issue 4): master's own overhead (FMU exchange, no controller, no recording) at most
 simulate_fmu's per-step cost; adaptive loop with MCAP recording <= 40 us/step; the 8 main
 paper runs <= 60 s.
@@ -92,6 +95,27 @@ def bench_exchange(plant: PlantFMU, n: int) -> tuple[float, float]:
         return (time.perf_counter() - t) / n
 
     return best_of(loop), best_of(dostep_only)
+
+
+def bench_fmi_versions(n: int, rounds: int = 3) -> dict[str, tuple[float, float]]:
+    """Per FMI version: (exchange_and_step loop, master loop with a zero controller) [s/step].
+
+    The two FMUs are opened side by side and timed alternately, best of ``rounds`` each, so
+    load changes of the shared machine hit both alike.
+    """
+    best: dict[str, list[float]] = {"2.0": [1.0, 1.0], "3.0": [1.0, 1.0]}
+    with PlantFMU(fmu_path("2.0")) as p2, PlantFMU(fmu_path("3.0")) as p3:
+        plants = {"2.0": p2, "3.0": p3}
+        for _ in range(rounds):
+            for version, plant in plants.items():
+                plant.initialize(0.0, np.zeros(6), np.zeros(6))
+                t = time.perf_counter()
+                for k in range(n):
+                    plant.exchange_and_step(k * 0.01, 0.01)
+                best[version][0] = min(best[version][0], (time.perf_counter() - t) / n)
+                loop = bench_master_loop(plant, n)
+                best[version][1] = min(best[version][1], loop)
+    return {v: (b[0], b[1]) for v, b in best.items()}
 
 
 def bench_reset_vs_new(fmu: Path, plant: PlantFMU, n: int = 50) -> tuple[float, float]:
@@ -221,6 +245,11 @@ def main() -> None:
         print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
               f"(target <= 40)")
         print(f"full loop adaptive, memory only       {full_mem * us:8.2f} us/step")
+        versions = bench_fmi_versions(n)
+        (e2, l2), (e3, l3) = versions["2.0"], versions["3.0"]
+        print(f"FMI 2.0 vs FMI 3.0 FMU, alternately: exchange {e2 * us:.2f} vs {e3 * us:.2f} us/step "
+              f"(ratio 3.0/2.0 {e3 / e2:.2f}); master loop, zero controller {l2 * us:.2f} vs "
+              f"{l3 * us:.2f} us/step (ratio {l3 / l2:.2f})")
         if args.paper:
             from cosim.paper import run_paper
 

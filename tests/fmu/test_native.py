@@ -1,5 +1,6 @@
-"""Native tests of fmu_src/: build it, run the C++ model tests and the dlopen harness (ctest),
-then again under AddressSanitizer + UBSan, and check the exported symbols of the .so.
+"""Native tests of fmu_src/: build it, run the C++ model tests and the dlopen harnesses of the FMI
+2.0 and the FMI 3.0 binary (ctest), then both harnesses again under AddressSanitizer + UBSan,
+and check the exported symbols of the .so files.
 
 The builds go to a pytest temporary directory with ``-j2``; Eigen comes from the cmeel-eigen
 prefix of this interpreter when it is installed (else CMake's own search, e.g. Debian's
@@ -59,7 +60,7 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     ctest = Path(_cmake()).with_name("ctest")  # the ctest of the same CMake
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
-    for name in ("model_core", "fmi2_harness", "variables_md_current"):
+    for name in ("model_core", "fmi2_harness", "fmi3_harness", "variables_md_current"):
         assert name in proc.stdout
 
 
@@ -85,18 +86,44 @@ def test_fmu_archive_layout(test_build: Path) -> None:
         assert z.read("modelDescription.xml") == (test_build / "modelDescription.xml").read_bytes()
 
 
-def test_harness_under_asan_and_ubsan(tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_fmi3_so_exports_only_fmi3_functions(test_build: Path) -> None:
+    so = test_build / "fmi3" / "AUV6DOF.so"
+    out = _run(["nm", "-D", "--defined-only", str(so)]).stdout
+    symbols = {line.split()[2].split("@")[0]: line.split()[1] for line in out.splitlines()
+               if len(line.split()) >= 3}
+    assert len(symbols) == 75 and all(s.startswith("fmi3") for s in symbols), sorted(symbols)
+    assert set(symbols.values()) == {"T"}
+    needed = _run(["readelf", "-d", str(so)]).stdout
+    assert "libstdc++" not in needed and "libgcc_s" not in needed
+
+
+def test_fmi3_fmu_archive_layout(test_build: Path) -> None:
+    with zipfile.ZipFile(test_build / "AUV6DOF-fmi3.fmu") as z:
+        assert {"modelDescription.xml", "binaries/x86_64-linux/AUV6DOF.so"} <= set(z.namelist())
+        assert z.read("modelDescription.xml") == (test_build / "modelDescription-fmi3.xml").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     build = tmp_path_factory.mktemp("fmu_build_sanitize")
     _configure(build, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    _run([_cmake(), "--build", str(build), "-j2", "--target", "fmi2_harness"])
-    so = build / "AUV6DOF.so"
-    undefined = _run(["nm", "-D", "--undefined-only", str(so)]).stdout
+    _run([_cmake(), "--build", str(build), "-j2", "--target", "fmi2_harness", "fmi3_harness"])
+    return build
+
+
+@pytest.mark.parametrize(("harness", "so", "xml"), [
+    ("fmi2_harness", "AUV6DOF.so", "modelDescription.xml"),
+    ("fmi3_harness", "fmi3/AUV6DOF.so", "modelDescription-fmi3.xml"),
+])
+def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: str, xml: str) -> None:
+    build = sanitized_build
+    undefined = _run(["nm", "-D", "--undefined-only", str(build / so)]).stdout
     assert "__asan_" in undefined and "__ubsan_" in undefined, "the .so is not instrumented"
     env = dict(os.environ)
     env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=99"
     env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
     proc = subprocess.run(
-        [str(build / "fmi2_harness"), str(so), str(build / "modelDescription.xml")],
+        [str(build / harness), str(build / so), str(build / xml)],
         capture_output=True, text=True, env=env, timeout=300,
     )
     report = proc.stdout + proc.stderr
