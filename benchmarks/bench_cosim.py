@@ -247,7 +247,8 @@ def main() -> None:
         print(f"full loop adaptive, memory only       {full_mem * us:8.2f} us/step")
         versions = bench_fmi_versions(n)
         (e2, l2), (e3, l3) = versions["2.0"], versions["3.0"]
-        print(f"FMI 2.0 vs FMI 3.0 FMU, alternately: exchange {e2 * us:.2f} vs {e3 * us:.2f} us/step "
+        print(f"FMI 2.0 vs FMI 3.0 FMU, alternately: exchange {e2 * us:.2f} vs {e3 * us:.2f} "
+              f"us/step "
               f"(ratio 3.0/2.0 {e3 / e2:.2f}); master loop, zero controller {l2 * us:.2f} vs "
               f"{l3 * us:.2f} us/step (ratio {l3 / l2:.2f})")
         if args.paper:

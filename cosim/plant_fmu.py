@@ -28,7 +28,15 @@ import numpy as np
 
 from cosim.errors import FMUError
 
-__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "START_NAMES", "PlantFMU", "PlantFMU2", "PlantFMU3", "fmi_version_of"]
+__all__ = [
+    "INPUT_NAMES",
+    "OUTPUT_NAMES",
+    "START_NAMES",
+    "PlantFMU",
+    "PlantFMU2",
+    "PlantFMU3",
+    "fmi_version_of",
+]
 
 _DOF = ("X", "Y", "Z", "K", "M", "N")
 _ETA = ("x", "y", "z", "phi", "theta", "psi")
@@ -62,8 +70,8 @@ def fmi_version_of(path: str | Path) -> str:
     FMUError
         If the file is no readable FMU archive.
     """
-    import zipfile
     import xml.etree.ElementTree as ET
+    import zipfile
 
     try:
         with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
@@ -103,13 +111,16 @@ class PlantFMU:
     fmi_version = ""
 
     def __new__(cls, path: str | Path | None = None, **kwargs: Any) -> PlantFMU:
+        """Give a :class:`PlantFMU2` or :class:`PlantFMU3` by the file's ``fmiVersion``."""
         if cls is PlantFMU:  # dispatch on the file's fmiVersion
             cls = PlantFMU2
             if path is not None and Path(path).is_file():
                 version = fmi_version_of(path)
                 variants: dict[str, type[PlantFMU]] = {"2.0": PlantFMU2, "3.0": PlantFMU3}
                 if version not in variants:
-                    raise FMUError(f"{path} is an FMI {version or '?'} FMU; FMI 2.0 and 3.0 are supported")
+                    raise FMUError(
+                        f"{path} is an FMI {version or '?'} FMU; FMI 2.0 and 3.0 are supported"
+                    )
                 cls = variants[version]
         return super().__new__(cls)
 
@@ -216,11 +227,11 @@ class PlantFMU:
 
     # -- the FMI-version-specific part (PlantFMU2, PlantFMU3) ------------------------------
     def _slave_class(self) -> Any:
-        """The fmpy class of the FMU (``FMU2Slave``, ``FMU3Slave``)."""
+        """Return the fmpy class of the FMU (``FMU2Slave``, ``FMU3Slave``)."""
         raise NotImplementedError
 
     def _make_callbacks(self) -> Any:
-        """The logger callback (kept alive by self) that fills the log and :attr:`warnings`."""
+        """Return the logger callback (kept alive by self) that fills the log and warnings."""
         raise NotImplementedError
 
     def _bind_step_functions(self) -> None:
@@ -505,7 +516,8 @@ class PlantFMU3(PlantFMU):
 
     def read(self) -> np.ndarray:
         """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
-        status = self._c_get(self._fmu.component, self._vr_out, self._n_out, self._buf_out, self._n_out)
+        c = self._fmu.component
+        status = self._c_get(c, self._vr_out, self._n_out, self._buf_out, self._n_out)
         if status > 1:
             raise self._to_fmu_error("reading the outputs", "fmi3GetFloat64", status)
         return self.outputs
@@ -526,7 +538,10 @@ class PlantFMU3(PlantFMU):
             raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3DoStep", status)
         if self._terminate.value:
             self._state.broken = True
-            raise FMUError(f"step at t = {t:.6g} s: the FMU asked to terminate the simulation{self._log_suffix()}")
+            raise FMUError(
+                f"step at t = {t:.6g} s: the FMU asked to terminate the simulation"
+                f"{self._log_suffix()}"
+            )
         status = self._c_get(c, self._vr_out, self._n_out, self._buf_out, self._n_out)
         if status > 1:
             raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3GetFloat64", status)

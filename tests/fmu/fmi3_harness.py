@@ -19,8 +19,8 @@ from fmpy import read_model_description
 from fmpy.fmi3 import (
     FMU3Slave,
     fmi3Boolean,
-    fmi3FMUState,
     fmi3Float64,
+    fmi3FMUState,
     fmi3InstanceEnvironment,
     fmi3IntermediateUpdateCallback,
     fmi3LogMessageCallback,
@@ -161,8 +161,9 @@ class Slave3:
     def do_step(self, t: float, h: float) -> int:
         event, terminate, early = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
         last = fmi3Float64()
-        status = status_of(self.fmu.fmi3DoStep, self.c, t, h, fmi3Boolean(True), ctypes.byref(event),
-                           ctypes.byref(terminate), ctypes.byref(early), ctypes.byref(last))
+        status = status_of(self.fmu.fmi3DoStep, self.c, t, h, fmi3Boolean(True),
+                           ctypes.byref(event), ctypes.byref(terminate), ctypes.byref(early),
+                           ctypes.byref(last))
         self.last_time = last.value
         return status
 

@@ -37,7 +37,8 @@ KINDS = ["set", "get", "setup", "enter", "exit", "step", "terminate", "reset", "
 WEIGHTS = [0.20, 0.08, 0.05, 0.04, 0.04, 0.35, 0.03, 0.03, 0.09, 0.09]
 
 
-def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter, failures: list) -> int:
+def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
+             failures: list) -> int:
     main, shadow = make("fuzz"), make("shadow")
     if not (main.instantiate(logging_on=False) and shadow.instantiate(logging_on=False)):
         failures.append("instantiate failed")
@@ -46,7 +47,8 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter, fa
     reals = [n for n in names if main.kind[n] in ("Real", "Float64")]
     inputs = [n for n in reals if n.startswith(("tau.", "current."))]
     if rng.random() < 0.7:  # most cases start from Step Mode, so that steps get exercised
-        main.initialize({"tau.X": float(rng.uniform(-2000, 2000))}, start=float(rng.uniform(0, 100)))
+        main.initialize({"tau.X": float(rng.uniform(-2000, 2000))},
+                        start=float(rng.uniform(0, 100)))
     blobs: list[bytes] = []
     calls = 0
 
@@ -80,7 +82,8 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter, fa
                 status = main.get_real_status(refs)[0]
         elif kind == "setup":
             status = main.setup(value(), None if rng.random() < 0.5 else value())
-            if getattr(main, "fmi_version", "2.0") == "3.0":  # FMI 3.0 takes the experiment at enter_init
+            # FMI 3.0 takes the experiment at enter_init
+            if getattr(main, "fmi_version", "2.0") == "3.0":
                 continue
         elif kind == "enter":
             if getattr(main, "fmi_version", "2.0") == "3.0" and rng.random() < 0.5:
@@ -118,7 +121,8 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter, fa
         calls += 1
         outcomes[f"{kind}:{STATUS_NAMES[status]}"] += 1
         if status not in (OK, ERROR):
-            failures.append(f"{kind} returned {STATUS_NAMES[status]}: {main.messages_since(0)[-1:]}")
+            failures.append(f"{kind} returned {STATUS_NAMES[status]}: "
+                            f"{main.messages_since(0)[-1:]}")
         if status == ERROR and main.snapshot() != before:
             failures.append(f"refused {kind} changed the instance: {main.messages_since(0)[-1:]}")
     main.free()

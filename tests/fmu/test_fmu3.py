@@ -81,10 +81,12 @@ def test_model_structure_capabilities_and_experiment(fmu_file, fmu3_file):
     root2, root3 = _root(fmu_file), _root(fmu3_file)
     assert root3.get("fmiVersion") == "3.0"
     token = root3.get("instantiationToken")
-    assert re.fullmatch(r"\{[0-9a-f]{8}-[0-9a-f]{4}-8[0-9a-f]{3}-[89ab][0-9a-f]{3}-[0-9a-f]{12}\}", token)
+    uuid8 = r"\{[0-9a-f]{8}-[0-9a-f]{4}-8[0-9a-f]{3}-[89ab][0-9a-f]{3}-[0-9a-f]{12}\}"
+    assert re.fullmatch(uuid8, token)
     assert token != root2.get("guid")
     cs = root3.find("CoSimulation").attrib
-    for key, value in {"modelIdentifier": "AUV6DOF", "canHandleVariableCommunicationStepSize": "true",
+    for key, value in {"modelIdentifier": "AUV6DOF",
+                       "canHandleVariableCommunicationStepSize": "true",
                        "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
                        "hasEventMode": "false", "mightReturnEarlyFromDoStep": "false",
                        "providesIntermediateUpdate": "false",
@@ -95,7 +97,8 @@ def test_model_structure_capabilities_and_experiment(fmu_file, fmu3_file):
     outputs = [e.get("valueReference") for e in structure.findall("Output")]
     assert outputs == [str(vr) for vr in range(8, 26)]
     assert all(e.get("dependencies") == "" for e in structure.findall("Output"))
-    initial = {e.get("valueReference"): e.get("dependencies") for e in structure.findall("InitialUnknown")}
+    initial = {e.get("valueReference"): e.get("dependencies")
+               for e in structure.findall("InitialUnknown")}
     assert initial["8"] == "26" and initial["19"] == "37" and initial["20"] is None
 
 

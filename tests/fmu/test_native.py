@@ -100,7 +100,8 @@ def test_fmi3_so_exports_only_fmi3_functions(test_build: Path) -> None:
 def test_fmi3_fmu_archive_layout(test_build: Path) -> None:
     with zipfile.ZipFile(test_build / "AUV6DOF-fmi3.fmu") as z:
         assert {"modelDescription.xml", "binaries/x86_64-linux/AUV6DOF.so"} <= set(z.namelist())
-        assert z.read("modelDescription.xml") == (test_build / "modelDescription-fmi3.xml").read_bytes()
+        xml = (test_build / "modelDescription-fmi3.xml").read_bytes()
+        assert z.read("modelDescription.xml") == xml
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +116,8 @@ def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     ("fmi2_harness", "AUV6DOF.so", "modelDescription.xml"),
     ("fmi3_harness", "fmi3/AUV6DOF.so", "modelDescription-fmi3.xml"),
 ])
-def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: str, xml: str) -> None:
+def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: str,
+                                      xml: str) -> None:
     build = sanitized_build
     undefined = _run(["nm", "-D", "--undefined-only", str(build / so)]).stdout
     assert "__asan_" in undefined and "__ubsan_" in undefined, "the .so is not instrumented"
