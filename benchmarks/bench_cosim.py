@@ -97,7 +97,7 @@ def bench_exchange(plant: PlantFMU, n: int) -> tuple[float, float]:
     return best_of(loop), best_of(dostep_only)
 
 
-def bench_fmi_versions(n: int, rounds: int = 3) -> dict[str, tuple[float, float]]:
+def bench_fmi_versions(n: int, rounds: int = 5) -> dict[str, tuple[float, float]]:
     """Per FMI version: (exchange_and_step loop, master loop with a zero controller) [s/step].
 
     The two FMUs are opened side by side and timed alternately, best of ``rounds`` each, so
