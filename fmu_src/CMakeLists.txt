@@ -192,6 +192,20 @@ add_custom_target(fmu3 ALL DEPENDS "${_fmu3}")
 if(SKBUILD)
   install(FILES "${_fmu3}" DESTINATION cosim)
 endif()
+# sources/buildDescription.xml of the FMI 3.0 twin (for the archive's sources/ folder): every .cpp
+# the FMI 3.0 binary is compiled from, relative to fmu_src/ (sources/ mirrors it). The include
+# directory of the Eigen copy is added where the packaging puts Eigen into sources/.
+set(AUV6DOF_FMI3_SOURCES fmi3cs/fmi3_api.cpp fmicore/instance.cpp fmicore/model_info.cpp fmicore/format.cpp
+                         auv6dof/plant_slave.cpp auv6dof/variables.cpp model/auv_model.cpp)
+set(_bd "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiBuildDescription fmiVersion=\"3.0\">\n")
+string(APPEND _bd "  <BuildConfiguration modelIdentifier=\"AUV6DOF\">\n")
+string(APPEND _bd "    <SourceFileSet language=\"C++17\">\n")
+foreach(_src IN LISTS AUV6DOF_FMI3_SOURCES)
+  string(APPEND _bd "      <SourceFile name=\"${_src}\"/>\n")
+endforeach()
+string(APPEND _bd "      <PreprocessorDefinition name=\"AUV6DOF_VERSION\" value=\"&quot;${PROJECT_VERSION}&quot;\"/>\n")
+string(APPEND _bd "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n")
+file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/buildDescription-fmi3.xml" CONTENT "${_bd}")
 # ==== end of the FMI 3.0 twin =======================================================================
 
 # ---- tests ----------------------------------------------------------------------------------------
