@@ -229,6 +229,12 @@ if(AUV_BUILD_TESTS)
   add_test(NAME fmi3_harness
            COMMAND fmi3_harness "$<TARGET_FILE:AUV6DOF_fmi3>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
 
+  # both FMUs carry the modelDescription.xml the table gives now
+  add_test(NAME model_descriptions_current
+           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
+                   -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
+
   # the Markdown variable table committed beside the README must match the code's table
   add_test(NAME variables_md_current
            COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
