@@ -61,7 +61,8 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     data : RunData
         A recording read back (or a live run).
     fmu : str or Path, optional
-        The FMU; default :func:`cosim.fmu_path`.
+        The FMU; default the installed one of the FMI version the run was recorded with
+        (:func:`cosim.fmu_path`, the ``fmu.fmi_version`` metadata; 2.0 if absent).
 
     Returns
     -------
@@ -90,6 +91,11 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     n = t.size
     worst = (0.0, fields[0], float(t[0]) if n else 0.0)
     steps = 0
+    if fmu is None:
+        from cosim import FMU_FILES, fmu_path
+
+        version = data.metadata.get("fmu", {}).get("fmi_version", "2.0")
+        fmu = fmu_path(version if version in FMU_FILES else "2.0")
     with PlantFMU(fmu) as plant:
         plant.initialize(t0, state[0, 0:6], state[0, 6:12])
         y = plant.read()
