@@ -52,7 +52,8 @@ def test_the_recording_names_the_fmu(runs) -> None:
 def test_replay_verify_uses_the_recorded_fmi_version(runs) -> None:
     r = cli("replay", str(runs["3.0"][1]), "--verify")
     assert r.returncode == 0, r.stderr
-    assert "verify:" in r.stdout and "differs from the one the run was recorded with" not in r.stdout
+    assert "verify:" in r.stdout
+    assert "differs from the one the run was recorded with" not in r.stdout
 
 
 def test_a_missing_fmu_file_exits_2(tmp_path: Path) -> None:
