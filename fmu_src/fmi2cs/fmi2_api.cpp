@@ -73,10 +73,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     sink.callback = reinterpret_cast<void (*)()>(functions->logger);
     sink.env = functions->componentEnvironment;
     if (fmuType != fmi2CoSimulation) {
-        sink.instance_name = instanceName ? instanceName : "";
-        core::log_to(sink, Status::Error,
-                     std::string(fn) + ": " + core::model_info().model_identifier +
-                         " supports Co-Simulation only (fmuType must be fmi2CoSimulation)");
+        try {  // no exception may cross the C ABI
+            sink.instance_name = instanceName ? instanceName : "";
+            core::log_to(sink, Status::Error,
+                         std::string(fn) + ": " + core::model_info().model_identifier +
+                             " supports Co-Simulation only (fmuType must be fmi2CoSimulation)");
+        } catch (...) {
+        }
         return nullptr;
     }
     return core::instantiate(fn, core::FmiVersion::v2, instanceName, fmuGUID, "GUID", sink, loggingOn != fmi2False);

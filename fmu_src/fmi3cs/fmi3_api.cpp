@@ -72,13 +72,11 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCa
                    [&](Instance& in) { return core::set_debug_logging(in, fn, loggingOn, nCategories, categories); });
 }
 
-fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String, fmi3String, fmi3Boolean, fmi3Boolean,
+fmi3Instance fmi3InstantiateModelExchange(fmi3String, fmi3String, fmi3String, fmi3Boolean, fmi3Boolean,
                                           fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage) {
-    if (logMessage) {
-        (void)instanceName;
+    if (logMessage)
         logMessage(env, fmi3Error, "logStatusError",
                    "fmi3InstantiateModelExchange: this FMU supports Co-Simulation only");
-    }
     return nullptr;
 }
 
@@ -91,25 +89,29 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback /*intermediateUpdate*/) {
     const char* fn = "fmi3InstantiateCoSimulation";
-    core::LogSink sink;
-    sink.emit = emit;
-    sink.callback = reinterpret_cast<void (*)()>(logMessage);  // may be NULL: then nothing is logged
-    sink.env = instanceEnvironment;
-    sink.instance_name = instanceName ? instanceName : "";
-    if (eventModeUsed) {
-        core::log_to(sink, Status::Error,
-                     std::string(fn) + ": eventModeUsed = true, but the FMU has no event mode (hasEventMode=\"false\")");
+    try {  // no exception may cross the C ABI (the strings below may allocate)
+        core::LogSink sink;
+        sink.emit = emit;
+        sink.callback = reinterpret_cast<void (*)()>(logMessage);  // may be NULL: then nothing is logged
+        sink.env = instanceEnvironment;
+        sink.instance_name = instanceName ? instanceName : "";
+        if (eventModeUsed) {
+            core::log_to(sink, Status::Error,
+                         std::string(fn) + ": eventModeUsed = true, but the FMU has no event mode (hasEventMode=\"false\")");
+            return nullptr;
+        }
+        if (nRequiredIntermediateVariables > 0) {
+            core::log_to(sink, Status::Error,
+                         std::string(fn) + ": requiredIntermediateVariables given, but the FMU provides no intermediate "
+                                           "update (providesIntermediateUpdate=\"false\")");
+            return nullptr;
+        }
+        // earlyReturnAllowed is accepted either way: the FMU never returns early
+        return core::instantiate(fn, core::FmiVersion::v3, instanceName, instantiationToken, "instantiationToken", sink,
+                                 loggingOn);
+    } catch (...) {
         return nullptr;
     }
-    if (nRequiredIntermediateVariables > 0) {
-        core::log_to(sink, Status::Error,
-                     std::string(fn) + ": requiredIntermediateVariables given, but the FMU provides no intermediate "
-                                       "update (providesIntermediateUpdate=\"false\")");
-        return nullptr;
-    }
-    // earlyReturnAllowed is accepted either way: the FMU never returns early
-    return core::instantiate(fn, core::FmiVersion::v3, instanceName, instantiationToken, "instantiationToken", sink,
-                             loggingOn);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String, fmi3String, fmi3String, fmi3Boolean, fmi3Boolean,

@@ -240,7 +240,10 @@ std::string not_finite_text(double x) { return fmt_g(x) + " is not finite"; }
 
 Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
                       const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
-    LogSink sink = sink_in;
+    LogSink sink;  // the copy (with the name) is made inside the firewall: it may allocate
+    sink.emit = sink_in.emit;
+    sink.callback = sink_in.callback;
+    sink.env = sink_in.env;
     try {
         sink.instance_name = instance_name ? instance_name : "";
         const ModelInfo& info = model_info();
