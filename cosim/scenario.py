@@ -324,6 +324,12 @@ def _did_you_mean(name: str, names: Any) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+#: fmpy's type names of real and integer variables in FMI 2.0 and FMI 3.0 model descriptions
+_REAL_TYPES = ("Real", "Float64", "Float32")
+_INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+                  "Int64", "UInt64")
+
+
 def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> Any:
     if var.causality != "parameter" or var.variability not in ("fixed", "tunable"):
         raise _err(key, f"{name!r} in {file} is a {var.variability} {var.causality}, "
@@ -332,9 +338,9 @@ def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> An
         if not isinstance(value, bool):
             raise _err(key, f"expected true or false (a Boolean parameter), got {value!r}")
         return value
-    if var.type in ("Integer", "Enumeration"):
+    if var.type in _INTEGER_TYPES:
         v: float = _int(key, value, lo=-(2**31))
-    elif var.type == "Real":
+    elif var.type in _REAL_TYPES:
         v = _real(key, value)
     else:
         raise _err(key, f"{name!r} in {file} is a {var.type} parameter; only Real, Integer "
@@ -432,7 +438,7 @@ class PlantSpec:
                                     f"{_did_you_mean(name, variables)}")
                 raise _err(key, f"{file} has no variable {signal!r}: map it to the FMU's name "
                                 "in [plant.variables]")
-            if var.causality != want or var.type != "Real":
+            if var.causality != want or var.type not in _REAL_TYPES:
                 raise _err(key, f"{name!r} in {file} is a {var.type} {var.causality}; "
                                 f"{signal} needs a Real {want}")
 
@@ -596,7 +602,7 @@ def vehicle_mass_matrix(fmu: str | Path | None = None,
 
     variables = fmu_variables(fmu if fmu is not None else fmu_path())
     p = {n: float(v.start) for n, v in variables.items()
-         if v.start is not None and v.type == "Real"}
+         if v.start is not None and v.type in _REAL_TYPES}
     p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
     needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
                                                  for j in range(1, 4)]

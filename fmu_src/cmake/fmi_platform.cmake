@@ -1,7 +1,8 @@
-# FMI 2.0 platform of the current target and the per-platform link rules of the FMU library.
+# FMI platform folders of the current target and the per-platform link rules of the FMU libraries.
 #
 #   auv_fmi2_platform(<var>)                   win64 | win32 | linux64 | linux32 | darwin64 (FMI 2.0 §2.3)
-#   auv_fmi2_exports_def(<map> <name> <var>)   a .def file with the global names of an ELF version script
+#   auv_fmi3_platform(<var>)                   <arch>-<os> platform tuple (FMI 3.0 §2.5.1.1), e.g. x86_64-linux
+#   auv_fmi2_exports_def(<map> <name> <file> <var>)  a .def file with the global names of an ELF version script
 #   auv_fmu_link_rules(<target> <map>)         export exactly the names of <map>, no runtime DLL/.so needed
 
 function(auv_fmi2_platform out)
@@ -22,8 +23,31 @@ function(auv_fmi2_platform out)
   set(${out} "${_os}${_bits}" PARENT_SCOPE)
 endfunction()
 
+function(auv_fmi3_platform out)
+  string(TOLOWER "${CMAKE_SYSTEM_PROCESSOR}" _cpu)
+  if(_cpu MATCHES "^(x86_64|amd64)$")
+    set(_arch x86_64)
+  elseif(_cpu MATCHES "^(i.86|x86)$")
+    set(_arch x86)
+  elseif(_cpu MATCHES "^(aarch64|arm64)$")
+    set(_arch aarch64)
+  else()
+    message(FATAL_ERROR "No FMI 3.0 platform tuple for the processor ${CMAKE_SYSTEM_PROCESSOR}")
+  endif()
+  if(WIN32)
+    set(_os windows)
+  elseif(APPLE)
+    set(_os darwin)
+  elseif(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+    set(_os linux)
+  else()
+    message(FATAL_ERROR "No FMI 3.0 platform tuple for ${CMAKE_SYSTEM_NAME}")
+  endif()
+  set(${out} "${_arch}-${_os}" PARENT_SCOPE)
+endfunction()
+
 # The export list exists once, as the ELF version script; the Windows .def is derived from it.
-function(auv_fmi2_exports_def map library out)
+function(auv_fmi2_exports_def map library file out)
   file(STRINGS "${map}" _lines)
   set(_def "; generated from ${map}: the FMI functions the DLL exports, nothing else\nLIBRARY ${library}\nEXPORTS\n")
   set(_in_global FALSE)
@@ -36,9 +60,8 @@ function(auv_fmi2_exports_def map library out)
       string(APPEND _def "    ${CMAKE_MATCH_1}\n")
     endif()
   endforeach()
-  set(_file "${CMAKE_CURRENT_BINARY_DIR}/${library}.def")
-  file(CONFIGURE OUTPUT "${_file}" CONTENT "${_def}" @ONLY)
-  set(${out} "${_file}" PARENT_SCOPE)
+  file(CONFIGURE OUTPUT "${file}" CONTENT "${_def}" @ONLY)
+  set(${out} "${file}" PARENT_SCOPE)
 endfunction()
 
 function(auv_fmu_link_rules target map)
@@ -48,7 +71,7 @@ function(auv_fmu_link_rules target map)
     if(NOT _name)
       set(_name ${target})
     endif()
-    auv_fmi2_exports_def("${map}" "${_name}" _def)
+    auv_fmi2_exports_def("${map}" "${_name}" "${CMAKE_CURRENT_BINARY_DIR}/${target}.def" _def)
     target_sources(${target} PRIVATE "${_def}")
     if(MINGW)
       # everything static (libstdc++, libgcc, winpthread): the DLL imports only Windows system DLLs;

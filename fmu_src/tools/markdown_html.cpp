@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include "../fmicore/format.hpp"
+
 namespace fmudoc {
 
 namespace {
@@ -270,18 +272,6 @@ private:
     std::string out_;
 };
 
-std::string shortest(double x) {
-    char buf[40];
-    for (int prec = 1; prec <= 17; ++prec) {
-        std::snprintf(buf, sizeof buf, "%.*g", prec, x);
-        double back = 0.0;
-        std::sscanf(buf, "%lf", &back);
-        if (back == x) return buf;
-    }
-    std::snprintf(buf, sizeof buf, "%.17g", x);
-    return buf;
-}
-
 }  // namespace
 
 std::string escape(const std::string& text) {
@@ -314,27 +304,38 @@ std::vector<Section> split_sections(const std::string& markdown) {
 
 std::string markdown_to_html(const std::string& markdown) { return Converter(lines_of(markdown)).run(); }
 
-std::string variable_table_html(const fmi2cs::ModelInfo& info) {
+std::string variable_table_html(const fmicore::ModelInfo& info, fmicore::FmiVersion version) {
+    using fmicore::to_string;
     std::string s =
         "<table id=\"variables\">\n<thead><tr><th style=\"text-align:right\">vr</th><th>name</th><th>type</th>"
         "<th>causality</th><th>variability</th><th>initial</th><th>unit</th><th style=\"text-align:right\">start</th>"
         "<th>description</th></tr></thead>\n<tbody>\n";
-    for (const fmi2cs::Variable& v : info.variables) {
+    const auto row = [&s](unsigned vr, const std::string& name, const char* type, const char* causality,
+                          const char* variability, const char* initial, const std::string& unit,
+                          const std::string& start, const std::string& description) {
+        s += "<tr><td style=\"text-align:right\">" + std::to_string(vr) + "</td><td><code>" + escape(name) +
+             "</code></td><td>" + type + "</td><td>" + causality + "</td><td>" + variability + "</td><td>" +
+             initial + "</td><td>" + escape(unit) + "</td><td style=\"text-align:right\">" + start + "</td><td>" +
+             escape(description) + "</td></tr>\n";
+    };
+    if (version == fmicore::FmiVersion::v3)  // FMI 3.0: the independent variable is listed too
+        row(info.time_vr, info.time_name, fmicore::type_name(fmicore::Type::Float64, version), "independent",
+            "continuous", "", "s", "", "simulation time");
+    for (const fmicore::Variable& v : info.variables) {
         std::string unit = v.unit;
         if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
         std::string start;
         if (v.has_start())
-            start = v.type == fmi2cs::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : shortest(v.start);
-        s += "<tr><td style=\"text-align:right\">" + std::to_string(v.vr) + "</td><td><code>" + escape(v.name) +
-             "</code></td><td>" + fmi2cs::to_string(v.type) + "</td><td>" + fmi2cs::to_string(v.causality) +
-             "</td><td>" + fmi2cs::to_string(v.variability) + "</td><td>" + fmi2cs::to_string(v.initial) +
-             "</td><td>" + escape(unit) + "</td><td style=\"text-align:right\">" + start + "</td><td>" +
-             escape(v.description) + "</td></tr>\n";
+            start = v.type == fmicore::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : fmicore::shortest(v.start);
+        row(v.vr, v.name, fmicore::type_name(v.type, version), to_string(v.causality), to_string(v.variability),
+            to_string(v.initial), unit, start, v.description);
     }
     return s + "</tbody>\n</table>\n";
 }
 
-std::string html_page(const fmi2cs::ModelInfo& info, const std::string& body_html) {
+std::string html_page(const fmicore::ModelInfo& info, fmicore::FmiVersion version,
+                      const std::string& body_html) {
+    const bool v3 = version == fmicore::FmiVersion::v3;
     std::string s = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>" +
                     escape(info.model_name) + "</title>\n";
     s += "<style>\n"
@@ -350,8 +351,9 @@ std::string html_page(const fmi2cs::ModelInfo& info, const std::string& body_htm
     s += "<dl class=\"facts\">\n";
     s += "<dt>model</dt><dd>" + escape(info.model_name) + " (modelIdentifier <code>" +
          escape(info.model_identifier) + "</code>)</dd>\n";
-    s += "<dt>interface</dt><dd>FMI 2.0 Co-Simulation</dd>\n";
-    s += "<dt>GUID</dt><dd><code>" + fmi2cs::interface_guid(info) + "</code></dd>\n";
+    s += std::string("<dt>interface</dt><dd>FMI ") + fmicore::to_string(version) + " Co-Simulation</dd>\n";
+    s += std::string("<dt>") + (v3 ? "instantiationToken" : "GUID") + "</dt><dd><code>" +
+         fmicore::interface_guid(info, version) + "</code></dd>\n";
     s += "<dt>version</dt><dd>" + escape(info.version) + "</dd>\n";
     s += "<dt>licence</dt><dd>" + escape(info.license) + " (<a href=\"licenses/license.txt\">licenses</a>)</dd>\n";
     s += "<dt>description</dt><dd>" + escape(info.description) + "</dd>\n";

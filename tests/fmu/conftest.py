@@ -13,8 +13,9 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:  # the helper modules next to the tests, whatever the import mode
     sys.path.insert(0, str(HERE))
 
+from fmi3_harness import Slave3  # noqa: E402
 from fmi_harness import Slave  # noqa: E402
-from native_build import build, configure  # noqa: E402
+from native_build import FMU_KINDS, FmuKind, build, configure  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -62,3 +63,72 @@ def test_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def wine_prefix(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A private wine prefix for the session (wine creates it on first use)."""
     return tmp_path_factory.mktemp("wineprefix")
+
+
+@pytest.fixture(scope="session")
+def fmu3_file() -> Path:
+    """Path of the FMI 3.0 twin AUV6DOF-fmi3.fmu (installed copy, or $AUV6DOF_FMU3)."""
+    from cosim import fmu_path
+
+    return fmu_path("3.0")
+
+
+@pytest.fixture(scope="session")
+def fmu3_dir(fmu3_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMI 3.0 FMU under test, extracted once per session."""
+    target = tmp_path_factory.mktemp("auv6dof_fmu3")
+    extract(str(fmu3_file), unzipdir=str(target))
+    return target
+
+
+@pytest.fixture(params=["2.0", "3.0"])
+def make_any_slave(request: pytest.FixtureRequest, fmu_dir: Path,
+                   fmu3_dir: Path) -> Iterator[Callable[..., Slave | Slave3]]:
+    """Factory of FMI 2.0 or FMI 3.0 harness instances (the test runs once per version)."""
+    made: list[Slave | Slave3] = []
+
+    def factory(name: str = "auv") -> Slave | Slave3:
+        slave: Slave | Slave3 = Slave(fmu_dir, instance_name=name) if request.param == "2.0" \
+            else Slave3(fmu3_dir, instance_name=name)
+        made.append(slave)
+        return slave
+
+    yield factory
+    for slave in reversed(made):
+        slave.free()
+
+
+@pytest.fixture(scope="session", params=sorted(FMU_KINDS), ids=lambda v: f"fmi{v[0]}")
+def kind(request: pytest.FixtureRequest) -> FmuKind:
+    """Each of the two archives in turn (tests of what both hold the same way)."""
+    return FMU_KINDS[request.param]
+
+
+@pytest.fixture(scope="session")
+def kind_fmu_file(kind: FmuKind, request: pytest.FixtureRequest) -> Path:
+    """The FMU under test of that version (``fmu_file`` or ``fmu3_file``)."""
+    return request.getfixturevalue("fmu_file" if kind.version == "2.0" else "fmu3_file")
+
+
+@pytest.fixture(scope="session")
+def kind_fmu_dir(kind: FmuKind, request: pytest.FixtureRequest) -> Path:
+    """That FMU extracted (``fmu_dir`` or ``fmu3_dir``)."""
+    return request.getfixturevalue("fmu_dir" if kind.version == "2.0" else "fmu3_dir")
+
+
+@pytest.fixture
+def make_kind_slave(kind: FmuKind,
+                    kind_fmu_dir: Path) -> Iterator[Callable[[str, Path | None], Slave | Slave3]]:
+    """Factory of harness instances of that version (of the FMU under test, or of ``unzip_dir``)."""
+    made: list[Slave | Slave3] = []
+
+    def factory(name: str = "auv", unzip_dir: Path | None = None) -> Slave | Slave3:
+        folder = unzip_dir if unzip_dir is not None else kind_fmu_dir
+        slave: Slave | Slave3 = (Slave(folder, instance_name=name) if kind.version == "2.0"
+                                 else Slave3(folder, instance_name=name))
+        made.append(slave)
+        return slave
+
+    yield factory
+    for slave in reversed(made):
+        slave.free()

@@ -16,6 +16,7 @@ import struct
 import subprocess
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,47 @@ import pytest
 SOURCE = Path(__file__).resolve().parents[2] / "fmu_src"
 #: FMI 2.0 platform folder -> the binary a complete AUV6DOF.fmu holds there.
 PLATFORM_BINARIES = {"linux64": "AUV6DOF.so", "win64": "AUV6DOF.dll"}
+
+
+@dataclass(frozen=True)
+class FmuKind:
+    """What differs between the two archives the build makes (tests parametrized over both)."""
+
+    version: str                  #: "2.0" or "3.0"
+    file_name: str                #: the archive in the build folder
+    linux: str                    #: platform folder of the Linux binary
+    windows: str                  #: platform folder of the Windows binary
+    harness: str                  #: the native harness (``<harness>``, ``win64/<harness>.exe``)
+    suffix: str                   #: of the build folder's modelDescription/index/buildDescription
+    fmi_headers: tuple[str, ...]  #: the FMI headers sources/ holds
+    api_source: str               #: the FMI entry points, relative to sources/
+    harness_tests: tuple[str, ...]  #: the harness's named checks ("ok   <name>")
+
+    @property
+    def binaries(self) -> dict[str, str]:
+        """Platform folder -> the binary a complete archive holds there."""
+        return {self.linux: "AUV6DOF.so", self.windows: "AUV6DOF.dll"}
+
+    @property
+    def windows_library(self) -> str:
+        """The nested MinGW-w64 build's DLL, relative to the build folder."""
+        return "win64/AUV6DOF.dll" if self.version == "2.0" else "win64/fmi3/AUV6DOF.dll"
+
+
+FMU_KINDS = {
+    "2.0": FmuKind("2.0", "AUV6DOF.fmu", "linux64", "win64", "fmi2_harness", "",
+                   ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                   "fmi2cs/fmi2_api.cpp",
+                   ("normal_run", "state_machine", "set_real_checks", "do_step_checks",
+                    "divergence_rollback", "parameter_validation", "instantiate_checks",
+                    "unsupported", "states", "instantiate_free_1000")),
+    "3.0": FmuKind("3.0", "AUV6DOF-fmi3.fmu", "x86_64-linux", "x86_64-windows", "fmi3_harness",
+                   "-fmi3", ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+                   "fmi3cs/fmi3_api.cpp",
+                   ("normal_run", "state_machine", "set_checks", "step_checks_and_limits",
+                    "instantiate_checks", "unsupported", "states", "variable_step_size",
+                    "instantiate_free_1000")),
+}
 #: DLLs a Windows FMU binary may import: the system's own (C runtime included), nothing of MinGW.
 WINDOWS_SYSTEM_DLLS = ("kernel32.dll", "msvcrt.dll", "ucrtbase.dll", "api-ms-win-", "user32.dll",
                        "advapi32.dll", "ntdll.dll")

@@ -1,9 +1,11 @@
-"""documentation/index.html of the FMU: every variable of modelDescription.xml, and current.
+"""documentation/index.html of each FMU: every variable of its modelDescription.xml, and current.
 
-The page is written at build time from fmu_src/README.md and the variable table that also writes
-modelDescription.xml. The checks: its variable table has one row per ScalarVariable with the
-XML's value reference, name, type, causality, variability, initial, unit, start and description;
-the README's model sections are on it; and the FMU under test carries the same page as a build of
+Every test runs once per archive (fixture ``kind``). The page is written at build time from
+fmu_src/README.md and the variable table that also writes modelDescription.xml. The checks: its
+variable table has one row per variable of that XML (FMI 2.0 ScalarVariable, FMI 3.0 Float64 /
+Boolean including the independent ``time``) with its value reference, name, type, causality,
+variability, initial, unit, start and description; the README's model sections are on it (the FMI
+3.0 page also the section on the twin); and the FMU under test carries the same page as a build of
 the current tree (``test_build``), so an FMU built from an older README or table fails.
 """
 
@@ -16,6 +18,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
+from native_build import FmuKind
 
 README = Path(__file__).resolve().parents[2] / "fmu_src" / "README.md"
 SECTIONS = ("Equations", "Default vehicle: NPS AUV II", "Variables", "Capabilities",
@@ -65,22 +68,31 @@ class _Tables(HTMLParser):
             self._heading.append(data)
 
 
-@pytest.fixture(scope="module")
-def page(fmu_dir: Path) -> _Tables:
-    path = fmu_dir / "documentation" / "index.html"
+@pytest.fixture(scope="session")
+def page(kind_fmu_dir: Path) -> _Tables:
+    path = kind_fmu_dir / "documentation" / "index.html"
     assert path.is_file(), "the FMU has no documentation/index.html"
     parser = _Tables()
     parser.feed(path.read_text(encoding="utf-8"))
     return parser
 
 
-def test_every_variable_of_the_xml_is_documented(fmu_dir: Path, page: _Tables) -> None:
-    variables = list(ET.parse(fmu_dir / "modelDescription.xml").getroot().find("ModelVariables"))
-    assert len(page.rows) == len(variables) == 112
-    for sv, row in zip(variables, page.rows, strict=True):
-        vr, name, kind, causality, variability, initial, unit, start, description = row
-        typed = sv[0]
-        assert (int(vr), name, kind) == (int(sv.get("valueReference")), sv.get("name"), typed.tag)
+def _variables(xml: Path) -> list[tuple[ET.Element, ET.Element]]:
+    """(variable, element with type, unit and start) per variable in order, either version."""
+    root = ET.parse(xml).getroot()
+    if root.get("fmiVersion") == "2.0":
+        return [(sv, sv[0]) for sv in root.find("ModelVariables")]
+    return [(v, v) for v in root.find("ModelVariables")]
+
+
+def test_every_variable_of_the_xml_is_documented(kind: FmuKind, kind_fmu_dir: Path,
+                                                 page: _Tables) -> None:
+    variables = _variables(kind_fmu_dir / "modelDescription.xml")
+    assert len(page.rows) == len(variables) == (112 if kind.version == "2.0" else 113)
+    for (sv, typed), row in zip(variables, page.rows, strict=True):
+        vr, name, type_name, causality, variability, initial, unit, start, description = row
+        assert (int(vr), name, type_name) == (int(sv.get("valueReference")), sv.get("name"),
+                                              typed.tag)
         assert causality == sv.get("causality", "local"), name
         assert variability == sv.get("variability", "continuous"), name
         assert initial == (sv.get("initial") or ""), name
@@ -95,23 +107,27 @@ def test_every_variable_of_the_xml_is_documented(fmu_dir: Path, page: _Tables) -
             assert start == typed.get("start"), name
         else:
             assert math.isclose(float(start), float(typed.get("start")), rel_tol=0, abs_tol=0), name
+    if kind.version == "3.0":
+        assert page.rows[0][:5] == ["112", "time", "Float64", "independent", "continuous"]
 
 
-def test_the_readme_model_sections_are_on_the_page(page: _Tables) -> None:
+def test_the_readme_model_sections_are_on_the_page(kind: FmuKind, page: _Tables) -> None:
     readme = README.read_text(encoding="utf-8")
     title = readme.splitlines()[0].lstrip("# ").strip()
     assert title in page.headings
-    for section in SECTIONS:
+    for section in (*SECTIONS, *(["FMI 3.0 twin"] if kind.version == "3.0" else [])):
         assert f"## {section}" in readme.splitlines(), f"fmu_src/README.md lost '## {section}'"
         assert section in page.headings, section
     assert "Variable table" in page.headings
+    if kind.version == "2.0":
+        assert "FMI 3.0 twin" not in page.headings
     for developer_section in ("Build", "Tests", "Architecture"):
         assert developer_section not in page.headings
 
 
-def test_documentation_is_current(fmu_dir: Path, test_build: Path) -> None:
-    shipped = (fmu_dir / "documentation" / "index.html").read_bytes()
-    current = (test_build / "index.html").read_bytes()
+def test_documentation_is_current(kind: FmuKind, kind_fmu_dir: Path, test_build: Path) -> None:
+    shipped = (kind_fmu_dir / "documentation" / "index.html").read_bytes()
+    current = (test_build / f"index{kind.suffix}.html").read_bytes()
     assert shipped == current, (
         "documentation/index.html of the FMU under test differs from a build of the current "
         "fmu_src/ (README.md or the variable table changed): rebuild the FMU (pip install .)")

@@ -1,6 +1,7 @@
-"""Native tests of fmu_src/: build it, run the C++ model tests and the harness (ctest: on the .so,
-and with MinGW-w64 on the .dll under wine), then again under AddressSanitizer + UBSan, and check
-the exported symbols of the .so.
+"""Native tests of fmu_src/: build it, run the C++ model tests and the harnesses of the FMI 2.0
+and the FMI 3.0 binary (ctest: on the .so files, and with MinGW-w64 on the .dll files under wine),
+then both harnesses again under AddressSanitizer + UBSan, and check the exported symbols of the .so
+files.
 
 The builds go to pytest temporary directories with ``-j2`` (``native_build.py``; the ``test_build``
 fixture is shared with the win64 and archive tests).
@@ -13,6 +14,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from fmi3_harness import FMI3_CS_FUNCTIONS
 from fmi_harness import FMI2_CS_FUNCTIONS
 from native_build import build, cmake, configure
 from native_build import run as _run
@@ -24,7 +26,8 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     ctest = Path(cmake()).with_name("ctest")  # the ctest of the same CMake
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
-    for name in ("model_core", "fmi2_harness", "variables_md_current", "fmi2_harness_win64"):
+    for name in ("model_core", "fmi2_harness", "fmi3_harness", "model_descriptions_current",
+                 "variables_md_current", "fmi2_harness_win64", "fmi3_harness_win64"):
         assert name in proc.stdout
 
 
@@ -43,18 +46,39 @@ def test_so_exports_exactly_the_34_fmi2_functions(test_build: Path) -> None:
     assert "libstdc++" not in needed and "libgcc_s" not in needed
 
 
-def test_harness_under_asan_and_ubsan(tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_fmi3_so_exports_only_fmi3_functions(test_build: Path) -> None:
+    so = test_build / "fmi3" / "AUV6DOF.so"
+    out = _run(["nm", "-D", "--defined-only", str(so)]).stdout
+    symbols = {line.split()[2].split("@")[0]: line.split()[1] for line in out.splitlines()
+               if len(line.split()) >= 3}
+    assert set(symbols) == FMI3_CS_FUNCTIONS, sorted(set(symbols) ^ FMI3_CS_FUNCTIONS)
+    assert set(symbols.values()) == {"T"}
+    needed = _run(["readelf", "-d", str(so)]).stdout
+    assert "libstdc++" not in needed and "libgcc_s" not in needed
+
+
+@pytest.fixture(scope="module")
+def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("fmu_build_sanitize")
     configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    build(folder, "fmi2_harness")
-    so = folder / "AUV6DOF.so"
-    undefined = _run(["nm", "-D", "--undefined-only", str(so)]).stdout
+    build(folder, "fmi2_harness", "fmi3_harness")
+    return folder
+
+
+@pytest.mark.parametrize(("harness", "so", "xml"), [
+    ("fmi2_harness", "AUV6DOF.so", "modelDescription.xml"),
+    ("fmi3_harness", "fmi3/AUV6DOF.so", "modelDescription-fmi3.xml"),
+])
+def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: str,
+                                      xml: str) -> None:
+    folder = sanitized_build
+    undefined = _run(["nm", "-D", "--undefined-only", str(folder / so)]).stdout
     assert "__asan_" in undefined and "__ubsan_" in undefined, "the .so is not instrumented"
     env = dict(os.environ)
     env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=99"
     env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
     proc = subprocess.run(
-        [str(folder / "fmi2_harness"), str(so), str(folder / "modelDescription.xml")],
+        [str(folder / harness), str(folder / so), str(folder / xml)],
         capture_output=True, text=True, env=env, timeout=300,
     )
     report = proc.stdout + proc.stderr

@@ -1,4 +1,5 @@
-"""The [plant] table: parameters, a foreign-named FMU (renamed with fmutool), verify."""
+"""The [plant] table: parameters, a foreign-named FMU (renamed with fmutool), verify; the
+parameters and the variable mapping on the FMI 2.0 and on the FMI 3.0 FMU."""
 
 from __future__ import annotations
 
@@ -31,9 +32,12 @@ def with_plant(**plant) -> dict:
     return {**SCENARIO, "plant": plant}
 
 
-@pytest.fixture(scope="module")
-def renamed_fmu(tmp_path_factory, fmu_file: Path) -> tuple[Path, dict[str, str]]:
-    """AUV6DOF.fmu with every input and output port renamed by fmutool (another tool)."""
+@pytest.fixture(scope="module", params=["2.0", "3.0"], ids=["fmi2", "fmi3"])
+def renamed_fmu(request, tmp_path_factory, fmu_file: Path) -> tuple[Path, dict[str, str]]:
+    """The FMU of either FMI version with every input and output port renamed by fmutool."""
+    from cosim import fmu_path
+
+    fmu_file = fmu_path(request.param)
     d = tmp_path_factory.mktemp("renamed")
     exe = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
     names = {n: "port_" + n.replace(".", "_") for n in INPUT_NAMES + OUTPUT_NAMES}
@@ -65,6 +69,31 @@ def test_parameters_reach_the_fmu_and_verify_redrives_them(fmu_file: Path,
     # without the recorded parameters the re-driven motion would not match
     back.metadata["plant"]["parameters"] = "{}"
     assert verify_run(back).max_deviation > 1e-6
+
+
+def test_parameters_reach_the_fmi3_fmu_by_their_fmi_type(tmp_path: Path) -> None:
+    """Float64 (fmi3SetFloat64) and Boolean (fmi3SetBoolean) parameters of the FMI 3.0 FMU act as
+    the FMI 2.0 FMU's Real and Boolean ones: the same run bit for bit, and verify re-drives it."""
+    from cosim import fmu_path
+
+    parameters = {"m": 7000.0, "I_o[3,3]": 14000.0, "munk": True}
+    runs = {}
+    for version in ("2.0", "3.0"):
+        scenario = scenario_from_dict(with_plant(fmu=str(fmu_path(version)),
+                                                 parameters=parameters))
+        runs[version] = run_scenario(scenario, out=tmp_path / f"heavy_{version}.mcap")
+    default = run_scenario(scenario_from_dict(SCENARIO), fmu="3.0")
+    munk = run_scenario(scenario_from_dict(with_plant(fmu=str(fmu_path("3.0")),
+                                                      parameters={"munk": True})))
+    state = "/auv/state"
+    for topic in runs["2.0"].data.signals:
+        assert np.array_equal(runs["2.0"].data.signals[topic], runs["3.0"].data.signals[topic])
+    assert not np.array_equal(runs["3.0"].data.signals[state], default.data.signals[state])
+    assert not np.array_equal(munk.data.signals[state], default.data.signals[state])
+    back = read_run(tmp_path / "heavy_3.0.mcap")
+    assert back.metadata["fmu"]["fmi_version"] == "3.0"
+    v = verify_run(back)
+    assert v.max_deviation == 0.0 and v.same_fmu is True
 
 
 def test_the_stability_check_uses_the_scenarios_vehicle(fmu_file: Path) -> None:

@@ -1,0 +1,28 @@
+# ctest helper: regenerate both modelDescription.xml files from the code's table and compare them
+# with the ones packaged into AUV6DOF.fmu and AUV6DOF-fmi3.fmu (so neither archive is stale).
+# SOURCES: the FMI 2.0 <SourceFiles>, separated by "|".
+string(REPLACE "|" ";" sources "${SOURCES}")
+file(MAKE_DIRECTORY "${WORK}")
+foreach(version 2 3)
+  if(version EQUAL 2)
+    set(flag "")
+    set(args ${sources})
+    set(packaged "${FMU2}")
+  else()
+    set(flag "--fmi3")
+    set(args "")
+    set(packaged "${FMU3}")
+  endif()
+  set(fresh "${WORK}/fresh-fmi${version}.xml")
+  execute_process(COMMAND "${TOOL}" ${flag} "${fresh}" ${args} RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "auv6dof_model_description ${flag} failed (${rc})")
+  endif()
+  file(MAKE_DIRECTORY "${WORK}/fmi${version}")
+  file(ARCHIVE_EXTRACT INPUT "${packaged}" DESTINATION "${WORK}/fmi${version}" PATTERNS modelDescription.xml)
+  execute_process(COMMAND "${CMAKE_COMMAND}" -E compare_files "${fresh}" "${WORK}/fmi${version}/modelDescription.xml"
+                  RESULT_VARIABLE diff)
+  if(NOT diff EQUAL 0)
+    message(FATAL_ERROR "the modelDescription.xml in ${packaged} is not the table's: rebuild the FMU")
+  endif()
+endforeach()

@@ -1,0 +1,122 @@
+// What the native harnesses share: the check counter and macro, substring tests, reading one
+// attribute of modelDescription.xml, the test-table runner and the --schedule agreement run.
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace harness {
+
+inline int failures = 0, checks = 0;
+
+#define HCHECK(cond, ...)                                               \
+    do {                                                                \
+        ++harness::checks;                                              \
+        if (!(cond)) {                                                  \
+            ++harness::failures;                                        \
+            std::printf("FAIL line %d: %s: ", __LINE__, #cond);         \
+            std::printf(__VA_ARGS__);                                   \
+            std::printf("\n");                                          \
+        }                                                               \
+    } while (0)
+
+inline bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+/// The value of the first attribute `name="..."` in the file, or "".
+inline std::string read_attribute(const char* xml_path, const std::string& name) {
+    std::ifstream f(xml_path);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const std::string x = ss.str();
+    const std::string key = name + "=\"";
+    const std::size_t p = x.find(key);
+    if (p == std::string::npos) return "";
+    const std::size_t e = x.find('"', p + key.size());
+    return x.substr(p + key.size(), e - p - key.size());
+}
+
+struct Test {
+    const char* name;
+    void (*fn)();
+};
+
+/// Runs the tests, prints one line each and the totals; returns the process exit code.
+template <std::size_t N>
+int run_all(const Test (&tests)[N]) {
+    for (const Test& t : tests) {
+        const int before = failures;
+        t.fn();
+        std::printf("%s %s\n", failures == before ? "ok  " : "FAIL", t.name);
+    }
+    std::printf("%d checks, %d failures\n", checks, failures);
+    return failures == 0 ? 0 : 1;
+}
+
+inline std::uint64_t bits(double x) {
+    std::uint64_t b;
+    std::memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+inline double from_bits(const std::string& hex) {
+    const std::uint64_t b = std::strtoull(hex.c_str(), nullptr, 16);
+    double x;
+    std::memcpy(&x, &b, sizeof x);
+    return x;
+}
+
+/// The agreement run (--schedule IN OUT) of an initialized instance: IN has one line per step
+/// "h tau.X .. tau.N current.speed current.direction", OUT gets one line per communication point
+/// (t0 first) with the 18 outputs, every number as the 16 hex digits of its IEEE-754 bits.
+/// step(t, h, inputs[8]) sets the inputs and steps (false on failure, message in *last);
+/// outputs() returns the 18 outputs. Returns the process exit code.
+template <class Step, class Outputs>
+int run_schedule(const char* in_path, const char* out_path, Step step, Outputs outputs, const std::string* last) {
+    std::ifstream in(in_path);
+    std::FILE* out = std::fopen(out_path, "w");
+    if (!in || !out) {
+        std::fprintf(stderr, "cannot open %s or %s\n", in_path, out_path);
+        if (out) std::fclose(out);
+        return 2;
+    }
+    const auto write_outputs = [&]() {
+        const std::vector<double> y = outputs();
+        for (std::size_t i = 0; i < y.size(); ++i)
+            std::fprintf(out, "%016llx%c", static_cast<unsigned long long>(bits(y[i])), i + 1 < y.size() ? ' ' : '\n');
+    };
+    write_outputs();
+    double t = 0.0;
+    std::string line;
+    int steps = 0, status = 0;
+    while (std::getline(in, line)) {
+        std::istringstream fields(line);
+        std::string word;
+        std::vector<double> v;
+        while (fields >> word) v.push_back(from_bits(word));
+        if (v.empty()) continue;
+        if (v.size() != 9) {
+            std::fprintf(stderr, "%s: line %d has %zu numbers, expected 9\n", in_path, steps + 1, v.size());
+            status = 2;
+            break;
+        }
+        if (!step(t, v[0], v.data() + 1)) {
+            std::fprintf(stderr, "step %d at t = %.17g failed: %s\n", steps, t, last->c_str());
+            status = 1;
+            break;
+        }
+        t += v[0];
+        ++steps;
+        write_outputs();
+    }
+    std::fclose(out);
+    std::printf("%d steps\n", steps);
+    return status;
+}
+
+}  // namespace harness
