@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim import fmu_path
-from cosim.master import CHANNELS, Master, PlantFMU, run_scenario
+from cosim.channels import CHANNELS, REFERENCE_TOPIC, STATE_TOPIC
+from cosim.master import Master, PlantFMU, run_scenario
 from cosim.observer import RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder
@@ -132,9 +133,9 @@ def bench_controller(n: int) -> tuple[float, float, int]:
     scenario = make_scenario("triangle", "rounded", "adaptive", duration=n * 0.01)
     res = run_scenario(scenario)
     d = res.data
-    eta = d.signals["/auv/state"][:, 0:6].copy()
-    nu = d.signals["/auv/state"][:, 6:12].copy()
-    ref = d.signals["/auv/reference"].copy()
+    eta = d.signals[STATE_TOPIC][:, 0:6].copy()
+    nu = d.signals[STATE_TOPIC][:, 6:12].copy()
+    ref = d.signals[REFERENCE_TOPIC].copy()
     out = {}
     for kind in ("adaptive", "pd"):
         ctrl = build_controller(make_scenario("triangle", "rounded", kind).controller)

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cosim.channels import ERROR_TOPIC, FNN_TOPIC
 from cosim.observer import RunData
 
 __all__ = ["ERROR_TOPIC", "Metrics", "compute_metrics", "position_error"]
 
-ERROR_TOPIC = "/auv/error"
 MIN_FROM_S = 100.0
 
 
@@ -90,7 +90,7 @@ def compute_metrics(data: RunData, min_from: float = MIN_FROM_S) -> Metrics:
         start = t0 + 0.5 * (t[-1] - t0)
     window = e[t >= start]
     try:
-        rules = int(data.column("/controller/fnn", "n_rules")[-1])
+        rules = int(data.column(FNN_TOPIC, "n_rules")[-1])
     except KeyError:
         rules = 0
     return Metrics(

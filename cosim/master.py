@@ -17,9 +17,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from cosim.channels import CHANNELS
 from cosim.errors import FMUError
-from cosim.observer import STATE_TOPIC, Channel, Event, Recorder, RunInfo
-from cosim.plant_fmu import _DOF, _ETA, _NU, PlantFMU
+from cosim.observer import Event, Recorder, RunInfo
+from cosim.plant_fmu import PlantFMU
 
 __all__ = [
     "CHANNELS",
@@ -36,36 +37,6 @@ __all__ = [
 
 #: Fixed epoch of MCAP log times: 2000-01-01T00:00:00Z in ns (simulation time is added).
 DEFAULT_EPOCH_NS = 946_684_800 * 1_000_000_000
-
-#: The signal groups the master records, one row per sample each.
-CHANNELS: tuple[Channel, ...] = (
-    Channel(STATE_TOPIC, _ETA + _NU + tuple(f"{n}_dot" for n in _NU)),
-    Channel(
-        "/auv/reference",
-        tuple(f"{n}_d" for n in _ETA)
-        + tuple(f"{n}_d_dot" for n in _ETA)
-        + tuple(f"{n}_d_ddot" for n in _ETA),
-    ),
-    Channel(
-        "/auv/control",
-        tuple(f"tau_{n}" for n in _DOF)
-        + tuple(f"tau_pd_{n}" for n in _DOF)
-        + tuple(f"f_hat_{n}" for n in _DOF)
-        + tuple(f"alpha_{n}" for n in _DOF),
-    ),
-    Channel(
-        "/auv/error",
-        tuple(f"e_{n}" for n in _ETA) + ("position_error", "s_norm"),
-    ),
-    Channel(
-        "/controller/fnn",
-        ("n_rules", "b_norm")
-        + tuple(f"w_norm_{n}" for n in _DOF)
-        + ("rules_added", "projection_active"),
-    ),
-    Channel("/environment/current", ("speed", "direction", "v_north", "v_east")),
-)
-
 
 class Controller(Protocol):
     """What the master needs of a controller (see ``controllers/``)."""

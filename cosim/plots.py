@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.observer import STATE_TOPIC, RunData
+from cosim.channels import CONTROL_TOPIC, ERROR_TOPIC, FNN_TOPIC, REFERENCE_TOPIC, STATE_TOPIC
+from cosim.observer import RunData
 
 __all__ = ["plot_paper_figure", "plot_rules", "plot_run"]
 
@@ -36,7 +37,7 @@ def _col(d: RunData, topic: str, name: str) -> np.ndarray:
 
 def _ne(ax, runs: Mapping[str, RunData], path_ned: np.ndarray | None) -> None:  # noqa: ANN001
     first = next(iter(runs.values()))
-    ax.plot(_col(first, "/auv/reference", "y_d"), _col(first, "/auv/reference", "x_d"),
+    ax.plot(_col(first, REFERENCE_TOPIC, "y_d"), _col(first, REFERENCE_TOPIC, "x_d"),
             "k--", lw=1.0, label="desired")
     for key, d in runs.items():
         ax.plot(_col(d, STATE_TOPIC, "y"), _col(d, STATE_TOPIC, "x"), lw=0.9,
@@ -49,7 +50,7 @@ def _ne(ax, runs: Mapping[str, RunData], path_ned: np.ndarray | None) -> None:  
 
 def _depth_east(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
     first = next(iter(runs.values()))
-    ax.plot(_col(first, "/auv/reference", "y_d"), _col(first, "/auv/reference", "z_d"),
+    ax.plot(_col(first, REFERENCE_TOPIC, "y_d"), _col(first, REFERENCE_TOPIC, "z_d"),
             "k--", lw=1.0, label="desired")
     for key, d in runs.items():
         ax.plot(_col(d, STATE_TOPIC, "y"), _col(d, STATE_TOPIC, "z"), lw=0.9,
@@ -62,7 +63,7 @@ def _depth_east(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
 
 def _errors(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
     for key, d in runs.items():
-        ax.semilogy(d.t, np.maximum(_col(d, "/auv/error", "position_error"), 1e-4), lw=0.8,
+        ax.semilogy(d.t, np.maximum(_col(d, ERROR_TOPIC, "position_error"), 1e-4), lw=0.8,
                     color=_COLORS.get(key), label=_LABELS.get(key, key))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error ‖p_d − p‖ [m]")
@@ -71,8 +72,8 @@ def _errors(ax, runs: Mapping[str, RunData]) -> None:  # noqa: ANN001
 
 
 def _tau_vs_fhat(ax, d: RunData, dof: str, unit: str) -> None:  # noqa: ANN001
-    ax.plot(d.t, _col(d, "/auv/control", f"tau_{dof}"), lw=0.8, label=f"τ_{dof} (controller)")
-    ax.plot(d.t, _col(d, "/auv/control", f"f_hat_{dof}"), lw=0.8, label=f"f̂_{dof} (FNN)")
+    ax.plot(d.t, _col(d, CONTROL_TOPIC, f"tau_{dof}"), lw=0.8, label=f"τ_{dof} (controller)")
+    ax.plot(d.t, _col(d, CONTROL_TOPIC, f"f_hat_{dof}"), lw=0.8, label=f"f̂_{dof} (FNN)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{dof} [{unit}]")
     ax.legend(fontsize=7)
@@ -86,7 +87,7 @@ def plot_run(data: RunData, png: Path) -> None:
     _ne(axs[0, 0], {kind: data}, None)
     _errors(axs[0, 1], {kind: data})
     _tau_vs_fhat(axs[1, 0], data, "Y", "N")
-    axs[1, 1].plot(data.t, _col(data, "/controller/fnn", "n_rules"), lw=0.9)
+    axs[1, 1].plot(data.t, _col(data, FNN_TOPIC, "n_rules"), lw=0.9)
     axs[1, 1].set_xlabel("t [s]")
     axs[1, 1].set_ylabel("FNN rules")
     name = data.metadata.get("scenario", {}).get("name", "")
@@ -146,7 +147,7 @@ def plot_rules(runs: Mapping[str, RunData], png: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for i, (label, d) in enumerate(runs.items()):
         style = "--" if "tuned" in label else "-"
-        ax.step(d.t, _col(d, "/controller/fnn", "n_rules"), style, where="post",
+        ax.step(d.t, _col(d, FNN_TOPIC, "n_rules"), style, where="post",
                 lw=1.2 if style == "-" else 2.0, color=f"C{i % 4}", label=label,
                 alpha=1.0 if style == "-" else 0.6)
     ax.set_xlabel("t [s]")

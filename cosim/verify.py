@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.channels import CONTROL_TOPIC, CURRENT_TOPIC, STATE_TOPIC
 from cosim.errors import RecordingError
 from cosim.master import PlantFMU
-from cosim.observer import STATE_TOPIC, RunData
+from cosim.observer import RunData
 
 __all__ = ["TOLERANCE", "Verification", "verify_run"]
 
@@ -74,9 +75,9 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     """
     try:
         state = data.signals[STATE_TOPIC]
-        tau = np.column_stack([data.column("/auv/control", n) for n in _TAU])
-        speed = data.column("/environment/current", "speed")
-        direction = data.column("/environment/current", "direction")
+        tau = np.column_stack([data.column(CONTROL_TOPIC, n) for n in _TAU])
+        speed = data.column(CURRENT_TOPIC, "speed")
+        direction = data.column(CURRENT_TOPIC, "direction")
     except KeyError as exc:
         raise RecordingError(f"cannot verify: the recording lacks {exc}") from None
     try:
