@@ -29,27 +29,33 @@ from __future__ import annotations
 
 import json
 import math
-import queue
 import struct
-import threading
 import time
-import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
-import zstandard
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from cosim import __version__
+from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
 from cosim.recording import scene
+from cosim.recording.mcap_format import (
+    MAGIC,
+    MSG_HEAD,
+    OP_HEADER,
+    OP_MESSAGE,
+    ChunkJob,
+    McapFile,
+    record,
+    string,
+)
 from cosim.recording.schemas import (
     FixedLayout,
     TimestampEncoder,
@@ -68,11 +74,6 @@ __all__ = [
     "McapRecorder",
 ]
 
-MAGIC = b"\x89MCAP0\r\n"
-TF_TOPIC = "/tf"
-HULL_TOPIC = "/auv/hull"
-PATH_TOPIC = "/auv/planned_path"
-LOG_TOPIC = "/log"
 #: Metadata record written at start: what the reader needs to rebuild sample times.
 RUN_RECORD = "auv_cosim.run"
 #: Metadata record written at finish: status, message, sample and event counts.
@@ -81,52 +82,7 @@ SUMMARY_RECORD = "auv_cosim.summary"
 FIELDS_KEY = "auv_cosim.fields"
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
 
-# opcodes
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 7, 8, 9, 10
-OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15
-
-_MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-_U8 = struct.Struct("<Q")
-_SEQ_TIMES = struct.Struct("<IQQ")
-_MEDIA_TYPES = {
-    ".toml": "application/toml",
-    ".xml": "application/xml",
-    ".json": "application/json",
-    ".txt": "text/plain",
-    ".csv": "text/csv",
-    ".md": "text/markdown",
-}
-
-
-def _s(text: str) -> bytes:
-    raw = text.encode("utf-8")
-    return struct.pack("<I", len(raw)) + raw
-
-
-def _map(items: dict[str, str]) -> bytes:
-    body = b"".join(_s(k) + _s(v) for k, v in items.items())
-    return struct.pack("<I", len(body)) + body
-
-
-def _record(opcode: int, content: bytes) -> bytes:
-    return struct.pack("<BQ", opcode, len(content)) + content
-
-
-@dataclass
-class _ChunkJob:
-    """A closed chunk on its way to the file: raw records and what its indexes need."""
-
-    raw: bytes
-    t0: int
-    t1: int
-    frames: tuple[list[int], list[int], list[int], np.ndarray]
-    loose: dict[int, list[tuple[int, int]]]
-
-
-#: Chunk writer request: flush the file.
-_FLUSH = object()
-
+_SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 
 class _Template:
     """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
@@ -248,77 +204,16 @@ class McapRecorder:
         self.republish_period_s = float(republish_period_s)
         self.path_period_s = float(path_period_s)
         self.max_path_poses = int(max_path_poses)
-        self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        self.compression_level = int(compression_level)
         self.compress_in_thread = bool(compress_in_thread)
-        self._file: IO[bytes] | None = None
+        self._out: McapFile | None = None
         self._info: RunInfo | None = None
-        self._worker: threading.Thread | None = None
-        self._pos = 0
-        self._data_crc = 0
         self._last_k: float = math.inf  # sample() refuses every k until start()
-
-    # ------------------------------------------------------------------ file output
-    def _write(self, data: bytes | bytearray) -> int:
-        """Write to the file; return the offset the data starts at."""
-        assert self._file is not None
-        at = self._pos
-        self._file.write(data)
-        self._pos += len(data)
-        self._data_crc = zlib.crc32(data, self._data_crc)
-        return at
-
-    def _add_metadata(self, name: str, items: dict[str, str]) -> None:
-        rec = _record(OP_METADATA, _s(name) + _map(items))
-        at = self._write(rec)
-        self._metadata_index.append(
-            _record(OP_METADATA_INDEX, struct.pack("<QQ", at, len(rec)) + _s(name))
-        )
-        self._stats_metadata += 1
-
-    def _add_attachment(self, name: str, data: bytes, t_ns: int) -> None:
-        media = _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
-        content = struct.pack("<QQ", t_ns, t_ns) + _s(name) + _s(media) + _U8.pack(len(data)) + data
-        content += struct.pack("<I", zlib.crc32(content))
-        rec = _record(OP_ATTACHMENT, content)
-        at = self._write(rec)
-        self._attachment_index.append(
-            _record(
-                OP_ATTACHMENT_INDEX,
-                struct.pack("<QQQQQ", at, len(rec), t_ns, t_ns, len(data)) + _s(name) + _s(media),
-            )
-        )
-        self._stats_attachments += 1
-
-    def _add_schema(self, name: str, data: bytes) -> int:
-        sid = len(self._schemas) + 1
-        rec = _record(
-            OP_SCHEMA,
-            struct.pack("<H", sid)
-            + _s(name)
-            + _s("protobuf")
-            + struct.pack("<I", len(data))
-            + data,
-        )
-        self._schemas.append(rec)
-        self._write(rec)
-        return sid
-
-    def _add_channel(self, topic: str, schema_id: int, meta: dict[str, str] | None = None) -> int:
-        cid = len(self._channels) + 1
-        rec = _record(
-            OP_CHANNEL,
-            struct.pack("<HH", cid, schema_id) + _s(topic) + _s("protobuf") + _map(meta or {}),
-        )
-        self._channels.append(rec)
-        self._write(rec)
-        self._counts[cid] = 0
-        self._loose[cid] = []
-        return cid
 
     # ------------------------------------------------------------------ Recorder
     def start(self, info: RunInfo) -> None:
         """Open the file and write header, metadata, attachments, schemas, channels."""
-        if self._file is not None:
+        if self._out is not None:
             raise RecordingError(f"{self.path}: start() called twice")
         if not info.channels or info.channels[0].topic != STATE_TOPIC:
             raise RecordingError(f"{self.path}: channels[0] must be {STATE_TOPIC!r}")
@@ -343,35 +238,27 @@ class McapRecorder:
         dt_ns = round(info.dt * 1e9)
         if dt_ns <= 0 or info.time_ns(0) < 0:
             raise RecordingError(f"{self.path}: need dt >= 1 ns and a log time >= 0 at t0")
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in finish()
-        except OSError as exc:
-            raise RecordingError(f"cannot open recording {self.path}: {exc.strerror}") from exc
+        out = McapFile(
+            self.path,
+            compression_level=self.compression_level,
+            compress_in_thread=self.compress_in_thread,
+        )
+        out.open()
+        self._out = out
         try:
             self._begin(info, dt_ns)
         except BaseException:
-            self._file.close()
-            self._file = None
+            out.close()
+            self._out = None
             raise
 
     def _begin(self, info: RunInfo, dt_ns: int) -> None:
         """Write everything before the first chunk (the file is open)."""
-        assert self._file is not None
+        out = self._out
+        assert out is not None
         topics = [ch.topic for ch in info.channels]
         self._info = info
-        self._pos = 0
-        self._data_crc = 0
-        self._schemas: list[bytes] = []
-        self._channels: list[bytes] = []
-        self._counts: dict[int, int] = {}
         self._loose: dict[int, list[tuple[int, int]]] = {}
-        self._chunk_index: list[bytes] = []
-        self._metadata_index: list[bytes] = []
-        self._attachment_index: list[bytes] = []
-        self._stats_metadata = 0
-        self._stats_attachments = 0
-        self._n_chunks = 0
         self._n_samples = 0
         self._n_events = 0
         self._first_time: int | None = None
@@ -381,9 +268,9 @@ class McapRecorder:
         self._base_ns = info.time_ns(0)
         self._ts = TimestampEncoder()
 
-        self._write(MAGIC)
-        self._write(_record(OP_HEADER, _s("") + _s(f"auv-cosim/{__version__}")))
-        self._add_metadata(
+        out.write(MAGIC)
+        out.write(record(OP_HEADER, string("") + string(f"auv-cosim/{__version__}")))
+        out.add_metadata(
             RUN_RECORD,
             {
                 "name": info.name,
@@ -396,9 +283,9 @@ class McapRecorder:
             },
         )
         for name, rec in info.metadata.items():
-            self._add_metadata(name, dict(rec))
+            out.add_metadata(name, dict(rec))
         for name, data in info.attachments.items():
-            self._add_attachment(name, bytes(data), self._base_ns)
+            out.add_attachment(name, bytes(data), self._base_ns)
 
         classes, full_names, pb_fields = signal_message_classes(
             topics, [ch.fields for ch in info.channels]
@@ -407,8 +294,8 @@ class McapRecorder:
         layouts: list[FixedLayout[Any]] = []
         frame_cids: list[int] = []
         for ch, cls, full, names in zip(info.channels, classes, full_names, pb_fields, strict=True):
-            sid = self._add_schema(full, file_descriptor_set(cls.DESCRIPTOR))
-            cid = self._add_channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})
+            sid = self._schema(full, file_descriptor_set(cls.DESCRIPTOR))
+            cid = self._channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})
 
             def fill(msg, values, _names=names):  # noqa: ANN001
                 for n, v in zip(_names, values, strict=True):
@@ -416,22 +303,22 @@ class McapRecorder:
 
             layouts.append(FixedLayout(fill, cls, len(ch.fields)))
             frame_cids.append(cid)
-        tf_sid = self._add_schema(
+        tf_sid = self._schema(
             "foxglove.FrameTransform", file_descriptor_set(FrameTransform.DESCRIPTOR)
         )
-        self._tf_cid = self._add_channel(TF_TOPIC, tf_sid)
+        self._tf_cid = self._channel(TF_TOPIC, tf_sid)
         layouts.append(FixedLayout(scene.fill_frame_transform, FrameTransform, 7))
         frame_cids.append(self._tf_cid)
-        hull_sid = self._add_schema(
+        hull_sid = self._schema(
             "foxglove.SceneUpdate", file_descriptor_set(SceneUpdate.DESCRIPTOR)
         )
-        self._hull_cid = self._add_channel(HULL_TOPIC, hull_sid)
-        path_sid = self._add_schema(
+        self._hull_cid = self._channel(HULL_TOPIC, hull_sid)
+        path_sid = self._schema(
             "foxglove.PosesInFrame", file_descriptor_set(PosesInFrame.DESCRIPTOR)
         )
-        self._path_cid = self._add_channel(PATH_TOPIC, path_sid)
-        log_sid = self._add_schema("foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
-        self._log_cid = self._add_channel(LOG_TOPIC, log_sid)
+        self._path_cid = self._channel(PATH_TOPIC, path_sid)
+        log_sid = self._schema("foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
+        self._log_cid = self._channel(LOG_TOPIC, log_sid)
 
         self._layouts = layouts
         self._frame_cids = frame_cids
@@ -444,16 +331,22 @@ class McapRecorder:
         self._path_every = max(1, round(self.path_period_s / info.dt))
         self._next_republish = 0
         self._next_path = 0
+        out.frame_cids = frame_cids
         self._open_chunk()
-        self._file.flush()
+        assert out.file is not None
+        out.file.flush()
         self._last_flush = time.monotonic()
-        self._worker_error: BaseException | None = None
-        if self.compress_in_thread:
-            self._jobs: queue.Queue[_ChunkJob | object | None] = queue.Queue(maxsize=8)
-            self._worker = threading.Thread(
-                target=self._work, name=f"mcap-chunks:{self.path.name}", daemon=True
-            )
-            self._worker.start()
+        out.start_worker()
+
+    def _schema(self, name: str, data: bytes) -> int:
+        assert self._out is not None
+        return self._out.add_schema(name, data)
+
+    def _channel(self, topic: str, schema_id: int, meta: dict[str, str] | None = None) -> int:
+        assert self._out is not None
+        cid = self._out.add_channel(topic, schema_id, meta)
+        self._loose[cid] = []
+        return cid
 
     def _open_chunk(self) -> None:
         # the open chunk is a list of byte strings joined once when it is closed
@@ -471,11 +364,11 @@ class McapRecorder:
     def _loose_message(self, cid: int, t_ns: int, data: bytes, seq: int = 0) -> None:
         """Append one message outside the frame to the open chunk."""
         off = self._chunk_len
-        head = _MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
+        head = MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
         self._parts += (head, data)
         self._chunk_len = off + len(head) + len(data)
         self._loose[cid].append((t_ns, off))
-        self._counts[cid] += 1
+        self._out.counts[cid] += 1  # type: ignore[union-attr]
         self._note_time(t_ns)
 
     def _note_time(self, t_ns: int) -> None:
@@ -494,102 +387,16 @@ class McapRecorder:
         )
         for L, tpl in self._templates.items():
             rel_by_len[L] = tpl.rel
-        job = _ChunkJob(
+        job = ChunkJob(
             raw=b"".join(self._parts),
             t0=self._chunk_t0 or 0,
             t1=self._chunk_t1,
             frames=(self._frames_t, self._frames_off, self._frames_len, rel_by_len),
             loose={cid: list(v) for cid, v in self._loose.items()},
         )
-        self._n_chunks += 1
         self._open_chunk()
-        if self._worker is None:
-            self._write_chunk(job)
-        else:
-            self._raise_worker_error()
-            self._jobs.put(job)
-
-    def _write_chunk(self, job: _ChunkJob) -> None:
-        """Compress one chunk and write it with its message indexes (chunk writer side)."""
-        raw = job.raw
-        # message indexes: (log_time, offset) per channel; frame messages are derived
-        # from the frame offsets, loose ones recorded as written; sorted by offset
-        per_channel: dict[int, np.ndarray] = {
-            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in job.loose.items()
-        }
-        frames_t, frames_off, frames_len, rel_by_len = job.frames
-        if frames_t:
-            t = np.asarray(frames_t, dtype=np.uint64)
-            off = np.asarray(frames_off, dtype=np.uint64)
-            rel = rel_by_len[np.asarray(frames_len, dtype=np.int64)]
-            for j, cid in enumerate(self._frame_cids):
-                frame_entries = np.column_stack([t, off + rel[:, j]])
-                if len(per_channel[cid]):
-                    both = np.concatenate([per_channel[cid], frame_entries])
-                    per_channel[cid] = both[np.argsort(both[:, 1], kind="stable")]
-                else:
-                    per_channel[cid] = frame_entries
-        compressed = self._zstd.compress(raw)
-        content = (
-            struct.pack("<QQQI", job.t0, job.t1, len(raw), zlib.crc32(raw))
-            + _s("zstd")
-            + _U8.pack(len(compressed))
-            + compressed
-        )
-        chunk_rec = _record(OP_CHUNK, content)
-        chunk_at = self._write(chunk_rec)
-        index_offsets = []
-        index_bytes = bytearray()
-        idx_start = self._pos
-        for cid in sorted(per_channel):
-            entries = per_channel[cid]
-            if not len(entries):
-                continue
-            arr = np.ascontiguousarray(entries, dtype="<u8").tobytes()
-            index_offsets.append((cid, idx_start + len(index_bytes)))
-            index_bytes += _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(arr)) + arr)
-        self._write(index_bytes)
-        offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets)
-        self._chunk_index.append(
-            _record(
-                OP_CHUNK_INDEX,
-                struct.pack("<QQQQ", job.t0, job.t1, chunk_at, len(chunk_rec))
-                + struct.pack("<I", len(offsets_map))
-                + offsets_map
-                + _U8.pack(len(index_bytes))
-                + _s("zstd")
-                + struct.pack("<QQ", len(compressed), len(raw)),
-            )
-        )
-
-    # ------------------------------------------------------------------ worker thread
-    def _work(self) -> None:
-        """Chunk writer thread: compress and write chunks, flush on request, in order."""
-        assert self._file is not None
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            if self._worker_error is not None:
-                continue  # drain; the error is raised on the recording thread
-            try:
-                if isinstance(job, _ChunkJob):
-                    self._write_chunk(job)
-                else:  # _FLUSH
-                    self._file.flush()
-            except BaseException as exc:  # noqa: BLE001 - handed to the recording thread
-                self._worker_error = exc
-
-    def _raise_worker_error(self) -> None:
-        exc = self._worker_error
-        if exc is not None:
-            raise RecordingError(f"{self.path}: writing a chunk failed: {exc}") from exc
-
-    def _stop_worker(self) -> None:
-        if self._worker is not None:
-            self._jobs.put(None)
-            self._worker.join()
-            self._worker = None
+        assert self._out is not None
+        self._out.submit(job)
 
     def flush(self) -> None:
         """Close the open chunk and flush the file (complete chunks survive a crash).
@@ -597,13 +404,10 @@ class McapRecorder:
         With the chunk writer thread the flush happens as soon as the thread has
         written the chunks handed to it before.
         """
-        if self._file is None:
+        if self._out is None:
             return
         self._close_chunk()
-        if self._worker is None:
-            self._file.flush()
-        else:
-            self._jobs.put(_FLUSH)
+        self._out.flush()
         self._last_flush = time.monotonic()
 
     def _template(self, ts_len: int) -> _Template:
@@ -622,7 +426,7 @@ class McapRecorder:
             One row per channel, in the order of ``info.channels``.
         """
         if k <= self._last_k:
-            if self._file is None:
+            if self._out is None:
                 raise RecordingError(f"{self.path}: sample() called outside start() ... finish()")
             raise RecordingError(f"{self.path}: sample k={k} after k={self._last_k}")
         t_ns = self._base_ns + k * self._dt_ns
@@ -695,7 +499,7 @@ class McapRecorder:
 
     def event(self, event: Event) -> None:
         """Write one ``foxglove.Log`` on ``/log`` at the log time of sample ``event.k``."""
-        if self._file is None:
+        if self._out is None:
             raise RecordingError(f"{self.path}: event() called before start()")
         if event.level not in scene.LOG_LEVELS:
             raise RecordingError(
@@ -709,13 +513,14 @@ class McapRecorder:
 
     def finish(self, status: str, message: str = "") -> None:
         """Write the run summary record, the summary section and the footer; close."""
-        if self._file is None:
+        out = self._out
+        if out is None:
             return
         try:
             self._close_chunk()
-            self._stop_worker()
-            self._raise_worker_error()
-            self._add_metadata(
+            out.stop_worker()
+            out.raise_worker_error()
+            out.add_metadata(
                 SUMMARY_RECORD,
                 {
                     "status": status,
@@ -725,54 +530,11 @@ class McapRecorder:
                     "last_k": str(self._last_k),
                 },
             )
-            self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
-            self._write_summary()
+            counts_by_channel = dict(out.counts)
+            for cid in self._frame_cids:
+                counts_by_channel[cid] += self._n_samples
+            out.finish(counts_by_channel, self._first_time or 0, self._last_time)
         finally:
-            self._stop_worker()
-            self._file.close()
-            self._file = None
+            out.close()
+            self._out = None
             self._last_k = math.inf
-
-    def _write_summary(self) -> None:
-        summary_start = self._pos
-        groups: list[tuple[int, bytes]] = [
-            (OP_SCHEMA, b"".join(self._schemas)),
-            (OP_CHANNEL, b"".join(self._channels)),
-        ]
-        counts_by_channel = dict(self._counts)
-        for cid in self._frame_cids:
-            counts_by_channel[cid] += self._n_samples
-        counts = b"".join(struct.pack("<HQ", c, n) for c, n in counts_by_channel.items())
-        stats = (
-            struct.pack(
-                "<QHIIIIQQ",
-                sum(counts_by_channel.values()),
-                len(self._schemas),
-                len(self._channels),
-                self._stats_attachments,
-                self._stats_metadata,
-                self._n_chunks,
-                self._first_time or 0,
-                self._last_time,
-            )
-            + struct.pack("<I", len(counts))
-            + counts
-        )
-        groups.append((OP_STATISTICS, _record(OP_STATISTICS, stats)))
-        groups.append((OP_CHUNK_INDEX, b"".join(self._chunk_index)))
-        groups.append((OP_ATTACHMENT_INDEX, b"".join(self._attachment_index)))
-        groups.append((OP_METADATA_INDEX, b"".join(self._metadata_index)))
-        summary = bytearray()
-        offsets = bytearray()
-        for opcode, data in groups:
-            if data:
-                offsets += _record(
-                    OP_SUMMARY_OFFSET,
-                    struct.pack("<BQQ", opcode, summary_start + len(summary), len(data)),
-                )
-                summary += data
-        summary_offset_start = summary_start + len(summary)
-        summary += offsets
-        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._file.write(summary + footer_head + struct.pack("<I", crc) + MAGIC)  # type: ignore[union-attr]

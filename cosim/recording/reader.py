@@ -21,11 +21,10 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
 
+from cosim.channels import LOG_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData
-from cosim.recording.mcap_writer import (
-    FIELDS_KEY,
-    LOG_TOPIC,
+from cosim.recording.mcap_format import (
     MAGIC,
     OP_ATTACHMENT,
     OP_CHANNEL,
@@ -34,6 +33,9 @@ from cosim.recording.mcap_writer import (
     OP_MESSAGE,
     OP_METADATA,
     OP_SCHEMA,
+)
+from cosim.recording.mcap_writer import (
+    FIELDS_KEY,
     RESERVED_RECORDS,
     RUN_RECORD,
     SUMMARY_RECORD,

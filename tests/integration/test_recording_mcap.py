@@ -14,7 +14,7 @@ from mcap_checks import read_with_python_mcap
 from mcap_protobuf.decoder import DecoderFactory
 
 from cosim.errors import RecordingError
-from cosim.observer import RunData
+from cosim.observer import RunData, RunInfo
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
 from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
 
@@ -286,12 +286,19 @@ def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path) -> Non
             raise MemoryError("no room for the chunk")
 
     rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096)
-    rec._zstd = Broken()  # type: ignore[assignment]
+    real_start = rec.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        assert rec._out is not None
+        rec._out._zstd = Broken()  # type: ignore[assignment]
+
+    rec.start = start  # type: ignore[method-assign]
     with pytest.raises(RecordingError, match="broken.mcap: writing a chunk failed: no room"):
         drive([rec], synthetic_run_info(200))
     with pytest.raises(RecordingError, match="writing a chunk failed"):
         rec.finish("failed", "chunk writer")
-    assert rec._file is None  # closed all the same
+    assert rec._out is None  # closed all the same
 
 
 def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
