@@ -14,7 +14,14 @@ inflates them less than wall time would: ``time.thread_time`` of the recording t
 thread by default), and for McapRecorder also ``time.process_time`` (all threads).
 The samples are smooth random walks, about as compressible as a real run.
 
+``--size`` instead records a real closed-loop run (the triangle scenario with the
+adaptive controller, ``--duration`` s) and prints what its bytes are made of: file
+bytes per sample, message indexes, the chunks' compression ratio, each topic's share,
+and the ratio and speed of zstd level 1, level 3 and ``CHUNK_COMPRESSION`` on the
+same chunk contents.
+
 Usage: python benchmarks/bench_recording.py [--samples N] [--repeat R]
+       python benchmarks/bench_recording.py --size [--duration S]
 """
 
 from __future__ import annotations
@@ -115,11 +122,73 @@ def time_json(info, samples) -> float:
     return (time.process_time() - t) / len(samples) * 1e6
 
 
+def size_report(duration: float) -> None:
+    """Record a real run and print what its bytes per sample are made of."""
+    import collections
+
+    import zstandard
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    from cosim.master import run_scenario
+    from cosim.recording.mcap_writer import CHUNK_COMPRESSION
+    from cosim.scenario import load_scenario
+
+    scenario = load_scenario(Path(__file__).parents[1] / "results/scenarios/triangle_adaptive.toml")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.mcap"
+        result = run_scenario(scenario, out=out, duration=duration)
+        n = len(result.data.t)
+        size = out.stat().st_size
+        per_topic: collections.Counter[str] = collections.Counter()
+        with out.open("rb") as f:
+            reader = make_reader(f)
+            for _, channel, message in reader.iter_messages():
+                per_topic[channel.topic] += len(message.data) + 31
+            summary = reader.get_summary()
+        assert summary is not None
+        chunks = summary.chunk_indexes
+        compressed = sum(c.compressed_size for c in chunks)
+        raw_total = sum(c.uncompressed_size for c in chunks)
+        index = sum(c.message_index_length for c in chunks)
+        raws = []
+        with out.open("rb") as f:
+            for rec in StreamReader(f, emit_chunks=True).records:
+                if isinstance(rec, Chunk):
+                    raws.append(
+                        zstandard.ZstdDecompressor().decompress(
+                            rec.data, max_output_size=rec.uncompressed_size
+                        )
+                    )
+    print(f"triangle_adaptive, {duration:g} s, {n} samples: {size / n:.1f} bytes/sample")
+    print(f"  chunks {compressed / n:.1f} B/sample (ratio {raw_total / compressed:.2f}), "
+          f"message indexes {index / n:.1f} B/sample, rest {(size - compressed - index) / n:.1f}")
+    print("  uncompressed bytes per sample by topic (record heads included):")
+    for topic, b in per_topic.most_common():
+        print(f"    {topic:24s} {b / n:7.1f}")
+    print(f"  {'zstd on the same chunks':28s} {'ratio':>6s} {'MB/s':>7s}")
+    for name, comp in (
+        ("level 1", zstandard.ZstdCompressor(level=1)),
+        ("level 3", zstandard.ZstdCompressor(level=3)),
+        ("CHUNK_COMPRESSION", zstandard.ZstdCompressor(compression_params=CHUNK_COMPRESSION)),
+    ):
+        t = time.perf_counter()
+        c_bytes = sum(len(comp.compress(r)) for r in raws)
+        dt = time.perf_counter() - t
+        print(f"  {name:28s} {raw_total / c_bytes:6.2f} {raw_total / 1e6 / dt:7.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=20_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--size", action="store_true", help="bytes of a real run's recording")
+    ap.add_argument("--duration", type=float, default=200.0, help="with --size [s]")
     args = ap.parse_args()
+    if args.size:
+        size_report(args.duration)
+        return
     info = synthetic_run_info(args.samples - 1)
     samples = make_samples(info, args.samples)
     n_doubles = sum(len(ch.fields) for ch in info.channels)

@@ -114,8 +114,8 @@ class McapFile:
     ----------
     path : Path
         Output file (overwritten by :meth:`open`).
-    compression_level : int
-        zstd level of the chunks.
+    compression : int or zstandard.ZstdCompressionParameters
+        zstd level or parameters of the chunks.
     compress_in_thread : bool
         Compress and write closed chunks on a worker thread (:meth:`start_worker`).
 
@@ -128,9 +128,18 @@ class McapFile:
     thread surfaces at the next :meth:`submit` or at :meth:`finish`.
     """
 
-    def __init__(self, path: Path, *, compression_level: int, compress_in_thread: bool) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        compression: int | zstandard.ZstdCompressionParameters,
+        compress_in_thread: bool,
+    ) -> None:
         self.path = path
-        self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        if isinstance(compression, int):
+            self._zstd = zstandard.ZstdCompressor(level=compression)
+        else:
+            self._zstd = zstandard.ZstdCompressor(compression_params=compression)
         self.compress_in_thread = compress_in_thread
         self.file: IO[bytes] | None = None
         self._worker: threading.Thread | None = None

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import zstandard
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
@@ -64,6 +65,7 @@ from cosim.recording.schemas import (
 )
 
 __all__ = [
+    "CHUNK_COMPRESSION",
     "FIELDS_KEY",
     "HULL_TOPIC",
     "LOG_TOPIC",
@@ -84,6 +86,20 @@ RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
 
 _SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 
+#: Default zstd parameters of the chunks: optimal parsing (btopt) with 3-byte matches
+#: finds the bytes a double shares with the same field one sample earlier, which the
+#: fast levels miss (ratio 2.8 against 2.1 for level 1 on a real run); it compresses
+#: at about 25 MB/s, several times the data rate of a run, on the chunk writer thread.
+CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
+    strategy=zstandard.STRATEGY_BTOPT,
+    window_log=20,
+    hash_log=16,
+    chain_log=16,
+    search_log=1,
+    min_match=3,
+    target_length=32,
+)
+
 class _Template:
     """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
 
@@ -92,7 +108,7 @@ class _Template:
     slices of one buffer holding the constant record heads and the message bodies.
     The doubles of all signal channels are written into that buffer with one indexed
     assignment through a float64 view of stride 1 byte (their byte offsets are
-    arbitrary, hence the unusual stride); the transform with one ``pack_into``.
+    arbitrary, hence the unusual stride).
     """
 
     def __init__(
@@ -124,19 +140,8 @@ class _Template:
         )
         #: byte offsets of the signal channels' doubles, channels in order
         self.positions = np.concatenate(
-            [at + lay.offsets for at, lay in zip(body_at[:-1], layouts[:-1], strict=True)]
+            [at + lay.offsets for at, lay in zip(body_at, layouts, strict=True)]
         ).astype(np.intp)
-        # the ned -> auv transform (last message): one struct.pack_into of its 7
-        # doubles with the constant bytes between them passed back unchanged
-        tf_layout = layouts[-1]
-        offs = tf_layout.offsets.tolist()
-        fmt, self.tf_consts = "<d", []
-        for a, b in zip(offs[:-1], offs[1:], strict=True):
-            gap = tf_layout.body[a + 8 : b]
-            fmt += f"{len(gap)}sd"
-            self.tf_consts.append(gap)
-        self.tf_struct = struct.Struct(fmt)
-        self.tf_offset = body_at[-1] + offs[0]
 
 
 class McapRecorder:
@@ -150,8 +155,17 @@ class McapRecorder:
         Uncompressed bytes after which the open chunk is closed [B].
     flush_interval_s : float, optional
         Wall time between flushes (close the open chunk, flush the file) [s].
-    compression_level : int, optional
-        zstd level of the chunks.
+    compression_level : int or None, optional
+        zstd level of the chunks; None (default) uses :data:`CHUNK_COMPRESSION`,
+        parameters tuned for these files (see ``benchmarks/bench_recording.py``).
+    tf_rate_hz : float, optional
+        Rate of the vehicle's transforms on ``/tf`` (ned -> auv, world -> auv_level),
+        a display topic: every ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample
+        (34 Hz at dt = 0.01 s with the default 30 Hz). Every signal topic keeps
+        every recorded sample.
+    every : int, optional
+        Record every ``every``-th sample only (k = 0, every, 2·every, ...); 1 keeps
+        all. Replay reads such files; ``--verify`` needs every sample.
     republish_period_s : float, optional
         Simulation time between republications of the static world -> ned
         transform and the hull model [s] (late joiners see them).
@@ -181,7 +195,9 @@ class McapRecorder:
         *,
         chunk_size: int = 1 << 20,
         flush_interval_s: float = 1.0,
-        compression_level: int = 1,
+        compression_level: int | None = None,
+        tf_rate_hz: float = 30.0,
+        every: int = 1,
         republish_period_s: float = 1.0,
         path_period_s: float = 10.0,
         max_path_poses: int = 1000,
@@ -193,6 +209,7 @@ class McapRecorder:
             ("republish_period_s", republish_period_s),
             ("path_period_s", path_period_s),
             ("max_path_poses", max_path_poses),
+            ("tf_rate_hz", tf_rate_hz),
         ):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise RecordingError(
@@ -204,7 +221,11 @@ class McapRecorder:
         self.republish_period_s = float(republish_period_s)
         self.path_period_s = float(path_period_s)
         self.max_path_poses = int(max_path_poses)
-        self.compression_level = int(compression_level)
+        if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
+            raise RecordingError(f"McapRecorder: every must be an integer >= 1, got {every!r}")
+        self.compression_level = None if compression_level is None else int(compression_level)
+        self.tf_rate_hz = float(tf_rate_hz)
+        self.every = every
         self.compress_in_thread = bool(compress_in_thread)
         self._out: McapFile | None = None
         self._info: RunInfo | None = None
@@ -240,7 +261,9 @@ class McapRecorder:
             raise RecordingError(f"{self.path}: need dt >= 1 ns and a log time >= 0 at t0")
         out = McapFile(
             self.path,
-            compression_level=self.compression_level,
+            compression=(
+                CHUNK_COMPRESSION if self.compression_level is None else self.compression_level
+            ),
             compress_in_thread=self.compress_in_thread,
         )
         out.open()
@@ -307,8 +330,6 @@ class McapRecorder:
             "foxglove.FrameTransform", file_descriptor_set(FrameTransform.DESCRIPTOR)
         )
         self._tf_cid = self._channel(TF_TOPIC, tf_sid)
-        layouts.append(FixedLayout(scene.fill_frame_transform, FrameTransform, 7))
-        frame_cids.append(self._tf_cid)
         hull_sid = self._schema(
             "foxglove.SceneUpdate", file_descriptor_set(SceneUpdate.DESCRIPTOR)
         )
@@ -331,6 +352,8 @@ class McapRecorder:
         self._path_every = max(1, round(self.path_period_s / info.dt))
         self._next_republish = 0
         self._next_path = 0
+        self._tf_every = max(1, round(1.0 / (self.tf_rate_hz * info.dt)))
+        self._next_tf = 0
         out.frame_cids = frame_cids
         self._open_chunk()
         assert out.file is not None
@@ -429,6 +452,8 @@ class McapRecorder:
             if self._out is None:
                 raise RecordingError(f"{self.path}: sample() called outside start() ... finish()")
             raise RecordingError(f"{self.path}: sample k={k} after k={self._last_k}")
+        if k % self.every:
+            return
         t_ns = self._base_ns + k * self._dt_ns
         if k >= self._next_republish:
             self._republish(k, t_ns)
@@ -436,20 +461,6 @@ class McapRecorder:
         tpl = self._templates.get(len(ts)) or self._template(len(ts))
         var = _SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts
         try:
-            x, y, z, phi, theta, psi = values[0][:6].tolist()
-            # ZYX Euler -> quaternion, as scene.euler_to_quaternion (inlined: hot path)
-            cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-            cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-            cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-            c = tpl.tf_consts
-            tpl.tf_struct.pack_into(
-                tpl.buf, tpl.tf_offset,
-                x, c[0], y, c[1], z, c[2],
-                sr * cp * cy - cr * sp * sy, c[3],
-                cr * sp * cy + sr * cp * sy, c[4],
-                cr * cp * sy - sr * sp * cy, c[5],
-                cr * cp * cy + sr * sp * sy,
-            )  # fmt: skip
             tpl.bytewise[tpl.positions] = np.concatenate(values, out=self._cat)
         except (ValueError, IndexError, TypeError) as exc:
             self._check_values(values)
@@ -465,6 +476,11 @@ class McapRecorder:
             self._chunk_t1 = self._last_time = t_ns
         self._n_samples += 1
         self._last_k = k
+        if k >= self._next_tf:
+            body, level = scene.vehicle_transforms(t_ns, values[0][:6].tolist())
+            self._loose_message(self._tf_cid, t_ns, body)
+            self._loose_message(self._tf_cid, t_ns, level)
+            self._next_tf = k + self._tf_every
         if self._chunk_len >= self.chunk_size:
             self._close_chunk()
         if time.monotonic() - self._last_flush >= self.flush_interval_s:

@@ -3,7 +3,10 @@
 Frames: ``world`` is ENU (what 3-D viewers expect), ``ned`` is the navigation frame of
 the plant, ``auv`` is the body frame (x forward, y starboard, z down). The static
 transform world -> ned is the 180° rotation about (1, 1, 0)/√2, quaternion
-(x, y, z, w) = (√½, √½, 0, 0); ned -> auv comes from eta at every sample.
+(x, y, z, w) = (√½, √½, 0, 0); ned -> auv comes from eta. ``auv_level`` is a display
+frame for a following camera: z up, at the vehicle's position, turned by its heading
+only (world -> auv_level: ENU translation, yaw π/2 − ψ about z), so a viewer that
+follows it shows the scene the right way up while the vehicle pitches and rolls.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from google.protobuf.timestamp_pb2 import Timestamp
 
 __all__ = [
     "AUV_FRAME",
+    "LEVEL_FRAME",
     "LOG_LEVELS",
     "NED_FRAME",
     "WORLD_FRAME",
@@ -31,12 +35,14 @@ __all__ = [
     "hull_scene_update",
     "log_message",
     "planned_path",
+    "vehicle_transforms",
     "world_to_ned",
 ]
 
 WORLD_FRAME = "world"
 NED_FRAME = "ned"
 AUV_FRAME = "auv"
+LEVEL_FRAME = "auv_level"
 #: (x, y, z, w) of the world(ENU) -> ned rotation.
 WORLD_TO_NED_QUATERNION = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
 #: Event level -> foxglove.Log.Level value.
@@ -95,6 +101,35 @@ def world_to_ned(t_ns: int) -> bytes:
     q = msg.rotation
     q.x, q.y, q.z, q.w = WORLD_TO_NED_QUATERNION
     return msg.SerializeToString()
+
+
+def vehicle_transforms(t_ns: int, eta: Sequence[float]) -> tuple[bytes, bytes]:
+    """Serialize the ned -> auv and world -> auv_level transforms for pose ``eta``.
+
+    Parameters
+    ----------
+    t_ns : int
+        Timestamp [ns].
+    eta : sequence of 6 float
+        x, y, z [m] (NED), phi, theta, psi [rad] (ZYX Euler angles).
+
+    Returns
+    -------
+    (bytes, bytes)
+        The two serialized ``foxglove.FrameTransform`` messages.
+    """
+    x, y, z, phi, theta, psi = (float(v) for v in eta[:6])
+    body = FrameTransform(parent_frame_id=NED_FRAME, child_frame_id=AUV_FRAME)
+    _stamp(body, t_ns)
+    body.translation.x, body.translation.y, body.translation.z = x, y, z
+    q = body.rotation
+    q.x, q.y, q.z, q.w = euler_to_quaternion(phi, theta, psi)
+    level = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=LEVEL_FRAME)
+    _stamp(level, t_ns)
+    level.translation.x, level.translation.y, level.translation.z = y, x, -z
+    yaw = 0.5 * (0.5 * math.pi - psi)
+    level.rotation.z, level.rotation.w = math.sin(yaw), math.cos(yaw)
+    return body.SerializeToString(), level.SerializeToString()
 
 
 def hull_scene_update(

@@ -39,7 +39,7 @@ def test_doctor_reports_no_error_or_warning(tmp_path: Path, chunk_size: int) -> 
     drive([McapRecorder(path, chunk_size=chunk_size)], synthetic_run_info(1500))
     summary, findings = _doctor(path)
     assert summary["complete"] is True
-    assert summary["chunks"] >= 1 and summary["messages"] > 7 * 1500
+    assert summary["chunks"] >= 1 and summary["messages"] > 6 * 1500
     bad = [f for f in findings if f["severity"] in ("error", "warning")]
     assert bad == [], bad
     assert summary["errors"] == 0 and summary["warnings"] == 0

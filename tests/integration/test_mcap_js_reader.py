@@ -30,7 +30,9 @@ def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> Non
     n = len(back.t)
     n_republish = -(-n // 100)
     expected = {topic: n for topic in back.signals}
-    expected |= {"/tf": n + n_republish, "/auv/hull": n_republish, "/auv/planned_path": 1}
+    n_tf = -(-n // 3)  # ned -> auv and world -> auv_level at ~30 Hz (every 3rd sample)
+    expected |= {"/tf": 2 * n_tf + n_republish, "/auv/hull": n_republish}
+    expected["/auv/planned_path"] = 1
     expected["/log"] = len(back.events)
     non_finite = sum(int(np.count_nonzero(~np.isfinite(a))) for a in live.signals.values())
     assert non_finite > 0

@@ -70,7 +70,8 @@ def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
         assert counts[ch.topic] == n
     assert schemas["/auv/state"] == "auv_cosim.State"
     assert schemas["/tf"] == "foxglove.FrameTransform"
-    assert counts["/tf"] == n + n_republish
+    n_tf = math.ceil(n / 3)  # the vehicle's two transforms at ~30 Hz: every 3rd sample
+    assert counts["/tf"] == 2 * n_tf + n_republish
     assert counts["/auv/hull"] == n_republish and schemas["/auv/hull"] == "foxglove.SceneUpdate"
     assert (
         counts["/auv/planned_path"] == 1 and schemas["/auv/planned_path"] == "foxglove.PosesInFrame"
@@ -93,9 +94,19 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         tfs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/tf"])]
-    static = [m for m in tfs if m.parent_frame_id == "world"]
+    static = [m for m in tfs if m.child_frame_id == "ned"]
     moving = [m for m in tfs if m.parent_frame_id == "ned"]
-    assert len(moving) == len(eta)
+    level = [m for m in tfs if m.child_frame_id == "auv_level"]
+    assert len(moving) == len(level) == math.ceil(len(eta) / 3)  # every 3rd sample: ~30 Hz
+    for k in (0, 10, 123):
+        m = level[k]  # z up at the vehicle, x along its heading (ENU)
+        x, y, z, psi = eta[3 * k, [0, 1, 2, 5]]
+        assert m.parent_frame_id == "world"
+        assert (m.translation.x, m.translation.y, m.translation.z) == (y, x, -z)
+        q = m.rotation
+        assert q.x == q.y == 0.0
+        yaw = 2 * math.atan2(q.z, q.w)
+        np.testing.assert_allclose([math.cos(yaw), math.sin(yaw)], [math.sin(psi), math.cos(psi)])
     r = math.sqrt(0.5)
     for m in static:
         assert m.child_frame_id == "ned"
@@ -104,7 +115,7 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     for k in (0, 10, 123):
         m = moving[k]
         assert m.child_frame_id == "auv"
-        assert (m.translation.x, m.translation.y, m.translation.z) == tuple(eta[k, :3])
+        assert (m.translation.x, m.translation.y, m.translation.z) == tuple(eta[3 * k, :3])
         x, y, z, w = m.rotation.x, m.rotation.y, m.rotation.z, m.rotation.w
         R = np.array(
             [
@@ -113,7 +124,7 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
             ]
         )
-        phi, theta, psi = eta[k, 3:]
+        phi, theta, psi = eta[3 * k, 3:]
         c, s = np.cos, np.sin
         Rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
         Ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
@@ -270,6 +281,20 @@ def test_timestamp_encoder_matches_protobuf() -> None:
     for t in times:
         m = cls.FromString(enc(int(t)))
         assert m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos == t
+
+
+def test_every_kth_sample_reads_back_at_its_times(tmp_path: Path) -> None:
+    info = synthetic_run_info(300)
+    live = InMemoryRecorder()
+    path = tmp_path / "every3.mcap"
+    drive([live, McapRecorder(path, every=3)], info)
+    back = read_run(path)
+    full = live.data()
+    np.testing.assert_array_equal(back.t, full.t[::3])
+    for topic, arr in full.signals.items():
+        assert back.signals[topic].tobytes() == arr[::3].tobytes()
+    with pytest.raises(RecordingError, match="every must be an integer >= 1"):
+        McapRecorder(path, every=0)
 
 
 def test_worker_thread_and_inline_writer_give_identical_files(tmp_path: Path) -> None:
