@@ -17,7 +17,8 @@ The samples are smooth random walks, about as compressible as a real run.
 ``--size`` instead records a real closed-loop run (the triangle scenario with the
 adaptive controller, ``--duration`` s) and prints what its bytes are made of: file
 bytes per sample, message indexes, the chunks' compression ratio, each topic's share,
-and the ratio and speed of zstd level 1, level 3 and ``CHUNK_COMPRESSION`` on the
+and the ratio and speed of zstd level 1, level 3, ``CHUNK_COMPRESSION`` and an optimal
+parser on the
 same chunk contents.
 
 Usage: python benchmarks/bench_recording.py [--samples N] [--repeat R]
@@ -172,6 +173,15 @@ def size_report(duration: float) -> None:
         ("level 1", zstandard.ZstdCompressor(level=1)),
         ("level 3", zstandard.ZstdCompressor(level=3)),
         ("CHUNK_COMPRESSION", zstandard.ZstdCompressor(compression_params=CHUNK_COMPRESSION)),
+        (
+            "btopt, 3-byte matches",
+            zstandard.ZstdCompressor(
+                compression_params=zstandard.ZstdCompressionParameters(
+                    strategy=zstandard.STRATEGY_BTOPT, window_log=22, hash_log=16,
+                    chain_log=16, search_log=1, min_match=3, target_length=32,
+                )
+            ),
+        ),
     ):
         t = time.perf_counter()
         c_bytes = sum(len(comp.compress(r)) for r in raws)

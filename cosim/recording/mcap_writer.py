@@ -86,18 +86,21 @@ RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
 
 _SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 
-#: Default zstd parameters of the chunks: optimal parsing (btopt) with 3-byte matches
-#: finds the bytes a double shares with the same field one sample earlier, which the
-#: fast levels miss (ratio 2.8 against 2.1 for level 1 on a real run); it compresses
-#: at about 25 MB/s, several times the data rate of a run, on the chunk writer thread.
+#: Default zstd parameters of the chunks: zstd's level-3 strategy (dfast) with 4-byte
+#: matches and a 4 MiB window (level 3 uses 5-byte matches and 2 MiB). The shorter
+#: matches catch the leading bytes a double shares with the same field one frame
+#: earlier: ratio 2.36 against 2.19 for level 1 on a real run, at about 110 MB/s, a few
+#: times the data rate of a run, so the chunk writer thread keeps up. The optimal
+#: parsers (btopt and up, ratio 2.8) compress at 10-20 MB/s and would slow a run down
+#: about twofold. ``benchmarks/bench_recording.py --size`` prints the comparison.
 CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
-    strategy=zstandard.STRATEGY_BTOPT,
-    window_log=20,
-    hash_log=16,
+    strategy=zstandard.STRATEGY_DFAST,
+    window_log=22,
+    hash_log=17,
     chain_log=16,
     search_log=1,
-    min_match=3,
-    target_length=32,
+    min_match=4,
+    target_length=0,
 )
 
 class _Template:
@@ -193,7 +196,7 @@ class McapRecorder:
         self,
         path: str | Path,
         *,
-        chunk_size: int = 1 << 20,
+        chunk_size: int = 4 << 20,
         flush_interval_s: float = 1.0,
         compression_level: int | None = None,
         tf_rate_hz: float = 30.0,
