@@ -10,9 +10,17 @@ import os
 from importlib import metadata
 from pathlib import Path
 
-from cosim.errors import CosimError, FMUError, RecordingError, ScenarioError
+from cosim.errors import CosimError, FMUError, FMUFileError, RecordingError, ScenarioError
 
-__all__ = ["CosimError", "FMUError", "RecordingError", "ScenarioError", "__version__", "fmu_path"]
+__all__ = [
+    "CosimError",
+    "FMUError",
+    "FMUFileError",
+    "RecordingError",
+    "ScenarioError",
+    "__version__",
+    "fmu_path",
+]
 
 try:
     __version__ = metadata.version("auv-cosim")
@@ -33,6 +41,8 @@ def fmu_path() -> Path:
 
     Raises
     ------
+    FMUFileError
+        If ``AUV6DOF_FMU`` names a file that does not exist (a user error).
     FMUError
         If no FMU is found; the message says how to build one.
     """
@@ -40,7 +50,7 @@ def fmu_path() -> Path:
     if override:
         path = Path(override)
         if not path.is_file():
-            raise FMUError(f"{FMU_ENV_VAR}={override!r} does not name an existing file")
+            raise FMUFileError(f"{FMU_ENV_VAR}={override!r} does not name an existing file")
         return path.resolve()
     local = Path(__file__).with_name(FMU_FILENAME)
     if local.is_file():

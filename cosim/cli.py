@@ -10,20 +10,31 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.errors import CosimError, FMUError, RecordingError, ScenarioError
+from cosim.errors import (
+    CosimError,
+    FMUError,
+    FMUFileError,
+    LiveViewError,
+    RecordingError,
+    RecordingWriteError,
+    ScenarioError,
+)
 
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
     from cosim.analysis import Metrics
-    from cosim.observer import RunData
+    from cosim.live import LiveRecorder
+    from cosim.observer import RunData, RunInfo
+    from cosim.scenario import Scenario
 
 __all__ = ["main"]
 
@@ -31,9 +42,11 @@ PROG = "auv-cosim"
 
 EPILOG = """\
 examples:
-  auv-cosim run results/scenarios/triangle_adaptive.toml --out triangle.mcap
-  auv-cosim run results/scenarios/comb_pd.toml --out comb.mcap --duration 120
-  auv-cosim replay triangle.mcap --plot triangle.png --verify
+  auv-cosim run results/scenarios/triangle_adaptive.toml --out runs/triangle.mcap
+  auv-cosim run results/scenarios/comb_pd.toml --out runs/comb.mcap --duration 120
+  auv-cosim run results/scenarios/triangle_adaptive.toml --live --realtime 10
+  auv-cosim replay runs/triangle.mcap --plot runs/triangle.png --verify
+  auv-cosim replay runs/triangle.mcap --live
   auv-cosim paper --out-dir results --jobs 2
   auv-cosim paper --out-dir /tmp/quick --quick
 
@@ -72,6 +85,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (TOML)")
     r.add_argument("--out", metavar="RUN.mcap", help="MCAP recording to write")
     r.add_argument("--duration", metavar="S", type=float, help="simulated time [s] (overrides)")
+    r.add_argument("--every", metavar="K", type=int, default=1,
+                   help="record every K-th sample only (smaller files; --verify needs 1)")
+    _add_live_options(r, realtime_default=None)
     r.set_defaults(func=_cmd_run)
 
     pp = sub.add_parser(
@@ -99,8 +115,47 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", metavar="PNG", help="write a figure of the run")
     rp.add_argument("--verify", action="store_true",
                     help="re-drive the FMU open loop with the recorded tau and current")
+    _add_live_options(rp, realtime_default=1.0)
     rp.set_defaults(func=_cmd_replay)
     return p
+
+
+def _add_live_options(p: argparse.ArgumentParser, realtime_default: float | None) -> None:
+    pace = ("default: as fast as possible, live topics at 30 Hz" if realtime_default is None
+            else f"default {realtime_default:g}")
+    p.add_argument("--live", action="store_true",
+                   help="serve the run over the Foxglove WebSocket protocol "
+                   "(open ws://localhost:PORT in Foxglove or Lichtblick)")
+    p.add_argument("--port", metavar="PORT", type=int, default=8765,
+                   help="port of the live view (default 8765)")
+    p.add_argument("--host", metavar="ADDR", default="127.0.0.1",
+                   help="interface of the live view (default 127.0.0.1: this machine only)")
+    p.add_argument("--realtime", metavar="F", type=float, default=realtime_default,
+                   help=f"with --live: simulated seconds per wall second ({pace})")
+
+
+def _live_recorder(args: argparse.Namespace) -> LiveRecorder | None:
+    """Return the live view the options ask for (None without --live)."""
+    if not args.live:
+        for opt, given in (("--realtime", args.realtime is not None and args.command == "run"),
+                           ("--port", args.port != 8765), ("--host", args.host != "127.0.0.1")):
+            if given:
+                raise _UserError(f"{opt} needs --live")
+        return None
+    from cosim.live import LiveRecorder
+
+    if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
+        raise _UserError(f"--realtime: must be a finite number > 0, got {args.realtime:g}")
+    if not 0 <= args.port <= 65535:
+        raise _UserError(f"--port: must be in 0..65535, got {args.port}")
+    return LiveRecorder(host=args.host, port=args.port, realtime=args.realtime)
+
+
+def _announce(live: LiveRecorder) -> None:
+    """Tell the user where to connect (once the server listens)."""
+    host = "localhost" if live.host in ("127.0.0.1", "localhost") else live.host
+    print(f"live view: ws://{host}:{live.port} (Foxglove or Lichtblick: Open connection, "
+          "Foxglove WebSocket)", file=sys.stderr, flush=True)
 
 
 # -- helpers -----------------------------------------------------------------------------
@@ -125,23 +180,36 @@ def _stop_on_signals(stop: threading.Event, caught: list[int]) -> Iterator[None]
             signal.signal(s, h)
 
 
-def _progress_bar(label: str) -> Callable[[int, int], None] | None:
-    """Return a progress callback drawing on stderr, or None when stderr is not a terminal."""
-    if not sys.stderr.isatty():
-        return None
-    t_start = time.monotonic()
+class _ProgressBar:
+    """A progress callback drawing one line on stderr; :meth:`close` ends that line."""
 
-    def show(k: int, n: int) -> None:
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.t_start = time.monotonic()
+        self.open_line = False
+
+    def __call__(self, k: int, n: int) -> None:
         frac = k / n if n else 1.0
         width = 30
         bar = "#" * int(frac * width)
-        el = time.monotonic() - t_start
-        sys.stderr.write(f"\r{label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
-        if k >= n:
+        el = time.monotonic() - self.t_start
+        sys.stderr.write(f"\r{self.label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
+        self.open_line = k < n
+        if not self.open_line:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
-    return show
+    def close(self) -> None:
+        """End the bar's line (a run stopped early leaves it open)."""
+        if self.open_line:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.open_line = False
+
+
+def _progress_bar(label: str) -> _ProgressBar | None:
+    """Return a progress bar on stderr, or None when stderr is not a terminal."""
+    return _ProgressBar(label) if sys.stderr.isatty() else None
 
 
 def _summary(data: RunData, metrics: Metrics) -> str:
@@ -171,17 +239,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from cosim.scenario import _real
 
         _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+        _warn_past_path_end(scenario, args.duration)
+    if args.every < 1:
+        raise _UserError(f"--every: must be >= 1, got {args.every}")
+    live = _live_recorder(args)
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
     caught: list[int] = []
-    with _stop_on_signals(stop, caught):
-        result = run_scenario(
-            scenario,
-            out=out,
-            duration=args.duration,
-            stop=stop,
-            progress=_progress_bar(scenario.name),
-        )
+    bar = _progress_bar(scenario.name)
+    recorders = [] if live is None else [_Announcing(live)]
+    try:
+        with _stop_on_signals(stop, caught):
+            result = run_scenario(
+                scenario,
+                out=out,
+                recorders=recorders,
+                duration=args.duration,
+                stop=stop,
+                progress=bar,
+                record_every=args.every,
+            )
+    finally:
+        if bar is not None:
+            bar.close()
     print(_summary(result.data, result.metrics))
     if result.path is not None:
         print(f"recording: {result.path}")
@@ -191,6 +271,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.status == "interrupted":
         return 128 + (caught[0] if caught else signal.SIGINT)
     return 0
+
+
+class _Announcing:
+    """Wraps the live view so that the address is printed once the server listens."""
+
+    def __init__(self, live: LiveRecorder) -> None:
+        self.live = live
+        self.sample, self.event, self.finish = live.sample, live.event, live.finish
+
+    def start(self, info: RunInfo) -> None:
+        self.live.start(info)
+        _announce(self.live)
+
+
+def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
+    """Warn when --duration runs past the end of the reference path."""
+    from cosim.scenario import build_trajectory
+
+    path_s = float(build_trajectory(scenario.trajectory).duration)
+    if duration > path_s:
+        print(f"{PROG}: warning: --duration {duration:g} s is past the end of the path "
+              f"({path_s:g} s); the reference holds its end point from there", file=sys.stderr)
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
@@ -216,12 +318,23 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.recording)
     if not path.is_file():
         raise _UserError(f"recording {str(path)!r} not found")
+    live = _live_recorder(args)
     data = read_run(path)
     if data.t.size == 0:
         raise _UserError(f"recording {str(path)!r} holds no samples")
     metrics = compute_metrics(data)
     print(_summary(data, metrics))
     rc = 0
+    if live is not None:
+        from cosim.live import serve_recording
+
+        stop = threading.Event()
+        caught: list[int] = []
+        with _stop_on_signals(stop, caught):
+            status = serve_recording(path, _Announcing(live), stop=stop, data=data)
+        print(f"live view: {status}")
+        if status == "interrupted":
+            return 128 + (caught[0] if caught else signal.SIGINT)
     if args.plot:
         from cosim.plots import plot_run
 
@@ -252,7 +365,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
-    except (ScenarioError, RecordingError, _UserError) as exc:
+    except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except (ScenarioError, RecordingError, FMUFileError, LiveViewError, _UserError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except FMUError as exc:

@@ -19,3 +19,15 @@ class FMUError(CosimError, RuntimeError):
 
 class RecordingError(CosimError, OSError):
     """A recording could not be written or read."""
+
+
+class FMUFileError(FMUError, FileNotFoundError):
+    """The FMU file named by the user (``AUV6DOF_FMU``) does not exist: a user mistake."""
+
+
+class RecordingWriteError(RecordingError):
+    """Writing a recording failed mid-run (disk full, I/O error); what was flushed stays."""
+
+
+class LiveViewError(CosimError, OSError):
+    """The live view's WebSocket server could not start (e.g. its port is in use)."""

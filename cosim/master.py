@@ -394,6 +394,7 @@ def run_scenario(
     stop: threading.Event | None = None,
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
+    record_every: int = 1,
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
 
@@ -415,6 +416,8 @@ def run_scenario(
         Progress callback (e.g. the CLI's progress bar).
     controller : Controller, optional
         Use this controller instead of the scenario's (tests, benchmarks).
+    record_every : int, optional
+        Write every ``record_every``-th sample to the MCAP file (default: all).
 
     Returns
     -------
@@ -454,7 +457,7 @@ def run_scenario(
             from cosim.recording import McapRecorder
 
             out_path.parent.mkdir(parents=True, exist_ok=True)
-            recs.append(McapRecorder(out_path))
+            recs.append(McapRecorder(out_path, every=record_every))
         master = Master(plant, stop)
         outcome = master.run(
             controller=ctrl,

@@ -447,7 +447,8 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
             results[r["name"]] = r
             m = r["metrics"]
             log(f"{r['name']}: {r['status']} RMS {m['rms_m']:.3f} m max {m['max_m']:.3f} m "
-                f"min {m['min_m']:.4f} m rules {m['final_rules']} ({r['wall_s']:.1f} s wall)")
+                f"min (t >= {m['min_from_s']:g} s) {m['min_m']:.4f} m rules {m['final_rules']} "
+                f"({r['wall_s']:.1f} s wall)")
     log(f"all {len(tasks)} runs in {time.perf_counter() - t_start:.1f} s wall")
     main = {r.key: results[r.key] for r in runs}
     _write_csv(out_dir / "table1.csv", runs, main)

@@ -12,6 +12,7 @@ Which topics a run has and what goes in them is the recorder's business
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import struct
 import threading
@@ -23,7 +24,7 @@ from typing import IO
 import numpy as np
 import zstandard
 
-from cosim.errors import RecordingError
+from cosim.errors import RecordingError, RecordingWriteError
 
 __all__ = [
     "MAGIC",
@@ -171,7 +172,10 @@ class McapFile:
         """Write to the file; return the offset the data starts at."""
         assert self.file is not None
         at = self.pos
-        self.file.write(data)
+        try:
+            self.file.write(data)
+        except OSError as exc:
+            raise self._write_error(exc) from exc
         self.pos += len(data)
         self._data_crc = zlib.crc32(data, self._data_crc)
         return at
@@ -262,10 +266,22 @@ class McapFile:
     def flush(self) -> None:
         """Flush the file once the chunks submitted before are written."""
         if self._worker is None:
-            assert self.file is not None
-            self.file.flush()
+            self.flush_now()
         else:
+            self.raise_worker_error()
             self._jobs.put(_FLUSH)
+
+    def flush_now(self) -> None:
+        """Flush the file from this thread (no chunk writer thread running)."""
+        assert self.file is not None
+        try:
+            self.file.flush()
+        except OSError as exc:
+            raise self._write_error(exc) from exc
+
+    def _write_error(self, exc: OSError) -> RecordingWriteError:
+        reason = exc.strerror or str(exc)
+        return RecordingWriteError(f"writing the recording {self.path} failed: {reason}")
 
     def _write_chunk(self, job: ChunkJob) -> None:
         """Compress one chunk and write it with its message indexes (chunk writer side)."""
@@ -333,13 +349,15 @@ class McapFile:
                 if isinstance(job, ChunkJob):
                     self._write_chunk(job)
                 else:  # _FLUSH
-                    self.file.flush()
+                    self.flush_now()
             except BaseException as exc:  # noqa: BLE001 - handed to the recording thread
                 self._worker_error = exc
 
     def raise_worker_error(self) -> None:
         """Raise what failed on the chunk writer thread, if anything did."""
         exc = self._worker_error
+        if isinstance(exc, RecordingWriteError):
+            raise exc
         if exc is not None:
             raise RecordingError(f"{self.path}: writing a chunk failed: {exc}") from exc
 
@@ -396,11 +414,20 @@ class McapFile:
         summary += offsets
         footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
         crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self.file.write(summary + footer_head + struct.pack("<I", crc) + MAGIC)
+        try:
+            self.file.write(summary + footer_head + struct.pack("<I", crc) + MAGIC)
+        except OSError as exc:
+            raise self._write_error(exc) from exc
+        self.flush_now()
 
     def close(self) -> None:
-        """Stop the worker and close the file (idempotent)."""
+        """Stop the worker and close the file (idempotent).
+
+        A failure to flush what is still buffered is not raised here: :meth:`finish`
+        flushes and reports it; after an earlier error the file is closed regardless.
+        """
         self.stop_worker()
         if self.file is not None:
-            self.file.close()
-            self.file = None
+            file, self.file = self.file, None
+            with contextlib.suppress(OSError):
+                file.close()

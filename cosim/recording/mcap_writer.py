@@ -37,9 +37,6 @@ from typing import Any
 
 import numpy as np
 import zstandard
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from cosim import __version__
@@ -57,12 +54,8 @@ from cosim.recording.mcap_format import (
     record,
     string,
 )
-from cosim.recording.schemas import (
-    FixedLayout,
-    TimestampEncoder,
-    file_descriptor_set,
-    signal_message_classes,
-)
+from cosim.recording.plan import FIELDS_KEY, display_topics, signal_topics
+from cosim.recording.schemas import FixedLayout, TimestampEncoder
 
 __all__ = [
     "CHUNK_COMPRESSION",
@@ -80,8 +73,6 @@ __all__ = [
 RUN_RECORD = "auv_cosim.run"
 #: Metadata record written at finish: status, message, sample and event counts.
 SUMMARY_RECORD = "auv_cosim.summary"
-#: Channel metadata key holding the JSON list of the original field names.
-FIELDS_KEY = "auv_cosim.fields"
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
 
 _SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
@@ -313,36 +304,19 @@ class McapRecorder:
         for name, data in info.attachments.items():
             out.add_attachment(name, bytes(data), self._base_ns)
 
-        classes, full_names, pb_fields = signal_message_classes(
-            topics, [ch.fields for ch in info.channels]
-        )
-        # one message type per channel (the signal types and FrameTransform)
+        # one message type per channel, then the display topics (the topic plan)
         layouts: list[FixedLayout[Any]] = []
         frame_cids: list[int] = []
-        for ch, cls, full, names in zip(info.channels, classes, full_names, pb_fields, strict=True):
-            sid = self._schema(full, file_descriptor_set(cls.DESCRIPTOR))
-            cid = self._channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})
-
-            def fill(msg, values, _names=names):  # noqa: ANN001
-                for n, v in zip(_names, values, strict=True):
-                    setattr(msg, n, v)
-
-            layouts.append(FixedLayout(fill, cls, len(ch.fields)))
-            frame_cids.append(cid)
-        tf_sid = self._schema(
-            "foxglove.FrameTransform", file_descriptor_set(FrameTransform.DESCRIPTOR)
-        )
-        self._tf_cid = self._channel(TF_TOPIC, tf_sid)
-        hull_sid = self._schema(
-            "foxglove.SceneUpdate", file_descriptor_set(SceneUpdate.DESCRIPTOR)
-        )
-        self._hull_cid = self._channel(HULL_TOPIC, hull_sid)
-        path_sid = self._schema(
-            "foxglove.PosesInFrame", file_descriptor_set(PosesInFrame.DESCRIPTOR)
-        )
-        self._path_cid = self._channel(PATH_TOPIC, path_sid)
-        log_sid = self._schema("foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
-        self._log_cid = self._channel(LOG_TOPIC, log_sid)
+        for sig in signal_topics(info):
+            sid = self._schema(sig.schema_name, sig.schema)
+            frame_cids.append(self._channel(sig.topic, sid, sig.metadata))
+            layouts.append(sig.layout)
+        cids = {}
+        for disp in display_topics():
+            sid = self._schema(disp.schema_name, disp.schema)
+            cids[disp.topic] = self._channel(disp.topic, sid)
+        self._tf_cid, self._hull_cid = cids[TF_TOPIC], cids[HULL_TOPIC]
+        self._path_cid, self._log_cid = cids[PATH_TOPIC], cids[LOG_TOPIC]
 
         self._layouts = layouts
         self._frame_cids = frame_cids
@@ -359,8 +333,7 @@ class McapRecorder:
         self._next_tf = 0
         out.frame_cids = frame_cids
         self._open_chunk()
-        assert out.file is not None
-        out.file.flush()
+        out.flush_now()
         self._last_flush = time.monotonic()
         out.start_worker()
 

@@ -42,7 +42,7 @@ from cosim.recording.mcap_writer import (
 )
 from cosim.recording.scene import LOG_LEVELS
 
-__all__ = ["read_run"]
+__all__ = ["read_run", "read_run_record"]
 
 _HEAD = struct.Struct("<BQ")
 _U2, _U4, _U8 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -417,3 +417,36 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         status=status,
         message=message,
     )
+
+
+def read_run_record(path: str | Path) -> dict[str, str]:
+    """Return the ``auv_cosim.run`` metadata record (name, t0, dt, n_steps, epoch_ns, ...).
+
+    The recorder writes it right after the header, so only the start of the file is read.
+
+    Raises
+    ------
+    RecordingError
+        If the file cannot be read or does not start with that record.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(MAGIC))
+            if head != MAGIC:
+                raise RecordingError(f"{path}: not an MCAP file")
+            for _ in range(2):  # the header, then the run record
+                raw = f.read(9)
+                if len(raw) < 9:
+                    break
+                op, length = _HEAD.unpack(raw)
+                body = f.read(length)
+                if op == OP_METADATA:
+                    name, pos = _str(body, 0)
+                    if name == RUN_RECORD:
+                        return _strmap(body, pos)[0]
+    except OSError as exc:
+        raise RecordingError(f"cannot read {path}: {exc.strerror}") from exc
+    except (struct.error, UnicodeDecodeError, _Corrupt) as exc:
+        raise RecordingError(f"{path}: damaged start of file: {exc}") from exc
+    raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")
