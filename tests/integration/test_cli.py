@@ -27,7 +27,7 @@ kind = "{controller}"
 
 
 def cli(*args: str, **kw) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
+    env = dict(kw.pop("env", os.environ))
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     return subprocess.run(
         [sys.executable, "-m", "cosim.cli", *args],
@@ -175,3 +175,53 @@ def test_progress_bar_only_on_a_terminal(monkeypatch, capsys) -> None:
     bar(1000, 1000)
     err = capsys.readouterr().err
     assert "run [" in err and " 50.0%" in err and "100.0%" in err and err.endswith("\n")
+
+
+def test_progress_bar_line_is_ended_when_a_run_stops_early(monkeypatch, capsys) -> None:
+    from cosim import cli as cli_mod
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    bar = cli_mod._progress_bar("run")
+    bar(500, 1000)  # interrupted here: the summary must not start on this line
+    bar.close()
+    bar.close()
+    err = capsys.readouterr().err
+    assert " 50.0%" in err and err.endswith(" s\n") and err.count("\n") == 1
+
+
+def test_full_disk_ends_the_run_with_exit_1(fmu_file: Path, tmp_path: Path) -> None:
+    if not Path("/dev/full").exists():
+        pytest.skip("needs /dev/full (Linux)")
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(duration=2.0, controller="pd"))
+    r = cli("run", str(scen), "--out", "/dev/full")
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "writing the recording /dev/full failed: No space left on device" in r.stderr
+
+
+def test_missing_fmu_named_by_the_environment_exits_2(tmp_path: Path) -> None:
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(duration=1.0, controller="pd"))
+    r = cli("run", str(scen), env={**os.environ, "AUV6DOF_FMU": str(tmp_path / "missing.fmu")})
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == (
+        f"auv-cosim: error: AUV6DOF_FMU='{tmp_path / 'missing.fmu'}' does not name an "
+        "existing file"
+    )
+
+
+def test_duration_past_the_end_of_the_path_warns(fmu_file: Path, tmp_path: Path) -> None:
+    scen = tmp_path / "short.toml"
+    scen.write_text(
+        'name = "short"\n[trajectory]\nkind = "triangle"\nradius = 5.0\n'
+        "[trajectory.geometry]\nside = 30.0\n[controller]\nkind = \"pd\"\n"
+    )
+    from cosim.scenario import build_trajectory, load_scenario
+
+    path_s = build_trajectory(load_scenario(scen).trajectory).duration
+    r = cli("run", str(scen), "--duration", f"{path_s + 1:.3f}")
+    assert r.returncode == 0, r.stderr
+    assert f"warning: --duration {path_s + 1:.3f} s is past the end of the path" in r.stderr
+    r = cli("run", str(scen), "--duration", f"{path_s - 1:.3f}")
+    assert r.returncode == 0 and "warning" not in r.stderr

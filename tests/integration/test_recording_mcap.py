@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import errno
 import math
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from mcap.stream_reader import StreamReader
 from mcap_checks import read_with_python_mcap
 from mcap_protobuf.decoder import DecoderFactory
 
-from cosim.errors import RecordingError
+from cosim.errors import RecordingError, RecordingWriteError
 from cosim.observer import RunData, RunInfo
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
 from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
@@ -339,3 +340,48 @@ def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
     n = len(back.t)
     assert 0 < n < len(live.t)
     assert back.signals["/auv/state"].tobytes() == live.signals["/auv/state"][:n].tobytes()
+
+
+class _FillsUp:
+    """A file that takes ``limit`` bytes and then fails like a full disk."""
+
+    def __init__(self, f, limit: int) -> None:  # noqa: ANN001
+        self.f, self.room = f, limit
+
+    def write(self, data: bytes) -> int:
+        if len(data) > self.room:
+            self.f.write(bytes(data[: self.room]))
+            self.room = 0
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.room -= len(data)
+        return self.f.write(data)
+
+    def flush(self) -> None:
+        self.f.flush()
+
+    def close(self) -> None:
+        self.f.close()
+
+
+@pytest.mark.parametrize("in_thread", [True, False])
+def test_full_disk_mid_run_is_a_write_error_and_earlier_chunks_stay(
+    tmp_path: Path, in_thread: bool
+) -> None:
+    path = tmp_path / "full.mcap"
+    rec = McapRecorder(path, chunk_size=16 * 1024, compress_in_thread=in_thread)
+    real_start = rec.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        assert rec._out is not None and rec._out.file is not None
+        rec._out.file = _FillsUp(rec._out.file, 80_000)  # type: ignore[assignment]
+
+    rec.start = start  # type: ignore[method-assign]
+    with pytest.raises(RecordingWriteError, match="full.mcap failed: No space left on device"):
+        drive([rec], synthetic_run_info(3000))
+    with pytest.raises(RecordingWriteError):
+        rec.finish("failed", "disk full")
+    assert rec._out is None
+    back = read_run(path)
+    assert back.status == "truncated"
+    assert 0 < len(back.t) < 3001

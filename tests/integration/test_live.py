@@ -1,0 +1,260 @@
+"""The live view, checked with a client of the Foxglove WebSocket protocol (ws_client.py)."""
+
+from __future__ import annotations
+
+import collections
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+from ws_client import Session, connect_with_retry, watch
+
+from cosim.errors import LiveViewError
+from cosim.live import LIVE_RATE_HZ, LiveRecorder, serve_recording
+from cosim.observer import RunInfo
+from cosim.recording import McapRecorder, read_run, scene
+from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "results" / "scenarios" / "triangle_pd.toml"
+SIGNALS = ("/auv/state", "/auv/reference", "/auv/control", "/auv/error", "/controller/fnn",
+           "/environment/current")
+
+
+def _watching(live: LiveRecorder, *, delay: float = 0.0, duration: float = 30.0):  # noqa: ANN202
+    """Make ``live.start`` launch a protocol client (after ``delay`` s) on its port."""
+    out: dict[str, Session] = {}
+    real_start = live.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        url = f"ws://127.0.0.1:{live.port}"
+
+        def client() -> None:
+            time.sleep(delay)
+            out["session"] = watch(url, duration=duration)
+
+        t = threading.Thread(target=client, daemon=True)
+        t.start()
+        out_thread.append(t)
+        time.sleep(0.3 if delay == 0 else 0)  # let the first client subscribe
+
+    out_thread: list[threading.Thread] = []
+    live.start = start  # type: ignore[method-assign]
+
+    def result() -> Session:
+        out_thread[0].join(timeout=60)
+        return out["session"]
+
+    return result
+
+
+def _mcap_messages(path: Path) -> dict[str, dict[int, list[bytes]]]:
+    """topic -> log time -> message bytes, read with the mcap library."""
+    out: dict[str, dict[int, list[bytes]]] = collections.defaultdict(
+        lambda: collections.defaultdict(list)
+    )
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            out[channel.topic][message.log_time].append(message.data)
+    return out
+
+
+@pytest.fixture(scope="module")
+def live_and_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Session, Path, float]:
+    """A synthetic run of 4 s simulated at realtime 2, live and to MCAP at once."""
+    path = tmp_path_factory.mktemp("live") / "run.mcap"
+    live = LiveRecorder(port=0, realtime=2.0)
+    session = _watching(live)
+    t = time.monotonic()
+    drive([live, McapRecorder(path)], synthetic_run_info(400))
+    wall = time.monotonic() - t
+    return session(), path, wall
+
+
+def test_channels_and_schemas_are_the_recordings(
+    live_and_file: tuple[Session, Path, float],
+) -> None:
+    s, path, _ = live_and_file
+    assert s.server_info["name"] == "auv-cosim: synthetic"
+    assert "time" in s.server_info["capabilities"]
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    file_topics = {ch.topic: summary.schemas[ch.schema_id] for ch in summary.channels.values()}
+    assert {c["topic"] for c in s.channels.values()} == set(file_topics)
+    for topic, schema in file_topics.items():
+        ch = s.channel(topic)
+        assert ch["schemaName"] == schema.name
+        assert s.schema_bytes(topic) == schema.data  # the same FileDescriptorSet
+
+
+def test_messages_are_the_recordings_bytes_at_their_times(
+    live_and_file: tuple[Session, Path, float],
+) -> None:
+    s, path, _ = live_and_file
+    in_file = _mcap_messages(path)
+    for topic in SIGNALS:
+        got = s.topic(topic)
+        assert len(got) >= 10, topic
+        for m in got:  # every live message is one of the file's at the same log time
+            assert m.data in in_file[topic][m.log_time], topic
+    # /tf: the transforms of the recorded pose at the live message's time
+    back = read_run(path)
+    k_of = {EPOCH_NS + round(t * 1e9): k for k, t in enumerate(back.t.tolist())}
+    tfs = s.topic("/tf")
+    moving = [m for m in tfs if m.data != scene.world_to_ned(m.log_time)]
+    assert len(moving) >= 20 and len(tfs) - len(moving) >= 1
+    for m in moving:
+        eta = back.signals["/auv/state"][k_of[m.log_time], :6]
+        assert m.data in scene.vehicle_transforms(m.log_time, eta.tolist())
+    # decoded: the state at a live time is the recorded state at that time
+    decoder = DecoderFactory().decoder_for("protobuf", _schema_record(path, "/auv/state"))
+    assert decoder is not None
+    for m in s.topic("/auv/state")[:20]:
+        msg = decoder(m.data)
+        assert msg.timestamp.seconds * 10**9 + msg.timestamp.nanos == m.log_time
+        k = k_of[m.log_time]
+        np.testing.assert_array_equal(
+            [getattr(msg, n) for n in ("x", "y", "z")], back.signals["/auv/state"][k, :3]
+        )
+    assert [log.data for log in s.topic("/log")]  # events are published
+    assert len(s.times) >= 10  # the server clock follows simulation time
+    assert s.closed  # the server ends with the run
+
+
+def _schema_record(path: Path, topic: str):  # noqa: ANN202
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    ch = next(c for c in summary.channels.values() if c.topic == topic)
+    return summary.schemas[ch.schema_id]
+
+
+def test_realtime_pace_and_decimation(live_and_file: tuple[Session, Path, float]) -> None:
+    s, _, wall = live_and_file
+    state = s.topic("/auv/state")
+    sim = np.array([m.log_time for m in state]) / 1e9
+    recv = np.array([m.wall for m in state])
+    pace = np.polyfit(recv - recv[0], sim - sim[0], 1)[0]
+    assert pace == pytest.approx(2.0, rel=0.15)  # realtime 2: 2 simulated s per wall s
+    assert wall == pytest.approx(4.0 / 2.0, rel=0.25)
+    # at most LIVE_RATE_HZ messages per wall second per topic (of 400 samples)
+    assert len(state) <= LIVE_RATE_HZ * (recv[-1] - recv[0]) + 2
+    assert len(state) < 401
+
+
+def test_late_client_gets_the_latched_topics_at_once() -> None:
+    # no periodic republication: only the re-send on subscribe can deliver them
+    live = LiveRecorder(port=0, realtime=1.0, latch_period_s=1e9)
+    session = _watching(live, delay=1.0, duration=1.0)
+    drive([live], synthetic_run_info(300))  # 3 s
+    s = session()
+    assert s.channels, "the client connected while the run was going on"
+    first = min(m.wall for m in s.messages)
+    for topic in ("/auv/hull", "/auv/planned_path"):
+        got = s.topic(topic)
+        assert len(got) == 1 and got[0].wall - first < 0.5, topic
+    static = [m for m in s.topic("/tf") if b"ned" in m.data and b"auv" not in m.data]
+    assert len(static) == 1
+
+
+def test_port_in_use_is_a_live_view_error() -> None:
+    with socket.socket() as blocker:
+        blocker.bind(("127.0.0.1", 0))
+        blocker.listen()
+        port = blocker.getsockname()[1]
+        live = LiveRecorder(port=port)
+        with pytest.raises(LiveViewError, match=f"127.0.0.1:{port}.*in use"):
+            live.start(synthetic_run_info(10))
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        proc = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", "run", str(SCENARIO), "--duration", "1",
+             "--live", "--port", str(port)],
+            capture_output=True, text=True, env=env, timeout=120,
+        )
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert f"cannot serve the live view on 127.0.0.1:{port}" in proc.stderr
+
+
+def test_bad_live_options_exit_2() -> None:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for args, msg in (
+        (["--realtime", "2"], "--realtime needs --live"),
+        (["--live", "--realtime", "0"], "--realtime: must be a finite number > 0"),
+        (["--live", "--port", "70000"], "--port: must be in 0..65535"),
+    ):
+        proc = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", "run", str(SCENARIO), "--duration", "1", *args],
+            capture_output=True, text=True, env=env, timeout=120,
+        )
+        assert proc.returncode == 2 and msg in proc.stderr, (args, proc.stderr)
+
+
+def test_replay_serves_a_recording(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    drive([McapRecorder(path)], synthetic_run_info(200))
+    live = LiveRecorder(port=0, realtime=2.0)
+    session = _watching(live)
+    assert serve_recording(path, live) == "completed"
+    s = session()
+    in_file = _mcap_messages(path)
+    state = s.topic("/auv/state")
+    assert len(state) >= 10
+    assert all(m.data in in_file["/auv/state"][m.log_time] for m in state)
+    assert s.topic("/auv/planned_path") and s.topic("/auv/hull")
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def test_cli_live_run_keeps_the_recording_and_ends_on_sigint(tmp_path: Path) -> None:
+    """A real run served live: same signals in the file as without --live; Ctrl-C ends it."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    plain, served = tmp_path / "plain.mcap", tmp_path / "live.mcap"
+    base = [sys.executable, "-m", "cosim.cli", "run", str(SCENARIO), "--duration", "3"]
+    subprocess.run([*base, "--out", str(plain)], check=True, env=env, timeout=120,
+                   capture_output=True)
+    port = _free_port()
+    proc = subprocess.run(
+        [*base, "--out", str(served), "--live", "--port", str(port), "--realtime", "3"],
+        env=env, timeout=120, capture_output=True, text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert f"live view: ws://localhost:{port}" in proc.stderr
+    a, b = read_run(plain), read_run(served)
+    for topic in a.signals:
+        assert a.signals[topic].tobytes() == b.signals[topic].tobytes(), topic
+
+    # Ctrl-C while a client watches: exit 130, the client sees the server close
+    run = subprocess.Popen(
+        [*base[:-1], "600", "--live", "--port", str(port), "--realtime", "1"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        with connect_with_retry(f"ws://127.0.0.1:{port}", timeout=60) as ws:
+            ws.recv(timeout=10)  # serverInfo
+            run.send_signal(signal.SIGINT)
+            out, err = run.communicate(timeout=60)
+            with pytest.raises(Exception):  # noqa: B017 - closed, however the library says it
+                for _ in range(10_000):
+                    ws.recv(timeout=5)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 130, err
+    assert "Traceback" not in err
+    assert out.startswith("run: triangle_pd") and "status: interrupted" in out
