@@ -52,7 +52,7 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - the README's own example
     result, same = ns["result"], ns["same"]
     assert result.status == "completed"
-    assert (tmp_path / "rectangle.mcap").is_file()
+    assert (tmp_path / "runs" / "rectangle.mcap").is_file()
     assert len(ns["x"]) == 501
     np.testing.assert_array_equal(same.signals["/auv/state"], result.data.signals["/auv/state"])
 
