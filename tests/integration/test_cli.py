@@ -225,3 +225,15 @@ def test_duration_past_the_end_of_the_path_warns(fmu_file: Path, tmp_path: Path)
     assert f"warning: --duration {path_s + 1:.3f} s is past the end of the path" in r.stderr
     r = cli("run", str(scen), "--duration", f"{path_s - 1:.3f}")
     assert r.returncode == 0 and "warning" not in r.stderr
+
+
+def test_every_kth_sample_file_replays_but_does_not_verify(fmu_file: Path, tmp_path: Path) -> None:
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(duration=2.0, controller="pd"))
+    out = tmp_path / "every5.mcap"
+    r = cli("run", str(scen), "--out", str(out), "--every", "5")
+    assert r.returncode == 0, r.stderr
+    assert read_run(out).t.size == 41  # samples 0, 5, ..., 200
+    r = cli("replay", str(out), "--verify")
+    assert r.returncode == 2 and "not consecutive" in r.stderr and "Traceback" not in r.stderr
+    assert cli("run", str(scen), "--every", "0").returncode == 2

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import collections
+import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -258,3 +260,47 @@ def test_cli_live_run_keeps_the_recording_and_ends_on_sigint(tmp_path: Path) -> 
     assert run.returncode == 130, err
     assert "Traceback" not in err
     assert out.startswith("run: triangle_pd") and "status: interrupted" in out
+
+
+def test_foxglove_protocol_client_sees_the_run(tmp_path: Path) -> None:
+    """Foxglove's own client library (npm @foxglove/ws-protocol, tests/js) watches a run."""
+    js = ROOT / "tests" / "js"
+    if not (js / "node_modules" / "@foxglove" / "ws-protocol").is_dir():
+        pytest.fail("tests/js/node_modules is missing: run `npm ci --prefix tests/js`")
+    node = shutil.which("node")
+    if node is None:
+        pytest.fail("node (Node.js >= 18) is not on PATH; it runs tests/js/live_client.mjs")
+    path = tmp_path / "run.mcap"
+    live = LiveRecorder(port=0, realtime=2.0)
+    procs: list[subprocess.Popen] = []
+    real_start = live.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        procs.append(subprocess.Popen(
+            [node, str(js / "live_client.mjs"), f"ws://127.0.0.1:{live.port}", "60"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        ))
+        time.sleep(1.0)  # node starts and subscribes
+
+    live.start = start  # type: ignore[method-assign]
+    drive([live, McapRecorder(path)], synthetic_run_info(400))
+    out, err = procs[0].communicate(timeout=60)
+    assert procs[0].returncode == 0, err
+    report = json.loads(out)
+    assert report["subprotocol"] == "foxglove.sdk.v1" and report["closed"]
+    assert report["serverName"] == "auv-cosim: synthetic" and "time" in report["capabilities"]
+    assert report["decodeErrors"] == 0 and report["timesOk"] and report["serverTimes"] > 0
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    for ch in summary.channels.values():
+        assert report["channels"][ch.topic]["schemaName"] == summary.schemas[ch.schema_id].name
+        assert report["channels"][ch.topic]["encoding"] == "protobuf"
+    for topic in (*SIGNALS, "/tf", "/auv/hull", "/auv/planned_path", "/log"):
+        assert report["counts"].get(topic, 0) > 0, topic
+    back = read_run(path)
+    k_of = {EPOCH_NS + round(t * 1e9): k for k, t in enumerate(back.t.tolist())}
+    assert len(report["state"]) >= 10
+    for t_ns, x, y, z in report["state"]:
+        assert [x, y, z] == back.signals["/auv/state"][k_of[int(t_ns)], :3].tolist()
