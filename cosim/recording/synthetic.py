@@ -1,7 +1,7 @@
 """A synthetic run for tests and benchmarks of the recorders (no FMU involved).
 
-The channel set mirrors the master's default one (about 80 doubles in 6 topics);
-the values are pseudo-random, with NaN, ±Inf and -0.0 planted at fixed samples so
+The channel set is the master's (:data:`cosim.channels.CHANNELS`, 82 doubles in 6
+topics); the values are pseudo-random, with NaN, ±Inf and -0.0 planted at fixed samples so
 that recordings prove they carry non-finite values.
 """
 
@@ -13,17 +13,17 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Channel, Event, Recorder, RunInfo
+from cosim.channels import CHANNELS
+from cosim.observer import Event, Recorder, RunInfo
 
 __all__ = ["EPOCH_NS", "damage_chunk", "drive", "synthetic_run_info"]
 
 #: 2023-11-14T22:13:20Z, a fixed epoch for synthetic runs [ns].
 EPOCH_NS = 1_700_000_000_000_000_000
-_DOF = ("x", "y", "z", "phi", "theta", "psi")
 
 
 def synthetic_run_info(n_steps: int = 300, dt: float = 0.01, t0: float = 0.0) -> RunInfo:
-    """Return a :class:`RunInfo` with the default-like channel set.
+    """Return a :class:`RunInfo` with the master's channel set.
 
     Parameters
     ----------
@@ -34,17 +34,6 @@ def synthetic_run_info(n_steps: int = 300, dt: float = 0.01, t0: float = 0.0) ->
     t0 : float [s]
         Start time.
     """
-    channels = (
-        Channel(STATE_TOPIC, STATE_FIELDS_PREFIX + tuple(f"{n}_dot" for n in _DOF)),
-        Channel("/auv/reference", tuple(f"{n}_d{s}" for s in ("", "_dot", "_ddot") for n in _DOF)),
-        Channel(
-            "/auv/control",
-            tuple(f"tau_{p}[{i}]" for p in ("total", "pd", "fnn", "robust") for i in range(6)),
-        ),
-        Channel("/auv/error", tuple(f"e_{n}" for n in _DOF) + tuple(f"s_{n}" for n in _DOF)),
-        Channel("/controller/fnn", ("rules", "w_norm", "M_k", "alpha", "b_norm", "grown")),
-        Channel("/environment/current", ("V_c", "beta_c", "u_c", "v_c")),
-    )
     s = np.linspace(0.0, 1.0, 3000)
     path = np.c_[200.0 * s, 50.0 * np.sin(2 * np.pi * s), 5.0 * s]
     return RunInfo(
@@ -53,7 +42,7 @@ def synthetic_run_info(n_steps: int = 300, dt: float = 0.01, t0: float = 0.0) ->
         dt=dt,
         n_steps=n_steps,
         epoch_ns=EPOCH_NS,
-        channels=channels,
+        channels=CHANNELS,
         metadata={
             "scenario": {"name": "synthetic", "controller": "adaptive", "dt": repr(dt)},
             "versions": {"numpy": np.__version__},

@@ -55,7 +55,7 @@ def test_round_trip_equals_in_memory(recording: tuple[Path, RunData]) -> None:
     assert back.signals["/auv/control"][3, 0] == np.inf
     assert back.signals["/auv/control"][3, 1] == -np.inf
     assert math.copysign(1.0, back.signals["/auv/error"][3, 0]) == -1.0
-    assert back.column("/auv/control", "tau_fnn[2]").shape == (N_STEPS + 1,)
+    assert back.column("/auv/control", "f_hat_Z").shape == (N_STEPS + 1,)
 
 
 def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
@@ -385,3 +385,18 @@ def test_full_disk_mid_run_is_a_write_error_and_earlier_chunks_stay(
     back = read_run(path)
     assert back.status == "truncated"
     assert 0 < len(back.t) < 3001
+
+
+def test_field_names_that_protobuf_refuses_round_trip(tmp_path: Path) -> None:
+    import dataclasses
+
+    from cosim.observer import Channel
+
+    base = synthetic_run_info(50)
+    odd = Channel("/extra/odd", ("tau_total[0]", "2nd", "a-b", "a b", "timestamp"))
+    info = dataclasses.replace(base, channels=(*base.channels, odd))
+    live = InMemoryRecorder()
+    drive([live, McapRecorder(tmp_path / "odd.mcap")], info)
+    back = read_run(tmp_path / "odd.mcap")
+    assert back.fields["/extra/odd"] == odd.fields
+    assert back.signals["/extra/odd"].tobytes() == live.data().signals["/extra/odd"].tobytes()
