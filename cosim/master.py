@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from cosim.channels import CHANNELS
+from cosim.channels import CHANNELS, StepRows
 from cosim.errors import FMUError
 from cosim.observer import Event, Recorder, RunInfo
 from cosim.plant_fmu import PlantFMU
@@ -209,19 +209,15 @@ class Master:
             path_ned=np.zeros((0, 3)) if path_ned is None else np.asarray(path_ned, float),
         )
         # the state row is the FMU's output buffer itself (eta, nu, nu_dot: no copy)
-        rows = [plant.outputs] + [np.zeros(len(ch.fields)) for ch in CHANNELS[1:]]
-        state, ref, ctrl, err, fnn, cur = rows
-        # views created once: the per-step path only fills them
-        ref3 = ref.reshape(3, 6)  # trajectory.evaluate fills ref in place
+        step_rows = StepRows(plant.outputs)
+        rows, pack, ctrl_tau = step_rows.rows, step_rows.pack, step_rows.tau
+        state = rows[0]
+        ref3 = step_rows.ref3  # trajectory.evaluate fills the reference row in place
         eta, nu = state[0:6], state[6:12]
         eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
-        ctrl_tau, ctrl_pd, ctrl_f, ctrl_alpha = ctrl[0:6], ctrl[6:12], ctrl[12:18], ctrl[18:24]
-        err6 = err[0:6]
-        w_norms = fnn[2:8]
         inputs = plant.inputs
         tau_in = inputs[0:6]
-        hypot, cos, sin, isfinite = math.hypot, math.cos, math.sin, math.isfinite
-        subtract = np.subtract
+        hypot, isfinite = math.hypot, math.isfinite
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
         for rec in recorders:
@@ -250,40 +246,13 @@ class Master:
                     raise _ControllerError(
                         f"controller refused the step at t = {t:.6g} s: {exc}"
                     ) from exc
-                diag = diagnostics()
-                # /auv/control: tau and its parts (a part the controller lacks stays 0)
-                ctrl_tau[:] = tau
-                part = diag.get("tau_pd")
-                if part is not None:
-                    ctrl_pd[:] = part
-                part = diag.get("f_hat")
-                if part is not None:
-                    ctrl_f[:] = part
-                part = diag.get("alpha")
-                if part is not None:
-                    ctrl_alpha[:] = part
-                # /auv/error: eta_d - eta, position error norm, |s|
-                subtract(eta_d, eta, out=err6)
-                e = err6.tolist()
-                err[6] = hypot(e[0], e[1], e[2])
-                part = diag.get("s")
-                err[7] = math.nan if part is None else hypot(*part.tolist())
-                # /controller/fnn
-                added = diag.get("rules_added", 0)
-                part = diag.get("w_norms")
-                if part is not None:
-                    w_norms[:] = part
-                fnn[0] = diag.get("n_rules", 0)
-                fnn[1] = diag.get("b_norm", math.nan)
-                fnn[8] = added
-                fnn[9] = diag.get("projection_active", 0)
-                # /environment/current
-                cur[:] = (speed, direction, speed * cos(direction), speed * sin(direction))
+                added = pack(tau, diagnostics(), speed, direction)
                 for sample in sample_fns:
                     sample(k, rows)
                 n_samples += 1
                 if added:
-                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {int(fnn[0])} rules")
+                    n_rules = int(rows[4][0])  # /controller/fnn n_rules
+                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {n_rules} rules")
                     for rec in recorders:
                         rec.event(ev)
                 if k == n_steps:
