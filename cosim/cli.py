@@ -87,7 +87,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", metavar="S", type=float, help="simulated time [s] (overrides)")
     r.add_argument("--every", metavar="K", type=int, default=1,
                    help="record every K-th sample only (smaller files; --verify needs 1)")
-    _add_live_options(r, realtime_default=None)
+    _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
     pp = sub.add_parser(
@@ -115,14 +115,19 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", metavar="PNG", help="write a figure of the run")
     rp.add_argument("--verify", action="store_true",
                     help="re-drive the FMU open loop with the recorded tau and current")
-    _add_live_options(rp, realtime_default=1.0)
+    _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
     return p
 
 
-def _add_live_options(p: argparse.ArgumentParser, realtime_default: float | None) -> None:
-    pace = ("default: as fast as possible, live topics at 30 Hz" if realtime_default is None
-            else f"default {realtime_default:g}")
+#: --realtime of ``replay --live`` when not given (a recording served as fast as possible
+#: would be over before a viewer connects).
+REPLAY_REALTIME = 1.0
+
+
+def _add_live_options(p: argparse.ArgumentParser, replay: bool) -> None:
+    pace = (f"default {REPLAY_REALTIME:g}" if replay
+            else "default: as fast as possible, live topics at 30 Hz")
     p.add_argument("--live", action="store_true",
                    help="serve the run over the Foxglove WebSocket protocol "
                    "(open ws://localhost:PORT in Foxglove or Lichtblick)")
@@ -130,25 +135,28 @@ def _add_live_options(p: argparse.ArgumentParser, realtime_default: float | None
                    help="port of the live view (default 8765)")
     p.add_argument("--host", metavar="ADDR", default="127.0.0.1",
                    help="interface of the live view (default 127.0.0.1: this machine only)")
-    p.add_argument("--realtime", metavar="F", type=float, default=realtime_default,
+    p.add_argument("--realtime", metavar="F", type=float, default=None,
                    help=f"with --live: simulated seconds per wall second ({pace})")
 
 
 def _live_recorder(args: argparse.Namespace) -> LiveRecorder | None:
     """Return the live view the options ask for (None without --live)."""
     if not args.live:
-        for opt, given in (("--realtime", args.realtime is not None and args.command == "run"),
+        for opt, given in (("--realtime", args.realtime is not None),
                            ("--port", args.port != 8765), ("--host", args.host != "127.0.0.1")):
             if given:
                 raise _UserError(f"{opt} needs --live")
         return None
     from cosim.live import LiveRecorder
 
-    if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
-        raise _UserError(f"--realtime: must be a finite number > 0, got {args.realtime:g}")
+    realtime = args.realtime
+    if realtime is None and args.command == "replay":
+        realtime = REPLAY_REALTIME
+    if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
+        raise _UserError(f"--realtime: must be a finite number > 0, got {realtime:g}")
     if not 0 <= args.port <= 65535:
         raise _UserError(f"--port: must be in 0..65535, got {args.port}")
-    return LiveRecorder(host=args.host, port=args.port, realtime=args.realtime)
+    return LiveRecorder(host=args.host, port=args.port, realtime=realtime)
 
 
 def _announce(live: LiveRecorder) -> None:

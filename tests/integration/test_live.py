@@ -304,3 +304,29 @@ def test_foxglove_protocol_client_sees_the_run(tmp_path: Path) -> None:
     assert len(report["state"]) >= 10
     for t_ns, x, y, z in report["state"]:
         assert [x, y, z] == back.signals["/auv/state"][k_of[int(t_ns)], :3].tolist()
+
+
+def test_cli_replay_live(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    drive([McapRecorder(path)], synthetic_run_info(400))  # 4 s
+    port = _free_port()
+    got: dict[str, Session] = {}
+    client = threading.Thread(
+        target=lambda: got.setdefault("s", watch(f"ws://127.0.0.1:{port}", duration=60)),
+        daemon=True,
+    )
+    client.start()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "replay", str(path), "--live", "--port", str(port),
+         "--realtime", "2"],
+        capture_output=True, text=True, env=env, timeout=120,
+    )
+    client.join(timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "live view: completed" in proc.stdout
+    assert f"live view: ws://localhost:{port}" in proc.stderr
+    s = got["s"]
+    assert s.closed and len(s.topic("/auv/state")) >= 10
+    in_file = _mcap_messages(path)
+    assert all(m.data in in_file["/auv/state"][m.log_time] for m in s.topic("/auv/state"))
