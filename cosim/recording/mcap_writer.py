@@ -1,22 +1,23 @@
 """MCAP recorder: protobuf signal topics, Foxglove 3-D topics, crash-safe chunks.
 
-File layout (MCAP spec, https://mcap.dev/spec): header (profile ""), the run
-metadata record ``auv_cosim.run``, the scenario metadata records and attachments,
+This is the recorder policy: which topics (the plan of :mod:`cosim.recording.plan`),
+what goes in them, when the display topics are republished. The records themselves
+are written by :class:`cosim.recording.mcap_format.McapFile`: header (profile ""), the
+run metadata record ``auv_cosim.run``, the scenario metadata records and attachments,
 schemas and channels, then zstd-compressed chunks with their message indexes. At
 :meth:`McapRecorder.finish`: the run summary metadata record ``auv_cosim.summary``,
-the data end record, and the summary section (schemas, channels, statistics, chunk,
-attachment and metadata indexes, summary offsets), footer and closing magic.
+the data end record, and the summary section, footer and closing magic.
 
 Crash safety: everything before the first chunk is flushed at ``start``; the open
 chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
 time, so a writer killed with SIGKILL leaves a file whose complete chunks
 :func:`cosim.recording.read_run` recovers.
 
-Speed: each sample writes one message per signal channel and the ned -> auv
-transform. Their wire layout is fixed (see :class:`~cosim.recording.schemas.FixedLayout`),
-so the message bodies live in one preallocated buffer per timestamp length: a sample
-writes all its doubles in place with one indexed numpy assignment (the transform
-with one ``struct.pack_into``), and the frame of the sample is ``var.join(items)``,
+Speed: each sample writes one message per signal channel (the vehicle's ``/tf``
+transforms only every few samples, at ``tf_rate_hz``). Their wire layout is fixed (see
+:class:`~cosim.recording.schemas.FixedLayout`), so the message bodies live in one
+preallocated buffer per timestamp length: a sample writes all its doubles in place
+with one indexed numpy assignment, and the frame of the sample is ``var.join(items)``,
 ``var`` being the bytes that change per message (sequence, log time, publish time,
 encoded timestamp) and ``items`` the constant record heads and the bodies. Message
 indexes are derived from the frame offsets, and the chunk compressed and written, on
@@ -177,7 +178,8 @@ class McapRecorder:
     -----
     Topics: one per channel (protobuf ``auv_cosim.<Name>``, a ``timestamp`` and one
     double per field), ``/tf`` (``foxglove.FrameTransform``: world -> ned static,
-    ned -> auv per sample from eta), ``/auv/hull`` (``foxglove.SceneUpdate``),
+    ned -> auv and world -> auv_level from eta at ``tf_rate_hz``),
+    ``/auv/hull`` (``foxglove.SceneUpdate``),
     ``/auv/planned_path`` (``foxglove.PosesInFrame``), ``/log`` (``foxglove.Log``,
     one per event). log_time = publish_time = ``info.time_ns(k)`` = every
     message's own ``timestamp``.
@@ -415,7 +417,7 @@ class McapRecorder:
         return tpl
 
     def sample(self, k: int, values: Sequence[np.ndarray]) -> None:
-        """Write sample ``k``: one message per channel plus the ned -> auv transform.
+        """Write sample ``k``: one message per channel (and the vehicle's transforms in turn).
 
         Parameters
         ----------
