@@ -11,8 +11,9 @@ follows it shows the scene the right way up while the vehicle pitches and rolls.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol, cast
 
 import numpy as np
@@ -23,6 +24,8 @@ from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf.timestamp_pb2 import Timestamp
 
+from cosim.recording.schemas import FixedLayout, TimestampEncoder
+
 __all__ = [
     "AUV_FRAME",
     "LEVEL_FRAME",
@@ -32,6 +35,7 @@ __all__ = [
     "WORLD_TO_NED_QUATERNION",
     "euler_to_quaternion",
     "fill_frame_transform",
+    "fill_level_transform",
     "hull_scene_update",
     "log_message",
     "planned_path",
@@ -119,17 +123,33 @@ def vehicle_transforms(t_ns: int, eta: Sequence[float]) -> tuple[bytes, bytes]:
         The two serialized ``foxglove.FrameTransform`` messages.
     """
     x, y, z, phi, theta, psi = (float(v) for v in eta[:6])
-    body = FrameTransform(parent_frame_id=NED_FRAME, child_frame_id=AUV_FRAME)
-    _stamp(body, t_ns)
-    body.translation.x, body.translation.y, body.translation.z = x, y, z
-    q = body.rotation
-    q.x, q.y, q.z, q.w = euler_to_quaternion(phi, theta, psi)
-    level = FrameTransform(parent_frame_id=WORLD_FRAME, child_frame_id=LEVEL_FRAME)
-    _stamp(level, t_ns)
-    level.translation.x, level.translation.y, level.translation.z = y, x, -z
+    pack_body, pack_level, encode_ts = _transform_packers()
+    ts = encode_ts(t_ns)
+    body = pack_body(ts, (x, y, z, *euler_to_quaternion(phi, theta, psi)))
     yaw = 0.5 * (0.5 * math.pi - psi)
-    level.rotation.z, level.rotation.w = math.sin(yaw), math.cos(yaw)
-    return body.SerializeToString(), level.SerializeToString()
+    level = pack_level(ts, (y, x, -z, 0.0, 0.0, math.sin(yaw), math.cos(yaw)))
+    return body, level
+
+
+def fill_level_transform(msg: FrameTransform, values: Sequence[float]) -> None:
+    """Set a world -> auv_level ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
+    msg.parent_frame_id = WORLD_FRAME
+    msg.child_frame_id = LEVEL_FRAME
+    t, q = msg.translation, msg.rotation
+    t.x, t.y, t.z = values[0], values[1], values[2]
+    q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
+
+
+@functools.cache
+def _transform_packers() -> tuple[
+    Callable[[bytes, Sequence[float]], bytes],
+    Callable[[bytes, Sequence[float]], bytes],
+    TimestampEncoder,
+]:
+    """Fast encoders of the two vehicle transforms (fixed wire layouts, built once)."""
+    body = FixedLayout(fill_frame_transform, FrameTransform, 7).packer()
+    level = FixedLayout(fill_level_transform, FrameTransform, 7).packer()
+    return body, level, TimestampEncoder()
 
 
 def hull_scene_update(

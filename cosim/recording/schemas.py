@@ -18,7 +18,7 @@ from __future__ import annotations
 import re
 import struct
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
@@ -263,3 +263,29 @@ class FixedLayout(Generic[_MessageT]):
         self.offsets = np.asarray(offsets, dtype=np.int64)
         self.message_class = message_class
         self.n_values = n_values
+
+    def packer(self) -> Callable[[bytes, Sequence[float]], bytes]:
+        """Return ``pack(ts, values)``: the message bytes (encoded timestamp ``ts`` first).
+
+        One ``struct.pack`` of the values between the constant bytes of :attr:`body`;
+        the same bytes as writing the values into a copy of the body.
+        """
+        offs = self.offsets.tolist()
+        order = sorted(range(self.n_values), key=offs.__getitem__)
+        fmt, consts, pos = "<", [], 0
+        for i in order:
+            gap = self.body[pos : offs[i]]
+            fmt += f"{len(gap)}sd"
+            consts.append(gap)
+            pos = offs[i] + 8
+        tail = self.body[pos:]
+        st = struct.Struct(fmt + f"{len(tail)}s")
+        pairs = list(zip(consts, order, strict=True))
+
+        def pack(ts: bytes, values: Sequence[float]) -> bytes:
+            args: list[Any] = []
+            for gap, i in pairs:
+                args += (gap, values[i])
+            return ts + st.pack(*args, tail)
+
+        return pack
