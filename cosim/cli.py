@@ -79,7 +79,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run",
         help="run one scenario and record it",
-        epilog="example:\n  auv-cosim run results/scenarios/triangle_pd.toml --out run.mcap",
+        epilog="example:\n  auv-cosim run results/scenarios/triangle_pd.toml --out runs/run.mcap",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (TOML)")
@@ -108,7 +108,7 @@ def _build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser(
         "replay",
         help="summarize, plot or verify a recording",
-        epilog="example:\n  auv-cosim replay run.mcap --plot run.png --verify",
+        epilog="example:\n  auv-cosim replay runs/run.mcap --plot runs/run.png --verify",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     rp.add_argument("recording", metavar="RUN.mcap", help="MCAP recording")
