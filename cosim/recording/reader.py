@@ -33,12 +33,10 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
 
+from cosim.channels import LOG_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData
-from cosim.recording.mcap_writer import (
-    DIGEST_KEY,
-    FIELDS_KEY,
-    LOG_TOPIC,
+from cosim.recording.mcap_format import (
     MAGIC,
     OP_ATTACHMENT,
     OP_CHANNEL,
@@ -48,15 +46,19 @@ from cosim.recording.mcap_writer import (
     OP_MESSAGE,
     OP_METADATA,
     OP_SCHEMA,
+)
+from cosim.recording.mcap_format import string as _encode_str
+from cosim.recording.mcap_format import string_map as _encode_map
+from cosim.recording.mcap_writer import (
+    DIGEST_KEY,
+    FIELDS_KEY,
     RESERVED_RECORDS,
     RUN_RECORD,
     SUMMARY_RECORD,
 )
-from cosim.recording.mcap_writer import _map as _encode_map
-from cosim.recording.mcap_writer import _s as _encode_str
 from cosim.recording.scene import LOG_LEVELS
 
-__all__ = ["read_run"]
+__all__ = ["read_run", "read_run_record"]
 
 _HEAD = struct.Struct("<BQ")
 _U2, _U4, _U8 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -352,9 +354,11 @@ def _check_metadata(
         raise _damaged(path, f"step dt {dt_a!r} of {RUN_RECORD!r} differs from {dt_b!r} of 'run'")
 
 
-def _check_counts(path: Path, summary: dict[str, str], n_samples: int, n_events: int) -> None:
+def _check_counts(
+    path: Path, summary: dict[str, str], n_samples: int, n_events: int, every: int
+) -> None:
     """Refuse a complete file whose samples or events are not the summary record's counts."""
-    want = {"samples": n_samples, "events": n_events, "last_k": n_samples - 1}
+    want = {"samples": n_samples, "events": n_events, "last_k": (n_samples - 1) * every}
     for key, n in want.items():
         if summary.get(key) != str(n):
             raise _damaged(
@@ -458,10 +462,13 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     try:
         t0, dt = float(run["t0"]), float(run["dt"])
         epoch_ns = int(run["epoch_ns"])
+        every = int(run.get("every", "1"))
     except (KeyError, ValueError) as exc:
         raise RecordingError(f"{path}: bad {RUN_RECORD!r} metadata record: {exc}") from exc
-    if not (math.isfinite(t0) and math.isfinite(dt) and dt > 0.0 and 0 <= epoch_ns < 2**63):
-        raise _damaged(path, f"{RUN_RECORD!r}: t0 = {t0!r}, dt = {dt!r}, epoch_ns = {epoch_ns}")
+    if not (math.isfinite(t0) and math.isfinite(dt) and dt > 0.0 and 0 <= epoch_ns < 2**63
+            and 1 <= every <= 2**31):
+        raise _damaged(path, f"{RUN_RECORD!r}: t0 = {t0!r}, dt = {dt!r}, epoch_ns = {epoch_ns}, "
+                             f"every = {every}")
     base_ns = epoch_ns + round(t0 * 1e9)
     dt_ns = round(dt * 1e9)
     if dt_ns < 1 or base_ns < 0:
@@ -511,19 +518,21 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         times = np.zeros(0, dtype=np.int64)
     # sample k is logged at base + k·dt_ns, k = 0, 1, 2, ...: anything else (chunks swapped,
     # a log time altered) is a damaged file, not a run with time running backwards
-    expected = base_ns + np.arange(times.size, dtype=np.int64) * dt_ns
+    # (a file written with McapRecorder(every=K) holds k = 0, K, 2K, ...: its run record says K)
+    expected = base_ns + np.arange(times.size, dtype=np.int64) * (every * dt_ns)
     if not np.array_equal(times, expected):
         i = int(np.argmax(times != expected))
+        stride = f"{i} * dt" if every == 1 else f"{i} * {every} * dt"
         raise _damaged(
             path,
             f"sample {i} is logged at t = {(int(times[i]) - base_ns) / 1e9 + t0:.9g} s, expected "
-            f"{i} * dt = {t0 + i * dt:.9g} s (samples must be consecutive; chunks out of "
+            f"{stride} = {t0 + i * every * dt:.9g} s (samples must be consecutive; chunks out of "
             "order or a log time altered)",
         )
     k_samples = (times - base_ns) // dt_ns
     t = t0 + k_samples.astype(np.float64) * dt
     if complete and summary is not None:
-        _check_counts(path, summary, times.size, len(events))
+        _check_counts(path, summary, times.size, len(events), every)
         status, message = summary.get("status", ""), summary.get("message", "")
     else:
         status = "truncated"
@@ -541,3 +550,36 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         status=status,
         message=message,
     )
+
+
+def read_run_record(path: str | Path) -> dict[str, str]:
+    """Return the ``auv_cosim.run`` metadata record (name, t0, dt, n_steps, epoch_ns, ...).
+
+    The recorder writes it right after the header, so only the start of the file is read.
+
+    Raises
+    ------
+    RecordingError
+        If the file cannot be read or does not start with that record.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(MAGIC))
+            if head != MAGIC:
+                raise RecordingError(f"{path}: not an MCAP file")
+            for _ in range(2):  # the header, then the run record
+                raw = f.read(9)
+                if len(raw) < 9:
+                    break
+                op, length = _HEAD.unpack(raw)
+                body = f.read(length)
+                if op == OP_METADATA:
+                    name, pos = _str(body, 0)
+                    if name == RUN_RECORD:
+                        return _strmap(body, pos)[0]
+    except OSError as exc:
+        raise RecordingError(f"cannot read {path}: {exc.strerror}") from exc
+    except (struct.error, UnicodeDecodeError, _Corrupt) as exc:
+        raise RecordingError(f"{path}: damaged start of file: {exc}") from exc
+    raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")

@@ -3,13 +3,17 @@
 Frames: ``world`` is ENU (what 3-D viewers expect), ``ned`` is the navigation frame of
 the plant, ``auv`` is the body frame (x forward, y starboard, z down). The static
 transform world -> ned is the 180° rotation about (1, 1, 0)/√2, quaternion
-(x, y, z, w) = (√½, √½, 0, 0); ned -> auv comes from eta at every sample.
+(x, y, z, w) = (√½, √½, 0, 0); ned -> auv comes from eta. ``auv_level`` is a display
+frame for a following camera: z up, at the vehicle's position, turned by its heading
+only (world -> auv_level: ENU translation, yaw π/2 − ψ about z), so a viewer that
+follows it shows the scene the right way up while the vehicle pitches and rolls.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol, cast
 
 import numpy as np
@@ -20,23 +24,29 @@ from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf.timestamp_pb2 import Timestamp
 
+from cosim.recording.schemas import FixedLayout, TimestampEncoder
+
 __all__ = [
     "AUV_FRAME",
+    "LEVEL_FRAME",
     "LOG_LEVELS",
     "NED_FRAME",
     "WORLD_FRAME",
     "WORLD_TO_NED_QUATERNION",
     "euler_to_quaternion",
     "fill_frame_transform",
+    "fill_level_transform",
     "hull_scene_update",
     "log_message",
     "planned_path",
+    "vehicle_transforms",
     "world_to_ned",
 ]
 
 WORLD_FRAME = "world"
 NED_FRAME = "ned"
 AUV_FRAME = "auv"
+LEVEL_FRAME = "auv_level"
 #: (x, y, z, w) of the world(ENU) -> ned rotation.
 WORLD_TO_NED_QUATERNION = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
 #: Event level -> foxglove.Log.Level value.
@@ -95,6 +105,51 @@ def world_to_ned(t_ns: int) -> bytes:
     q = msg.rotation
     q.x, q.y, q.z, q.w = WORLD_TO_NED_QUATERNION
     return msg.SerializeToString()
+
+
+def vehicle_transforms(t_ns: int, eta: Sequence[float]) -> tuple[bytes, bytes]:
+    """Serialize the ned -> auv and world -> auv_level transforms for pose ``eta``.
+
+    Parameters
+    ----------
+    t_ns : int
+        Timestamp [ns].
+    eta : sequence of 6 float
+        x, y, z [m] (NED), phi, theta, psi [rad] (ZYX Euler angles).
+
+    Returns
+    -------
+    (bytes, bytes)
+        The two serialized ``foxglove.FrameTransform`` messages.
+    """
+    x, y, z, phi, theta, psi = (float(v) for v in eta[:6])
+    pack_body, pack_level, encode_ts = _transform_packers()
+    ts = encode_ts(t_ns)
+    body = pack_body(ts, (x, y, z, *euler_to_quaternion(phi, theta, psi)))
+    yaw = 0.5 * (0.5 * math.pi - psi)
+    level = pack_level(ts, (y, x, -z, 0.0, 0.0, math.sin(yaw), math.cos(yaw)))
+    return body, level
+
+
+def fill_level_transform(msg: FrameTransform, values: Sequence[float]) -> None:
+    """Set a world -> auv_level ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
+    msg.parent_frame_id = WORLD_FRAME
+    msg.child_frame_id = LEVEL_FRAME
+    t, q = msg.translation, msg.rotation
+    t.x, t.y, t.z = values[0], values[1], values[2]
+    q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
+
+
+@functools.cache
+def _transform_packers() -> tuple[
+    Callable[[bytes, Sequence[float]], bytes],
+    Callable[[bytes, Sequence[float]], bytes],
+    TimestampEncoder,
+]:
+    """Fast encoders of the two vehicle transforms (fixed wire layouts, built once)."""
+    body = FixedLayout(fill_frame_transform, FrameTransform, 7).packer()
+    level = FixedLayout(fill_level_transform, FrameTransform, 7).packer()
+    return body, level, TimestampEncoder()
 
 
 def hull_scene_update(

@@ -31,7 +31,8 @@ from cosim.analysis import compute_metrics
 from cosim.errors import RecordingError, ScenarioError
 from cosim.limits import MAX_STEPS, check_run_size
 from cosim.observer import RunData
-from cosim.recording import InMemoryRecorder, McapRecorder, read_run
+from cosim.recording import InMemoryRecorder, read_run
+from cosim.recording.mcap_format import McapFile
 from cosim.recording.mcap_writer import DIGEST_KEY, SUMMARY_RECORD
 from cosim.scenario import Scenario, TrajectorySpec, load_scenario
 
@@ -280,12 +281,12 @@ def test_a_file_without_the_digest_is_still_read_and_its_scenario_checked(
 ) -> None:
     from cosim.master import run_scenario
 
-    add = McapRecorder._add_metadata
+    add = McapFile.add_metadata
 
-    def without_digest(self: McapRecorder, name: str, items: dict[str, str]) -> None:
+    def without_digest(self: McapFile, name: str, items: dict[str, str]) -> None:
         add(self, name, {k: v for k, v in items.items() if k != DIGEST_KEY})
 
-    monkeypatch.setattr(McapRecorder, "_add_metadata", without_digest)
+    monkeypatch.setattr(McapFile, "add_metadata", without_digest)
     path = tmp_path / "old.mcap"
     run_scenario(load_scenario_text(TRIANGLE), out=path, duration=1.0)
     assert read_run(path, recover=False).status == "completed"
