@@ -9,8 +9,9 @@ from __future__ import annotations
 
 __all__ = ["ESTIMATED_BYTES_PER_SAMPLE", "estimated_bytes"]
 
-#: Bytes of MCAP per recorded sample (one sample = one step of every channel).
-ESTIMATED_BYTES_PER_SAMPLE = 724
+#: Bytes of MCAP per recorded sample (one sample = one step of every channel): 593 on the
+#: full triangle run, 604 on its first 200 s (`benchmarks/bench_recording.py --size`), rounded up.
+ESTIMATED_BYTES_PER_SAMPLE = 620
 
 
 def estimated_bytes(n_samples: int) -> int:
