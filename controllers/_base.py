@@ -97,6 +97,12 @@ def tracking_front_numpy(
     return K.OK
 
 
+#: Where the fields of the /auv/control row (tau, tau_pd, f_hat, alpha) sit in ``_out``.
+_CTRL_ROW_INDEX = np.r_[
+    K.TAU : K.TAU + 6, K.TAU_PD : K.TAU_PD + 6, K.F_HAT : K.F_HAT + 6, K.ALPHA : K.ALPHA + 6
+]
+
+
 class TrackingController:
     """Common state of the controllers: last time, output buffer, input checks."""
 
@@ -160,6 +166,19 @@ class TrackingController:
 
     def _stiffness(self) -> NDArray[np.float64]:
         raise NotImplementedError
+
+    def _write_common(
+        self, ctrl: NDArray[np.float64], fnn: NDArray[np.float64],
+        n_rules: int, rules_added: int, n_proj: int,
+    ) -> tuple[float, int]:
+        o = self._out
+        o.take(_CTRL_ROW_INDEX, out=ctrl)
+        fnn[0] = n_rules
+        fnn[1] = self._b_norm
+        fnn[2:8] = o[K.W_NORMS : K.W_NORMS + 6]
+        fnn[8] = rules_added
+        fnn[9] = n_proj
+        return math.hypot(*o[K.S : K.S + 6].tolist()), rules_added
 
     def _diag_common(self, n_rules: int, rules_added: int, n_proj: int) -> dict[str, Any]:
         o = self._out

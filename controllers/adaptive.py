@@ -378,3 +378,23 @@ class AdaptiveFNNController(TrackingController):
             ``projection_active`` (int, outputs projected this step).
         """
         return self._diag_common(self.fnn.n_rules, self._rules_added, self._n_proj)
+
+    def write_parts(
+        self, ctrl: NDArray[np.float64], fnn: NDArray[np.float64]
+    ) -> tuple[float, int]:
+        """Write the last step's parts into the master's rows (what :meth:`diagnostics` says).
+
+        Parameters
+        ----------
+        ctrl : (24,) ndarray
+            The /auv/control row: tau, tau_pd, f_hat, alpha.
+        fnn : (10,) ndarray
+            The /controller/fnn row: n_rules, b_norm, w_norms (6), rules_added,
+            projection_active.
+
+        Returns
+        -------
+        (float, int)
+            ``|s|`` [m/s | rad/s] and ``rules_added``.
+        """
+        return self._write_common(ctrl, fnn, self.fnn.n_rules, self._rules_added, self._n_proj)

@@ -144,3 +144,9 @@ class PDController(TrackingController):
             ``w_norms`` ((6,) zeros).
         """
         return self._diag_common(0, 0, 0)
+
+    def write_parts(
+        self, ctrl: NDArray[np.float64], fnn: NDArray[np.float64]
+    ) -> tuple[float, int]:
+        """Write the last step's parts into the master's rows (see the adaptive controller's)."""
+        return self._write_common(ctrl, fnn, 0, 0, 0)

@@ -13,7 +13,7 @@ speed [m/s], direction [rad] (the way the water flows, from north towards east).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -114,6 +114,12 @@ class StepRows:
         position error norm, |s|), FNN (``n_rules``, ``b_norm``, ``w_norms``,
         ``rules_added``, ``projection_active``) and current (speed [m/s], direction
         [rad], north and east components [m/s]) rows; return ``rules_added``.
+    pack_parts : callable(tau, write_parts, speed, direction) -> rules_added
+        The same rows for a controller that writes its parts itself:
+        ``write_parts(ctrl_row, fnn_row)`` fills the control row (tau, tau_pd, f_hat,
+        alpha) and the FNN row and returns (|s|, rules_added) (the built-in
+        controllers' ``write_parts``). The rows equal :attr:`pack`'s with the
+        controller's ``diagnostics()`` bit for bit (tests/unit).
     """
 
     def __init__(self, state: np.ndarray) -> None:
@@ -161,4 +167,19 @@ class StepRows:
             cur[:] = (speed, direction, speed * cos(direction), speed * sin(direction))
             return added
 
+        def pack_parts(
+            tau: Any, write_parts: Callable[[np.ndarray, np.ndarray], tuple[float, int]],
+            speed: float, direction: float,
+        ) -> Any:
+            # the same rows as pack, the controller's parts written in place (no dict)
+            s_norm, added = write_parts(ctrl, fnn)
+            ctrl_tau[:] = tau
+            subtract(eta_d, eta, out=err6)
+            e = err6.tolist()
+            err[6] = hypot(e[0], e[1], e[2])
+            err[7] = s_norm
+            cur[:] = (speed, direction, speed * cos(direction), speed * sin(direction))
+            return added
+
         self.pack = pack
+        self.pack_parts = pack_parts

@@ -40,7 +40,13 @@ __all__ = [
 DEFAULT_EPOCH_NS = 946_684_800 * 1_000_000_000
 
 class Controller(Protocol):
-    """What the master needs of a controller (see ``controllers/``)."""
+    """What the master needs of a controller (see ``controllers/``).
+
+    A controller may also have ``write_parts(ctrl_row, fnn_row) -> (|s|, rules_added)``
+    (the built-in ones do): the master then has it write the parts of the step into
+    the /auv/control and /controller/fnn rows instead of calling :meth:`diagnostics`
+    (:attr:`cosim.channels.StepRows.pack_parts`; the same rows bit for bit).
+    """
 
     def reset(self) -> None:
         """Forget everything learnt; back to the initial configuration."""
@@ -212,6 +218,7 @@ class Master:
         # the state row is the FMU's output buffer itself (eta, nu, nu_dot: no copy)
         step_rows = StepRows(plant.outputs)
         rows, pack, ctrl_tau = step_rows.rows, step_rows.pack, step_rows.tau
+        pack_parts = step_rows.pack_parts
         state = rows[0]
         ref3 = step_rows.ref3  # trajectory.evaluate fills the reference row in place
         eta, nu = state[0:6], state[6:12]
@@ -236,6 +243,8 @@ class Master:
             evaluate_r = trajectory.evaluate
             evaluate_c = current.evaluate
             control = controller.step
+            # a controller that writes its parts into the rows saves a dict per step
+            write_parts = getattr(controller, "write_parts", None)
             diagnostics = controller.diagnostics
             while True:
                 t = t0 + k * h
@@ -247,7 +256,10 @@ class Master:
                     raise _ControllerError(
                         f"controller refused the step at t = {t:.6g} s: {exc}"
                     ) from exc
-                added = pack(tau, diagnostics(), speed, direction)
+                if write_parts is not None:
+                    added = pack_parts(tau, write_parts, speed, direction)
+                else:
+                    added = pack(tau, diagnostics(), speed, direction)
                 for sample in sample_fns:
                     sample(k, rows)
                 n_samples += 1

@@ -264,7 +264,12 @@ class McapFile:
         """Hand a closed chunk to the chunk writer (worker thread or inline)."""
         self.n_chunks += 1
         if self._worker is None:
-            self._write_chunk(job)
+            self.raise_worker_error()
+            try:
+                self._write_chunk(job)
+            except Exception as exc:  # kept and raised as from the worker thread
+                self._worker_error = exc
+                self.raise_worker_error()
         else:
             self.raise_worker_error()
             self._jobs.put(job)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import time
 from collections.abc import Sequence
@@ -75,7 +76,9 @@ __all__ = [
     "RUN_RECORD",
     "SUMMARY_RECORD",
     "TF_TOPIC",
+    "THREAD_MIN_CPUS",
     "McapRecorder",
+    "usable_cpus",
 ]
 
 #: Metadata record written at start: what the reader needs to rebuild sample times.
@@ -104,6 +107,18 @@ CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
     min_match=4,
     target_length=0,
 )
+
+#: CPUs a process needs before the chunks go to a worker thread by default.
+THREAD_MIN_CPUS = 3
+
+
+def usable_cpus() -> int:
+    """Return the CPUs this process may run on (its affinity where the OS tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
 
 class _Template:
     """The frame of one sample for one timestamp length ``ts_len`` (see module docstring).
@@ -179,10 +194,13 @@ class McapRecorder:
         published at the first sample.
     max_path_poses : int, optional
         Upper bound of the planned path's pose count.
-    compress_in_thread : bool, optional
+    compress_in_thread : bool or None, optional
         Compress and write closed chunks on a worker thread (zstd and the file
         writes release the GIL, so they overlap the simulation when a core is free).
-        Chunks are written in order either way.
+        None (default): a worker thread only when this process may use more than
+        :data:`THREAD_MIN_CPUS` - 1 CPUs; on two shared cores the thread's hand-offs
+        cost more than they overlap (``benchmarks/bench_cosim.py`` prints both).
+        Chunks are written in order either way, the same bytes.
 
     Notes
     -----
@@ -207,7 +225,7 @@ class McapRecorder:
         republish_period_s: float = 1.0,
         path_period_s: float = 10.0,
         max_path_poses: int = 1000,
-        compress_in_thread: bool = True,
+        compress_in_thread: bool | None = None,
     ) -> None:
         for name, value in (
             ("chunk_size", chunk_size),
@@ -232,6 +250,8 @@ class McapRecorder:
         self.compression_level = None if compression_level is None else int(compression_level)
         self.tf_rate_hz = float(tf_rate_hz)
         self.every = every
+        if compress_in_thread is None:
+            compress_in_thread = usable_cpus() >= THREAD_MIN_CPUS
         self.compress_in_thread = bool(compress_in_thread)
         self._out: McapFile | None = None
         self._info: RunInfo | None = None

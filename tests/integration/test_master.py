@@ -203,3 +203,49 @@ def test_verify_reproduces_a_run_exactly_and_catches_a_tampered_one(fmu_file: Pa
     v = verify_run(res.data, fmu_file)
     assert v.max_deviation == pytest.approx(1e-6, rel=1e-3)
     assert v.worst_field == "w" and v.worst_t == pytest.approx(2.5)
+
+
+class DictOnly:
+    """Wraps a controller and hides its ``write_parts``: the master packs from the dict."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def step(self, t, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
+        return self.inner.step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+
+    def diagnostics(self):
+        return self.inner.diagnostics()
+
+
+@pytest.mark.parametrize("kind", ["adaptive", "pd"])
+def test_parts_written_in_place_equal_the_diagnostics_dict_bit_for_bit(
+    fmu_file: Path, tmp_path: Path, kind: str
+) -> None:
+    from mcap.reader import make_reader
+
+    from cosim.paper import regression_scenarios
+
+    # the quarter-size triangle: 11 rules added in 60 s
+    scenario = next(s for s in regression_scenarios() if s.name == f"triangle_{kind}")
+    scenario = scenario.replace(duration=60.0)
+    ctrl = build_controller(scenario.controller)
+    assert callable(ctrl.write_parts)
+    fast = run_scenario(scenario, out=tmp_path / "fast.mcap", controller=ctrl)
+    slow = run_scenario(scenario, out=tmp_path / "slow.mcap",
+                        controller=DictOnly(build_controller(scenario.controller)))
+    if kind == "adaptive":  # the run exercises rule growth
+        assert fast.data.signals["/controller/fnn"][:, 8].sum() > 5
+    for topic, rows in slow.data.signals.items():
+        assert rows.tobytes() == fast.data.signals[topic].tobytes(), topic
+    assert [e.message for e in slow.data.events] == [e.message for e in fast.data.events]
+
+    def messages(path: Path) -> list[tuple[str, int, bytes]]:
+        with open(path, "rb") as f:
+            return [(ch.topic, m.log_time, bytes(m.data))
+                    for _, ch, m in make_reader(f).iter_messages(log_time_order=True)]
+
+    assert messages(tmp_path / "fast.mcap") == messages(tmp_path / "slow.mcap")

@@ -306,12 +306,13 @@ def test_worker_thread_and_inline_writer_give_identical_files(tmp_path: Path) ->
     assert a.read_bytes() == b.read_bytes()
 
 
-def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize("in_thread", [True, False])
+def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path, in_thread: bool) -> None:
     class Broken:
         def compress(self, data: bytes) -> bytes:
             raise MemoryError("no room for the chunk")
 
-    rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096)
+    rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096, compress_in_thread=in_thread)
     real_start = rec.start
 
     def start(info: RunInfo) -> None:
@@ -400,3 +401,13 @@ def test_field_names_that_protobuf_refuses_round_trip(tmp_path: Path) -> None:
     back = read_run(tmp_path / "odd.mcap")
     assert back.fields["/extra/odd"] == odd.fields
     assert back.signals["/extra/odd"].tobytes() == live.data().signals["/extra/odd"].tobytes()
+
+
+def test_chunk_thread_by_default_only_with_three_or_more_cpus(tmp_path, monkeypatch) -> None:
+    from cosim.recording import mcap_writer
+
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 2)
+    assert not McapRecorder(tmp_path / "a.mcap").compress_in_thread
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 3)
+    assert McapRecorder(tmp_path / "b.mcap").compress_in_thread
+    assert not McapRecorder(tmp_path / "c.mcap", compress_in_thread=False).compress_in_thread
