@@ -6,8 +6,9 @@ on the same FMU. Not a test: nothing here asserts a time.
     python benchmarks/bench_cosim.py            # per-step figures (about a minute)
     python benchmarks/bench_cosim.py --paper    # also time `auv-cosim paper --main-only`
 
-Targets (issue 4): master's own overhead (FMU exchange, no controller, no recording) at most
-simulate_fmu's per-step cost; adaptive loop with MCAP recording <= 40 us/step; the 8 main
+Targets: the full loop (adaptive controller, MCAP recording of every signal, the paper's
+scenario) at most simulate_fmu's per-step cost driving the plant alone (ratio <= 1.0);
+`auv-cosim run` start-up (a 1 s run, wall time of the whole process) <= 0.4 s; the 8 main
 paper runs <= 60 s.
 """
 
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -141,12 +144,14 @@ def bench_controller(n: int) -> tuple[float, float, int]:
         ctrl = build_controller(make_scenario("triangle", "rounded", kind).controller)
 
         def run(ctrl=ctrl) -> float:
+            # what the master does: step, then the parts written into the rows
+            ctrl_row, fnn_row = np.zeros(24), np.zeros(10)
             ctrl.reset()
             t0 = time.perf_counter()
             for k in range(d.t.size):
                 r = ref[k]
                 ctrl.step(d.t[k], eta[k], nu[k], r[0:6], r[6:12], r[12:18])
-                ctrl.diagnostics()
+                ctrl.write_parts(ctrl_row, fnn_row)
             return (time.perf_counter() - t0) / d.t.size
 
         out[kind] = best_of(run)
@@ -171,16 +176,34 @@ def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
     return mem, mcap
 
 
-def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> tuple[float, float]:
+def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> tuple[float, float, float, float]:
+    """Full adaptive loop: MCAP (default chunk writer), memory only, MCAP thread, MCAP inline."""
     scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
     n = int(round(seconds / 0.01))
 
-    def run(out) -> float:
+    def run(out, in_thread=None) -> float:
+        recs = [] if in_thread is None else [McapRecorder(out, compress_in_thread=in_thread)]
         t = time.perf_counter()
-        run_scenario(scenario, out=out, plant=plant)
+        run_scenario(scenario, out=out if in_thread is None else None, recorders=recs,
+                     plant=plant)
         return (time.perf_counter() - t) / n
 
-    return best_of(lambda: run(tmp / "full.mcap")), best_of(lambda: run(None))
+    return (best_of(lambda: run(tmp / "full.mcap")), best_of(lambda: run(None)),
+            best_of(lambda: run(tmp / "thread.mcap", True)),
+            best_of(lambda: run(tmp / "inline.mcap", False)))
+
+
+def bench_startup(tmp: Path, repeat: int = 5) -> float:
+    """Median wall time of a whole `auv-cosim run` process for a 1 s run (imports, FMU, run)."""
+    scenario = Path(__file__).resolve().parent.parent / "results/scenarios/triangle_adaptive.toml"
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(scenario), "--duration", "1",
+           "--out", str(tmp / "startup.mcap")]
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
 
 
 def main() -> None:
@@ -202,7 +225,9 @@ def main() -> None:
             loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
             rec_mem, rec_mcap = bench_recorders(n, tmp)
-            full_mcap, full_mem = bench_full(plant, min(n, 6000) * 0.01, tmp)
+            full_mcap, full_mem, full_thread, full_inline = bench_full(
+                plant, min(n, 6000) * 0.01, tmp)
+        startup = bench_startup(tmp)
         us = 1e6
         print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
               f"(slope; {sim_raw * us:.2f} incl. start-up)")
@@ -214,14 +239,20 @@ def main() -> None:
         print(f"  + in-memory recorder                {loop_mem * us:8.2f} us/step")
         print(f"start of a run: fmi2Reset {t_reset * 1e3:.3f} ms vs new instance (unzip, load, "
               f"instantiate) {t_fresh * 1e3:.3f} ms -> reset {t_fresh / t_reset:.0f}x faster")
-        print(f"controller: adaptive step+diagnostics {ctrl_ad * us:8.2f} us/step "
+        print(f"controller: adaptive step+write_parts {ctrl_ad * us:8.2f} us/step "
               f"({rules} rules at the end of {min(n, 6000) * 0.01:g} s)")
-        print(f"controller: PD step+diagnostics       {ctrl_pd * us:8.2f} us/step")
+        print(f"controller: PD step+write_parts       {ctrl_pd * us:8.2f} us/step")
         print(f"recording: in-memory sample           {rec_mem * us:8.2f} us/step")
         print(f"recording: MCAP sample                {rec_mcap * us:8.2f} us/step")
         print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
-              f"(target <= 40)")
+              f"-> ratio to simulate_fmu {full_mcap / sim_slope:.2f} (target <= 1.0)")
+        print(f"  chunks on the worker thread         {full_thread * us:8.2f} us/step")
+        default = "thread" if McapRecorder(tmp / "x").compress_in_thread else "inline"
+        print(f"  chunks compressed inline            {full_inline * us:8.2f} us/step "
+              f"(default here: {default})")
         print(f"full loop adaptive, memory only       {full_mem * us:8.2f} us/step")
+        print(f"auv-cosim run start-up, a 1 s run     {startup:8.2f} s "
+              "(median of 5; target <= 0.4)")
         if args.paper:
             from cosim.paper import run_paper
 
