@@ -159,14 +159,16 @@ def bench_controller(n: int) -> tuple[float, float, int]:
 
 
 def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
-    rows = [np.random.default_rng(0).normal(size=len(ch.fields)) for ch in CHANNELS]
+    """One sample per recorder on the rows of a real run (what zstd compresses matters)."""
+    data = run_scenario(make_scenario("rectangle", "rounded", "adaptive", duration=60.0)).data
+    real = [[data.signals[ch.topic][k].copy() for ch in CHANNELS] for k in range(data.t.size)]
     info = RunInfo(name="bench", t0=0.0, dt=0.01, n_steps=n, epoch_ns=0, channels=CHANNELS)
 
     def run(rec) -> float:
         rec.start(info)
         t = time.perf_counter()
         for k in range(n + 1):
-            rec.sample(k, rows)
+            rec.sample(k, real[k % len(real)])
         dt = (time.perf_counter() - t) / (n + 1)
         rec.finish("completed")
         return dt
@@ -243,7 +245,7 @@ def main() -> None:
               f"({rules} rules at the end of {min(n, 6000) * 0.01:g} s)")
         print(f"controller: PD step+write_parts       {ctrl_pd * us:8.2f} us/step")
         print(f"recording: in-memory sample           {rec_mem * us:8.2f} us/step")
-        print(f"recording: MCAP sample                {rec_mcap * us:8.2f} us/step")
+        print(f"recording: MCAP sample (real rows)    {rec_mcap * us:8.2f} us/step")
         print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
               f"-> ratio to simulate_fmu {full_mcap / sim_slope:.2f} (target <= 1.0)")
         print(f"  chunks on the worker thread         {full_thread * us:8.2f} us/step")
