@@ -10,9 +10,17 @@ import os
 from importlib import metadata
 from pathlib import Path
 
-from cosim.errors import CosimError, FMUError, RecordingError, ScenarioError
+from cosim.errors import CosimError, FMUError, FMUFileError, RecordingError, ScenarioError
 
-__all__ = ["CosimError", "FMUError", "RecordingError", "ScenarioError", "__version__", "fmu_path"]
+__all__ = [
+    "CosimError",
+    "FMUError",
+    "FMUFileError",
+    "RecordingError",
+    "ScenarioError",
+    "__version__",
+    "fmu_path",
+]
 
 try:
     __version__ = metadata.version("auv-cosim")
@@ -40,6 +48,9 @@ def fmu_path(fmi_version: str = "2.0") -> Path:
 
     Raises
     ------
+    FMUFileError
+        If ``AUV6DOF_FMU`` (``AUV6DOF_FMU3`` for 3.0) names a file that does not exist (a
+        user error).
     FMUError
         If the version is unknown or no FMU is found; the message says how to build one.
     """
@@ -50,7 +61,7 @@ def fmu_path(fmi_version: str = "2.0") -> Path:
     if override:
         path = Path(override)
         if not path.is_file():
-            raise FMUError(f"{env_var}={override!r} does not name an existing file")
+            raise FMUFileError(f"{env_var}={override!r} does not name an existing file")
         return path.resolve()
     local = Path(__file__).with_name(filename)
     if local.is_file():

@@ -12,20 +12,31 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.errors import CosimError, FMUError, RecordingError, ScenarioError
+from cosim.errors import (
+    CosimError,
+    FMUError,
+    FMUFileError,
+    LiveViewError,
+    RecordingError,
+    RecordingWriteError,
+    ScenarioError,
+)
 
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
     from cosim.analysis import Metrics
-    from cosim.observer import RunData
+    from cosim.live import LiveRecorder
+    from cosim.observer import RunData, RunInfo
+    from cosim.scenario import Scenario
 
 __all__ = ["main"]
 
@@ -33,9 +44,11 @@ PROG = "auv-cosim"
 
 EPILOG = """\
 examples:
-  auv-cosim run results/scenarios/triangle_adaptive.toml --out triangle.mcap
-  auv-cosim run results/scenarios/comb_pd.toml --out comb.mcap --duration 120
-  auv-cosim replay triangle.mcap --plot triangle.png --verify
+  auv-cosim run results/scenarios/triangle_adaptive.toml --out runs/triangle.mcap
+  auv-cosim run results/scenarios/comb_pd.toml --out runs/comb.mcap --duration 120
+  auv-cosim run results/scenarios/triangle_adaptive.toml --live --realtime 10
+  auv-cosim replay runs/triangle.mcap --plot runs/triangle.png --verify
+  auv-cosim replay runs/triangle.mcap --live
   auv-cosim paper --out-dir results --jobs 2
   auv-cosim paper --out-dir /tmp/quick --quick
   auv-cosim sweep results/robustness/study.toml --out-dir /tmp/robustness --workers 2
@@ -69,7 +82,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run",
         help="run one scenario and record it",
-        epilog="example:\n  auv-cosim run results/scenarios/triangle_pd.toml --out run.mcap",
+        epilog="example:\n  auv-cosim run results/scenarios/triangle_pd.toml --out runs/run.mcap",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (TOML)")
@@ -78,6 +91,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu", metavar="FMU",
                    help="plant FMU file (FMI 2.0 or 3.0), or 2.0 / 3.0 for the installed one "
                         "(default 2.0)")
+    r.add_argument("--every", metavar="K", type=int, default=1,
+                   help="record every K-th sample only (smaller files; --verify needs 1)")
+    _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
     pp = sub.add_parser(
@@ -119,15 +135,62 @@ def _build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser(
         "replay",
         help="summarize, plot or verify a recording",
-        epilog="example:\n  auv-cosim replay run.mcap --plot run.png --verify",
+        epilog="example:\n  auv-cosim replay runs/run.mcap --plot runs/run.png --verify",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     rp.add_argument("recording", metavar="RUN.mcap", help="MCAP recording")
     rp.add_argument("--plot", metavar="PNG", help="write a figure of the run")
     rp.add_argument("--verify", action="store_true",
                     help="re-drive the FMU open loop with the recorded tau and current")
+    _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
     return p
+
+
+#: --realtime of ``replay --live`` when not given (a recording served as fast as possible
+#: would be over before a viewer connects).
+REPLAY_REALTIME = 1.0
+
+
+def _add_live_options(p: argparse.ArgumentParser, replay: bool) -> None:
+    pace = (f"default {REPLAY_REALTIME:g}" if replay
+            else "default: as fast as possible, live topics at 30 Hz")
+    p.add_argument("--live", action="store_true",
+                   help="serve the run over the Foxglove WebSocket protocol "
+                   "(open ws://localhost:PORT in Foxglove or Lichtblick)")
+    p.add_argument("--port", metavar="PORT", type=int, default=8765,
+                   help="port of the live view (default 8765)")
+    p.add_argument("--host", metavar="ADDR", default="127.0.0.1",
+                   help="interface of the live view (default 127.0.0.1: this machine only)")
+    p.add_argument("--realtime", metavar="F", type=float, default=None,
+                   help=f"with --live: simulated seconds per wall second ({pace})")
+
+
+def _live_recorder(args: argparse.Namespace) -> LiveRecorder | None:
+    """Return the live view the options ask for (None without --live)."""
+    if not args.live:
+        for opt, given in (("--realtime", args.realtime is not None),
+                           ("--port", args.port != 8765), ("--host", args.host != "127.0.0.1")):
+            if given:
+                raise _UserError(f"{opt} needs --live")
+        return None
+    from cosim.live import LiveRecorder
+
+    realtime = args.realtime
+    if realtime is None and args.command == "replay":
+        realtime = REPLAY_REALTIME
+    if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
+        raise _UserError(f"--realtime: must be a finite number > 0, got {realtime:g}")
+    if not 0 <= args.port <= 65535:
+        raise _UserError(f"--port: must be in 0..65535, got {args.port}")
+    return LiveRecorder(host=args.host, port=args.port, realtime=realtime)
+
+
+def _announce(live: LiveRecorder) -> None:
+    """Tell the user where to connect (once the server listens)."""
+    host = "localhost" if live.host in ("127.0.0.1", "localhost") else live.host
+    print(f"live view: ws://{host}:{live.port} (Foxglove or Lichtblick: Open connection, "
+          "Foxglove WebSocket)", file=sys.stderr, flush=True)
 
 
 # -- helpers -----------------------------------------------------------------------------
@@ -152,23 +215,36 @@ def _stop_on_signals(stop: threading.Event, caught: list[int]) -> Iterator[None]
             signal.signal(s, h)
 
 
-def _progress_bar(label: str) -> Callable[[int, int], None] | None:
-    """Return a progress callback drawing on stderr, or None when stderr is not a terminal."""
-    if not sys.stderr.isatty():
-        return None
-    t_start = time.monotonic()
+class _ProgressBar:
+    """A progress callback drawing one line on stderr; :meth:`close` ends that line."""
 
-    def show(k: int, n: int) -> None:
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.t_start = time.monotonic()
+        self.open_line = False
+
+    def __call__(self, k: int, n: int) -> None:
         frac = k / n if n else 1.0
         width = 30
         bar = "#" * int(frac * width)
-        el = time.monotonic() - t_start
-        sys.stderr.write(f"\r{label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
-        if k >= n:
+        el = time.monotonic() - self.t_start
+        sys.stderr.write(f"\r{self.label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
+        self.open_line = k < n
+        if not self.open_line:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
-    return show
+    def close(self) -> None:
+        """End the bar's line (a run stopped early leaves it open)."""
+        if self.open_line:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.open_line = False
+
+
+def _progress_bar(label: str) -> _ProgressBar | None:
+    """Return a progress bar on stderr, or None when stderr is not a terminal."""
+    return _ProgressBar(label) if sys.stderr.isatty() else None
 
 
 def _num(x: float, digits: int = 4) -> str:
@@ -262,18 +338,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
+    if args.duration is not None:
+        _warn_past_path_end(scenario, args.duration)
+    if args.every < 1:
+        raise _UserError(f"--every: must be >= 1, got {args.every}")
+    live = _live_recorder(args)
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
     caught: list[int] = []
-    with _stop_on_signals(stop, caught):
-        result = run_scenario(
-            scenario,
-            out=out,
-            fmu=args.fmu,
-            duration=args.duration,
-            stop=stop,
-            progress=_progress_bar(scenario.name),
-        )
+    bar = _progress_bar(scenario.name)
+    recorders = [] if live is None else [_Announcing(live)]
+    try:
+        with _stop_on_signals(stop, caught):
+            result = run_scenario(
+                scenario,
+                out=out,
+                recorders=recorders,
+                fmu=args.fmu,
+                duration=args.duration,
+                stop=stop,
+                progress=bar,
+                record_every=args.every,
+            )
+    finally:
+        if bar is not None:
+            bar.close()
     print(_summary(result.data, result.metrics))
     if result.path is not None:
         print(f"recording: {result.path}")
@@ -283,6 +372,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.status == "interrupted":
         return 128 + (caught[0] if caught else signal.SIGINT)
     return 0
+
+
+class _Announcing:
+    """Wraps the live view so that the address is printed once the server listens."""
+
+    def __init__(self, live: LiveRecorder) -> None:
+        self.live = live
+        self.sample, self.event, self.finish = live.sample, live.event, live.finish
+
+    def start(self, info: RunInfo) -> None:
+        self.live.start(info)
+        _announce(self.live)
+
+
+def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
+    """Warn when --duration runs past the end of the reference path."""
+    from cosim.scenario import build_trajectory
+
+    path_s = float(build_trajectory(scenario.trajectory).duration)
+    if duration > path_s:
+        print(f"{PROG}: warning: --duration {duration:g} s is past the end of the path "
+              f"({path_s:g} s); the reference holds its end point from there", file=sys.stderr)
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
@@ -352,6 +463,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.recording)
     if not path.is_file():
         raise _UserError(f"recording {str(path)!r} not found")
+    live = _live_recorder(args)
     data = read_run(path)
     if data.t.size == 0:
         why = f" ({_one_line(data.message)})" if data.message else ""
@@ -359,6 +471,16 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     metrics = compute_metrics(data)
     print(_summary(data, metrics))
     rc = 0
+    if live is not None:
+        from cosim.live import serve_recording
+
+        stop = threading.Event()
+        caught: list[int] = []
+        with _stop_on_signals(stop, caught):
+            status = serve_recording(path, _Announcing(live), stop=stop, data=data)
+        print(f"live view: {status}")
+        if status == "interrupted":
+            return 128 + (caught[0] if caught else signal.SIGINT)
     if args.plot:
         from cosim.plots import plot_run
 
@@ -389,7 +511,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
-    except (ScenarioError, RecordingError, _UserError) as exc:
+    except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except (ScenarioError, RecordingError, FMUFileError, LiveViewError, _UserError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except FMUError as exc:

@@ -17,10 +17,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from cosim.channels import CHANNELS, StepRows
 from cosim.errors import FMUError
 from cosim.limits import MAX_STEPS, check_run_size
-from cosim.observer import STATE_TOPIC, Channel, Event, Recorder, RunInfo
-from cosim.plant_fmu import _DOF, _ETA, _NU, PlantFMU
+from cosim.observer import Event, Recorder, RunInfo
+from cosim.plant_fmu import PlantFMU
 
 __all__ = [
     "CHANNELS",
@@ -38,38 +39,14 @@ __all__ = [
 #: Fixed epoch of MCAP log times: 2000-01-01T00:00:00Z in ns (simulation time is added).
 DEFAULT_EPOCH_NS = 946_684_800 * 1_000_000_000
 
-#: The signal groups the master records, one row per sample each.
-CHANNELS: tuple[Channel, ...] = (
-    Channel(STATE_TOPIC, _ETA + _NU + tuple(f"{n}_dot" for n in _NU)),
-    Channel(
-        "/auv/reference",
-        tuple(f"{n}_d" for n in _ETA)
-        + tuple(f"{n}_d_dot" for n in _ETA)
-        + tuple(f"{n}_d_ddot" for n in _ETA),
-    ),
-    Channel(
-        "/auv/control",
-        tuple(f"tau_{n}" for n in _DOF)
-        + tuple(f"tau_pd_{n}" for n in _DOF)
-        + tuple(f"f_hat_{n}" for n in _DOF)
-        + tuple(f"alpha_{n}" for n in _DOF),
-    ),
-    Channel(
-        "/auv/error",
-        tuple(f"e_{n}" for n in _ETA) + ("position_error", "s_norm"),
-    ),
-    Channel(
-        "/controller/fnn",
-        ("n_rules", "b_norm")
-        + tuple(f"w_norm_{n}" for n in _DOF)
-        + ("rules_added", "projection_active"),
-    ),
-    Channel("/environment/current", ("speed", "direction", "v_north", "v_east")),
-)
-
-
 class Controller(Protocol):
-    """What the master needs of a controller (see ``controllers/``)."""
+    """What the master needs of a controller (see ``controllers/``).
+
+    A controller may also have ``write_parts(ctrl_row, fnn_row) -> (|s|, rules_added)``
+    (the built-in ones do): the master then has it write the parts of the step into
+    the /auv/control and /controller/fnn rows instead of calling :meth:`diagnostics`
+    (:attr:`cosim.channels.StepRows.pack_parts`; the same rows bit for bit).
+    """
 
     def reset(self) -> None:
         """Forget everything learnt; back to the initial configuration."""
@@ -239,19 +216,16 @@ class Master:
             path_ned=np.zeros((0, 3)) if path_ned is None else np.asarray(path_ned, float),
         )
         # the state row is the FMU's output buffer itself (eta, nu, nu_dot: no copy)
-        rows = [plant.outputs] + [np.zeros(len(ch.fields)) for ch in CHANNELS[1:]]
-        state, ref, ctrl, err, fnn, cur = rows
-        # views created once: the per-step path only fills them
-        ref3 = ref.reshape(3, 6)  # trajectory.evaluate fills ref in place
+        step_rows = StepRows(plant.outputs)
+        rows, pack, ctrl_tau = step_rows.rows, step_rows.pack, step_rows.tau
+        pack_parts = step_rows.pack_parts
+        state = rows[0]
+        ref3 = step_rows.ref3  # trajectory.evaluate fills the reference row in place
         eta, nu = state[0:6], state[6:12]
         eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
-        ctrl_tau, ctrl_pd, ctrl_f, ctrl_alpha = ctrl[0:6], ctrl[6:12], ctrl[12:18], ctrl[18:24]
-        err6 = err[0:6]
-        w_norms = fnn[2:8]
         inputs = plant.inputs
         tau_in = inputs[0:6]
-        hypot, cos, sin, isfinite = math.hypot, math.cos, math.sin, math.isfinite
-        subtract = np.subtract
+        hypot, isfinite = math.hypot, math.isfinite
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
         for rec in recorders:
@@ -269,6 +243,8 @@ class Master:
             evaluate_r = trajectory.evaluate
             evaluate_c = current.evaluate
             control = controller.step
+            # a controller that writes its parts into the rows saves a dict per step
+            write_parts = getattr(controller, "write_parts", None)
             diagnostics = controller.diagnostics
             while True:
                 t = t0 + k * h
@@ -280,40 +256,16 @@ class Master:
                     raise _ControllerError(
                         f"controller refused the step at t = {t:.6g} s: {exc}"
                     ) from exc
-                diag = diagnostics()
-                # /auv/control: tau and its parts (a part the controller lacks stays 0)
-                ctrl_tau[:] = tau
-                part = diag.get("tau_pd")
-                if part is not None:
-                    ctrl_pd[:] = part
-                part = diag.get("f_hat")
-                if part is not None:
-                    ctrl_f[:] = part
-                part = diag.get("alpha")
-                if part is not None:
-                    ctrl_alpha[:] = part
-                # /auv/error: eta_d - eta, position error norm, |s|
-                subtract(eta_d, eta, out=err6)
-                e = err6.tolist()
-                err[6] = hypot(e[0], e[1], e[2])
-                part = diag.get("s")
-                err[7] = math.nan if part is None else hypot(*part.tolist())
-                # /controller/fnn
-                added = diag.get("rules_added", 0)
-                part = diag.get("w_norms")
-                if part is not None:
-                    w_norms[:] = part
-                fnn[0] = diag.get("n_rules", 0)
-                fnn[1] = diag.get("b_norm", math.nan)
-                fnn[8] = added
-                fnn[9] = diag.get("projection_active", 0)
-                # /environment/current
-                cur[:] = (speed, direction, speed * cos(direction), speed * sin(direction))
+                if write_parts is not None:
+                    added = pack_parts(tau, write_parts, speed, direction)
+                else:
+                    added = pack(tau, diagnostics(), speed, direction)
                 for sample in sample_fns:
                     sample(k, rows)
                 n_samples += 1
                 if added:
-                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {int(fnn[0])} rules")
+                    n_rules = int(rows[4][0])  # /controller/fnn n_rules
+                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {n_rules} rules")
                     for rec in recorders:
                         rec.event(ev)
                 if k == n_steps:
@@ -439,6 +391,7 @@ def run_scenario(
     stop: threading.Event | None = None,
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
+    record_every: int = 1,
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
 
@@ -466,6 +419,8 @@ def run_scenario(
         Progress callback (e.g. the CLI's progress bar).
     controller : Controller, optional
         Use this controller instead of the scenario's (tests, benchmarks).
+    record_every : int, optional
+        Write every ``record_every``-th sample to the MCAP file (default: all).
 
     Returns
     -------
@@ -512,7 +467,7 @@ def run_scenario(
             from cosim.recording import McapRecorder
 
             out_path.parent.mkdir(parents=True, exist_ok=True)
-            recs.append(McapRecorder(out_path))
+            recs.append(McapRecorder(out_path, every=record_every))
         master = Master(plant, stop)
         outcome = master.run(
             controller=ctrl,

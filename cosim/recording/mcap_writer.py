@@ -1,11 +1,12 @@
 """MCAP recorder: protobuf signal topics, Foxglove 3-D topics, crash-safe chunks.
 
-File layout (MCAP spec, https://mcap.dev/spec): header (profile ""), the run
-metadata record ``auv_cosim.run``, the scenario metadata records and attachments,
+This is the recorder policy: which topics (the plan of :mod:`cosim.recording.plan`),
+what goes in them, when the display topics are republished. The records themselves
+are written by :class:`cosim.recording.mcap_format.McapFile`: header (profile ""), the
+run metadata record ``auv_cosim.run``, the scenario metadata records and attachments,
 schemas and channels, then zstd-compressed chunks with their message indexes. At
 :meth:`McapRecorder.finish`: the run summary metadata record ``auv_cosim.summary``,
-the data end record, and the summary section (schemas, channels, statistics, chunk,
-attachment and metadata indexes, summary offsets), footer and closing magic.
+the data end record, and the summary section, footer and closing magic.
 
 Integrity: MCAP gives chunks, attachments and the summary section a CRC but not the
 schema, channel and metadata records before the chunks, so the summary record carries
@@ -18,11 +19,11 @@ chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
 time, so a writer killed with SIGKILL leaves a file whose complete chunks
 :func:`cosim.recording.read_run` recovers.
 
-Speed: each sample writes one message per signal channel and the ned -> auv
-transform. Their wire layout is fixed (see :class:`~cosim.recording.schemas.FixedLayout`),
-so the message bodies live in one preallocated buffer per timestamp length: a sample
-writes all its doubles in place with one indexed numpy assignment (the transform
-with one ``struct.pack_into``), and the frame of the sample is ``var.join(items)``,
+Speed: each sample writes one message per signal channel (the vehicle's ``/tf``
+transforms only every few samples, at ``tf_rate_hz``). Their wire layout is fixed (see
+:class:`~cosim.recording.schemas.FixedLayout`), so the message bodies live in one
+preallocated buffer per timestamp length: a sample writes all its doubles in place
+with one indexed numpy assignment, and the frame of the sample is ``var.join(items)``,
 ``var`` being the bytes that change per message (sequence, log time, publish time,
 encoded timestamp) and ``items`` the constant record heads and the bodies. Message
 indexes are derived from the frame offsets, and the chunk compressed and written, on
@@ -33,39 +34,41 @@ a worker thread (zstd and file writes release the GIL). This is about
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
-import queue
+import os
 import struct
-import threading
 import time
-import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import zstandard
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from cosim import __version__
+from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
 from cosim.recording import scene
-from cosim.recording.schemas import (
-    FixedLayout,
-    TimestampEncoder,
-    file_descriptor_set,
-    signal_message_classes,
+from cosim.recording.mcap_format import (
+    MAGIC,
+    MSG_HEAD,
+    OP_HEADER,
+    OP_MESSAGE,
+    ChunkJob,
+    McapFile,
+    record,
+    string,
+    string_map,
 )
+from cosim.recording.plan import FIELDS_KEY, display_topics, signal_topics
+from cosim.recording.schemas import FixedLayout, TimestampEncoder
 
 __all__ = [
     "DIGEST_KEY",
+    "CHUNK_COMPRESSION",
     "FIELDS_KEY",
     "HULL_TOPIC",
     "LOG_TOPIC",
@@ -73,69 +76,48 @@ __all__ = [
     "RUN_RECORD",
     "SUMMARY_RECORD",
     "TF_TOPIC",
+    "THREAD_MIN_CPUS",
     "McapRecorder",
+    "usable_cpus",
 ]
 
-MAGIC = b"\x89MCAP0\r\n"
-TF_TOPIC = "/tf"
-HULL_TOPIC = "/auv/hull"
-PATH_TOPIC = "/auv/planned_path"
-LOG_TOPIC = "/log"
 #: Metadata record written at start: what the reader needs to rebuild sample times.
 RUN_RECORD = "auv_cosim.run"
 #: Metadata record written at finish: status, message, sample and event counts.
 SUMMARY_RECORD = "auv_cosim.summary"
-#: Channel metadata key holding the JSON list of the original field names.
-FIELDS_KEY = "auv_cosim.fields"
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
 #: Summary record key: SHA-256 of the records MCAP gives no CRC (see the module docstring).
 DIGEST_KEY = "records_sha256"
 
-# opcodes
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 7, 8, 9, 10
-OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15
+_SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 
-_MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-_U8 = struct.Struct("<Q")
-_SEQ_TIMES = struct.Struct("<IQQ")
-_MEDIA_TYPES = {
-    ".toml": "application/toml",
-    ".xml": "application/xml",
-    ".json": "application/json",
-    ".txt": "text/plain",
-    ".csv": "text/csv",
-    ".md": "text/markdown",
-}
+#: Default zstd parameters of the chunks: zstd's level-3 strategy (dfast) with 4-byte
+#: matches and a 4 MiB window (level 3 uses 5-byte matches and 2 MiB). The shorter
+#: matches catch the leading bytes a double shares with the same field one frame
+#: earlier: ratio 2.36 against 2.19 for level 1 on a real run, at about 110 MB/s, a few
+#: times the data rate of a run, so the chunk writer thread keeps up. The optimal
+#: parsers (btopt and up, ratio 2.8) compress at 10-20 MB/s and would slow a run down
+#: about twofold. ``benchmarks/bench_recording.py --size`` prints the comparison.
+CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
+    strategy=zstandard.STRATEGY_DFAST,
+    window_log=22,
+    hash_log=17,
+    chain_log=16,
+    search_log=1,
+    min_match=4,
+    target_length=0,
+)
 
-
-def _s(text: str) -> bytes:
-    raw = text.encode("utf-8")
-    return struct.pack("<I", len(raw)) + raw
-
-
-def _map(items: dict[str, str]) -> bytes:
-    body = b"".join(_s(k) + _s(v) for k, v in items.items())
-    return struct.pack("<I", len(body)) + body
+#: CPUs a process needs before the chunks go to a worker thread by default.
+THREAD_MIN_CPUS = 3
 
 
-def _record(opcode: int, content: bytes) -> bytes:
-    return struct.pack("<BQ", opcode, len(content)) + content
-
-
-@dataclass
-class _ChunkJob:
-    """A closed chunk on its way to the file: raw records and what its indexes need."""
-
-    raw: bytes
-    t0: int
-    t1: int
-    frames: tuple[list[int], list[int], list[int], np.ndarray]
-    loose: dict[int, list[tuple[int, int]]]
-
-
-#: Chunk writer request: flush the file.
-_FLUSH = object()
+def usable_cpus() -> int:
+    """Return the CPUs this process may run on (its affinity where the OS tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 class _Template:
@@ -146,7 +128,7 @@ class _Template:
     slices of one buffer holding the constant record heads and the message bodies.
     The doubles of all signal channels are written into that buffer with one indexed
     assignment through a float64 view of stride 1 byte (their byte offsets are
-    arbitrary, hence the unusual stride); the transform with one ``pack_into``.
+    arbitrary, hence the unusual stride).
     """
 
     def __init__(
@@ -178,19 +160,8 @@ class _Template:
         )
         #: byte offsets of the signal channels' doubles, channels in order
         self.positions = np.concatenate(
-            [at + lay.offsets for at, lay in zip(body_at[:-1], layouts[:-1], strict=True)]
+            [at + lay.offsets for at, lay in zip(body_at, layouts, strict=True)]
         ).astype(np.intp)
-        # the ned -> auv transform (last message): one struct.pack_into of its 7
-        # doubles with the constant bytes between them passed back unchanged
-        tf_layout = layouts[-1]
-        offs = tf_layout.offsets.tolist()
-        fmt, self.tf_consts = "<d", []
-        for a, b in zip(offs[:-1], offs[1:], strict=True):
-            gap = tf_layout.body[a + 8 : b]
-            fmt += f"{len(gap)}sd"
-            self.tf_consts.append(gap)
-        self.tf_struct = struct.Struct(fmt)
-        self.tf_offset = body_at[-1] + offs[0]
 
 
 class McapRecorder:
@@ -204,8 +175,17 @@ class McapRecorder:
         Uncompressed bytes after which the open chunk is closed [B].
     flush_interval_s : float, optional
         Wall time between flushes (close the open chunk, flush the file) [s].
-    compression_level : int, optional
-        zstd level of the chunks.
+    compression_level : int or None, optional
+        zstd level of the chunks; None (default) uses :data:`CHUNK_COMPRESSION`,
+        parameters tuned for these files (see ``benchmarks/bench_recording.py``).
+    tf_rate_hz : float, optional
+        Rate of the vehicle's transforms on ``/tf`` (ned -> auv, world -> auv_level),
+        a display topic: every ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample
+        (34 Hz at dt = 0.01 s with the default 30 Hz). Every signal topic keeps
+        every recorded sample.
+    every : int, optional
+        Record every ``every``-th sample only (k = 0, every, 2·every, ...); 1 keeps
+        all. Replay reads such files; ``--verify`` needs every sample.
     republish_period_s : float, optional
         Simulation time between republications of the static world -> ned
         transform and the hull model [s] (late joiners see them).
@@ -214,16 +194,20 @@ class McapRecorder:
         published at the first sample.
     max_path_poses : int, optional
         Upper bound of the planned path's pose count.
-    compress_in_thread : bool, optional
+    compress_in_thread : bool or None, optional
         Compress and write closed chunks on a worker thread (zstd and the file
         writes release the GIL, so they overlap the simulation when a core is free).
-        Chunks are written in order either way.
+        None (default): a worker thread only when this process may use more than
+        :data:`THREAD_MIN_CPUS` - 1 CPUs; on two shared cores the thread's hand-offs
+        cost more than they overlap (``benchmarks/bench_cosim.py`` prints both).
+        Chunks are written in order either way, the same bytes.
 
     Notes
     -----
     Topics: one per channel (protobuf ``auv_cosim.<Name>``, a ``timestamp`` and one
     double per field), ``/tf`` (``foxglove.FrameTransform``: world -> ned static,
-    ned -> auv per sample from eta), ``/auv/hull`` (``foxglove.SceneUpdate``),
+    ned -> auv and world -> auv_level from eta at ``tf_rate_hz``),
+    ``/auv/hull`` (``foxglove.SceneUpdate``),
     ``/auv/planned_path`` (``foxglove.PosesInFrame``), ``/log`` (``foxglove.Log``,
     one per event). log_time = publish_time = ``info.time_ns(k)`` = every
     message's own ``timestamp``.
@@ -233,13 +217,15 @@ class McapRecorder:
         self,
         path: str | Path,
         *,
-        chunk_size: int = 1 << 20,
+        chunk_size: int = 4 << 20,
         flush_interval_s: float = 1.0,
-        compression_level: int = 1,
+        compression_level: int | None = None,
+        tf_rate_hz: float = 30.0,
+        every: int = 1,
         republish_period_s: float = 1.0,
         path_period_s: float = 10.0,
         max_path_poses: int = 1000,
-        compress_in_thread: bool = True,
+        compress_in_thread: bool | None = None,
     ) -> None:
         for name, value in (
             ("chunk_size", chunk_size),
@@ -247,6 +233,7 @@ class McapRecorder:
             ("republish_period_s", republish_period_s),
             ("path_period_s", path_period_s),
             ("max_path_poses", max_path_poses),
+            ("tf_rate_hz", tf_rate_hz),
         ):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise RecordingError(
@@ -258,80 +245,22 @@ class McapRecorder:
         self.republish_period_s = float(republish_period_s)
         self.path_period_s = float(path_period_s)
         self.max_path_poses = int(max_path_poses)
-        self._zstd = zstandard.ZstdCompressor(level=compression_level)
+        if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
+            raise RecordingError(f"McapRecorder: every must be an integer >= 1, got {every!r}")
+        self.compression_level = None if compression_level is None else int(compression_level)
+        self.tf_rate_hz = float(tf_rate_hz)
+        self.every = every
+        if compress_in_thread is None:
+            compress_in_thread = usable_cpus() >= THREAD_MIN_CPUS
         self.compress_in_thread = bool(compress_in_thread)
-        self._file: IO[bytes] | None = None
+        self._out: McapFile | None = None
         self._info: RunInfo | None = None
-        self._worker: threading.Thread | None = None
-        self._pos = 0
-        self._data_crc = 0
         self._last_k: float = math.inf  # sample() refuses every k until start()
-
-    # ------------------------------------------------------------------ file output
-    def _write(self, data: bytes | bytearray) -> int:
-        """Write to the file; return the offset the data starts at."""
-        assert self._file is not None
-        at = self._pos
-        self._file.write(data)
-        self._pos += len(data)
-        self._data_crc = zlib.crc32(data, self._data_crc)
-        return at
-
-    def _add_metadata(self, name: str, items: dict[str, str]) -> None:
-        rec = _record(OP_METADATA, _s(name) + _map(items))
-        self._digest.update(rec)
-        at = self._write(rec)
-        self._metadata_index.append(
-            _record(OP_METADATA_INDEX, struct.pack("<QQ", at, len(rec)) + _s(name))
-        )
-        self._stats_metadata += 1
-
-    def _add_attachment(self, name: str, data: bytes, t_ns: int) -> None:
-        media = _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
-        content = struct.pack("<QQ", t_ns, t_ns) + _s(name) + _s(media) + _U8.pack(len(data)) + data
-        content += struct.pack("<I", zlib.crc32(content))
-        rec = _record(OP_ATTACHMENT, content)
-        at = self._write(rec)
-        self._attachment_index.append(
-            _record(
-                OP_ATTACHMENT_INDEX,
-                struct.pack("<QQQQQ", at, len(rec), t_ns, t_ns, len(data)) + _s(name) + _s(media),
-            )
-        )
-        self._stats_attachments += 1
-
-    def _add_schema(self, name: str, data: bytes) -> int:
-        sid = len(self._schemas) + 1
-        rec = _record(
-            OP_SCHEMA,
-            struct.pack("<H", sid)
-            + _s(name)
-            + _s("protobuf")
-            + struct.pack("<I", len(data))
-            + data,
-        )
-        self._schemas.append(rec)
-        self._digest.update(rec)
-        self._write(rec)
-        return sid
-
-    def _add_channel(self, topic: str, schema_id: int, meta: dict[str, str] | None = None) -> int:
-        cid = len(self._channels) + 1
-        rec = _record(
-            OP_CHANNEL,
-            struct.pack("<HH", cid, schema_id) + _s(topic) + _s("protobuf") + _map(meta or {}),
-        )
-        self._channels.append(rec)
-        self._digest.update(rec)
-        self._write(rec)
-        self._counts[cid] = 0
-        self._loose[cid] = []
-        return cid
 
     # ------------------------------------------------------------------ Recorder
     def start(self, info: RunInfo) -> None:
         """Open the file and write header, metadata, attachments, schemas, channels."""
-        if self._file is not None:
+        if self._out is not None:
             raise RecordingError(f"{self.path}: start() called twice")
         if not info.channels or info.channels[0].topic != STATE_TOPIC:
             raise RecordingError(f"{self.path}: channels[0] must be {STATE_TOPIC!r}")
@@ -356,36 +285,29 @@ class McapRecorder:
         dt_ns = round(info.dt * 1e9)
         if dt_ns <= 0 or info.time_ns(0) < 0:
             raise RecordingError(f"{self.path}: need dt >= 1 ns and a log time >= 0 at t0")
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in finish()
-        except OSError as exc:
-            raise RecordingError(f"cannot open recording {self.path}: {exc.strerror}") from exc
+        out = McapFile(
+            self.path,
+            compression=(
+                CHUNK_COMPRESSION if self.compression_level is None else self.compression_level
+            ),
+            compress_in_thread=self.compress_in_thread,
+        )
+        out.open()
+        self._out = out
         try:
             self._begin(info, dt_ns)
         except BaseException:
-            self._file.close()
-            self._file = None
+            out.close()
+            self._out = None
             raise
 
     def _begin(self, info: RunInfo, dt_ns: int) -> None:
         """Write everything before the first chunk (the file is open)."""
-        assert self._file is not None
+        out = self._out
+        assert out is not None
         topics = [ch.topic for ch in info.channels]
         self._info = info
-        self._pos = 0
-        self._data_crc = 0
-        self._schemas: list[bytes] = []
-        self._channels: list[bytes] = []
-        self._counts: dict[int, int] = {}
         self._loose: dict[int, list[tuple[int, int]]] = {}
-        self._chunk_index: list[bytes] = []
-        self._metadata_index: list[bytes] = []
-        self._attachment_index: list[bytes] = []
-        self._stats_metadata = 0
-        self._stats_attachments = 0
-        self._digest = hashlib.sha256()
-        self._n_chunks = 0
         self._n_samples = 0
         self._n_events = 0
         self._first_time: int | None = None
@@ -395,9 +317,9 @@ class McapRecorder:
         self._base_ns = info.time_ns(0)
         self._ts = TimestampEncoder()
 
-        self._write(MAGIC)
-        self._write(_record(OP_HEADER, _s("") + _s(f"auv-cosim/{__version__}")))
-        self._add_metadata(
+        out.write(MAGIC)
+        out.write(record(OP_HEADER, string("") + string(f"auv-cosim/{__version__}")))
+        out.add_metadata(
             RUN_RECORD,
             {
                 "name": info.name,
@@ -407,45 +329,28 @@ class McapRecorder:
                 "epoch_ns": str(int(info.epoch_ns)),
                 "topics": json.dumps(topics),
                 "writer": f"auv-cosim {__version__}",
+                # the sample stride, so a reader can check k = 0, every, 2·every, ...
+                **({"every": str(self.every)} if self.every != 1 else {}),
             },
         )
         for name, rec in info.metadata.items():
-            self._add_metadata(name, dict(rec))
+            out.add_metadata(name, dict(rec))
         for name, data in info.attachments.items():
-            self._add_attachment(name, bytes(data), self._base_ns)
+            out.add_attachment(name, bytes(data), self._base_ns)
 
-        classes, full_names, pb_fields = signal_message_classes(
-            topics, [ch.fields for ch in info.channels]
-        )
-        # one message type per channel (the signal types and FrameTransform)
+        # one message type per channel, then the display topics (the topic plan)
         layouts: list[FixedLayout[Any]] = []
         frame_cids: list[int] = []
-        for ch, cls, full, names in zip(info.channels, classes, full_names, pb_fields, strict=True):
-            sid = self._add_schema(full, file_descriptor_set(cls.DESCRIPTOR))
-            cid = self._add_channel(ch.topic, sid, {FIELDS_KEY: json.dumps(list(ch.fields))})
-
-            def fill(msg, values, _names=names):  # noqa: ANN001
-                for n, v in zip(_names, values, strict=True):
-                    setattr(msg, n, v)
-
-            layouts.append(FixedLayout(fill, cls, len(ch.fields)))
-            frame_cids.append(cid)
-        tf_sid = self._add_schema(
-            "foxglove.FrameTransform", file_descriptor_set(FrameTransform.DESCRIPTOR)
-        )
-        self._tf_cid = self._add_channel(TF_TOPIC, tf_sid)
-        layouts.append(FixedLayout(scene.fill_frame_transform, FrameTransform, 7))
-        frame_cids.append(self._tf_cid)
-        hull_sid = self._add_schema(
-            "foxglove.SceneUpdate", file_descriptor_set(SceneUpdate.DESCRIPTOR)
-        )
-        self._hull_cid = self._add_channel(HULL_TOPIC, hull_sid)
-        path_sid = self._add_schema(
-            "foxglove.PosesInFrame", file_descriptor_set(PosesInFrame.DESCRIPTOR)
-        )
-        self._path_cid = self._add_channel(PATH_TOPIC, path_sid)
-        log_sid = self._add_schema("foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
-        self._log_cid = self._add_channel(LOG_TOPIC, log_sid)
+        for sig in signal_topics(info):
+            sid = self._schema(sig.schema_name, sig.schema)
+            frame_cids.append(self._channel(sig.topic, sid, sig.metadata))
+            layouts.append(sig.layout)
+        cids = {}
+        for disp in display_topics():
+            sid = self._schema(disp.schema_name, disp.schema)
+            cids[disp.topic] = self._channel(disp.topic, sid)
+        self._tf_cid, self._hull_cid = cids[TF_TOPIC], cids[HULL_TOPIC]
+        self._path_cid, self._log_cid = cids[PATH_TOPIC], cids[LOG_TOPIC]
 
         self._layouts = layouts
         self._frame_cids = frame_cids
@@ -458,16 +363,23 @@ class McapRecorder:
         self._path_every = max(1, round(self.path_period_s / info.dt))
         self._next_republish = 0
         self._next_path = 0
+        self._tf_every = max(1, round(1.0 / (self.tf_rate_hz * info.dt)))
+        self._next_tf = 0
+        out.frame_cids = frame_cids
         self._open_chunk()
-        self._file.flush()
+        out.flush_now()
         self._last_flush = time.monotonic()
-        self._worker_error: BaseException | None = None
-        if self.compress_in_thread:
-            self._jobs: queue.Queue[_ChunkJob | object | None] = queue.Queue(maxsize=8)
-            self._worker = threading.Thread(
-                target=self._work, name=f"mcap-chunks:{self.path.name}", daemon=True
-            )
-            self._worker.start()
+        out.start_worker()
+
+    def _schema(self, name: str, data: bytes) -> int:
+        assert self._out is not None
+        return self._out.add_schema(name, data)
+
+    def _channel(self, topic: str, schema_id: int, meta: dict[str, str] | None = None) -> int:
+        assert self._out is not None
+        cid = self._out.add_channel(topic, schema_id, meta)
+        self._loose[cid] = []
+        return cid
 
     def _open_chunk(self) -> None:
         # the open chunk is a list of byte strings joined once when it is closed
@@ -485,11 +397,11 @@ class McapRecorder:
     def _loose_message(self, cid: int, t_ns: int, data: bytes, seq: int = 0) -> None:
         """Append one message outside the frame to the open chunk."""
         off = self._chunk_len
-        head = _MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
+        head = MSG_HEAD.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t_ns, t_ns)
         self._parts += (head, data)
         self._chunk_len = off + len(head) + len(data)
         self._loose[cid].append((t_ns, off))
-        self._counts[cid] += 1
+        self._out.counts[cid] += 1  # type: ignore[union-attr]
         self._note_time(t_ns)
 
     def _note_time(self, t_ns: int) -> None:
@@ -508,102 +420,16 @@ class McapRecorder:
         )
         for L, tpl in self._templates.items():
             rel_by_len[L] = tpl.rel
-        job = _ChunkJob(
+        job = ChunkJob(
             raw=b"".join(self._parts),
             t0=self._chunk_t0 or 0,
             t1=self._chunk_t1,
             frames=(self._frames_t, self._frames_off, self._frames_len, rel_by_len),
             loose={cid: list(v) for cid, v in self._loose.items()},
         )
-        self._n_chunks += 1
         self._open_chunk()
-        if self._worker is None:
-            self._write_chunk(job)
-        else:
-            self._raise_worker_error()
-            self._jobs.put(job)
-
-    def _write_chunk(self, job: _ChunkJob) -> None:
-        """Compress one chunk and write it with its message indexes (chunk writer side)."""
-        raw = job.raw
-        # message indexes: (log_time, offset) per channel; frame messages are derived
-        # from the frame offsets, loose ones recorded as written; sorted by offset
-        per_channel: dict[int, np.ndarray] = {
-            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in job.loose.items()
-        }
-        frames_t, frames_off, frames_len, rel_by_len = job.frames
-        if frames_t:
-            t = np.asarray(frames_t, dtype=np.uint64)
-            off = np.asarray(frames_off, dtype=np.uint64)
-            rel = rel_by_len[np.asarray(frames_len, dtype=np.int64)]
-            for j, cid in enumerate(self._frame_cids):
-                frame_entries = np.column_stack([t, off + rel[:, j]])
-                if len(per_channel[cid]):
-                    both = np.concatenate([per_channel[cid], frame_entries])
-                    per_channel[cid] = both[np.argsort(both[:, 1], kind="stable")]
-                else:
-                    per_channel[cid] = frame_entries
-        compressed = self._zstd.compress(raw)
-        content = (
-            struct.pack("<QQQI", job.t0, job.t1, len(raw), zlib.crc32(raw))
-            + _s("zstd")
-            + _U8.pack(len(compressed))
-            + compressed
-        )
-        chunk_rec = _record(OP_CHUNK, content)
-        chunk_at = self._write(chunk_rec)
-        index_offsets = []
-        index_bytes = bytearray()
-        idx_start = self._pos
-        for cid in sorted(per_channel):
-            entries = per_channel[cid]
-            if not len(entries):
-                continue
-            arr = np.ascontiguousarray(entries, dtype="<u8").tobytes()
-            index_offsets.append((cid, idx_start + len(index_bytes)))
-            index_bytes += _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(arr)) + arr)
-        self._write(index_bytes)
-        offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets)
-        self._chunk_index.append(
-            _record(
-                OP_CHUNK_INDEX,
-                struct.pack("<QQQQ", job.t0, job.t1, chunk_at, len(chunk_rec))
-                + struct.pack("<I", len(offsets_map))
-                + offsets_map
-                + _U8.pack(len(index_bytes))
-                + _s("zstd")
-                + struct.pack("<QQ", len(compressed), len(raw)),
-            )
-        )
-
-    # ------------------------------------------------------------------ worker thread
-    def _work(self) -> None:
-        """Chunk writer thread: compress and write chunks, flush on request, in order."""
-        assert self._file is not None
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            if self._worker_error is not None:
-                continue  # drain; the error is raised on the recording thread
-            try:
-                if isinstance(job, _ChunkJob):
-                    self._write_chunk(job)
-                else:  # _FLUSH
-                    self._file.flush()
-            except BaseException as exc:  # noqa: BLE001 - handed to the recording thread
-                self._worker_error = exc
-
-    def _raise_worker_error(self) -> None:
-        exc = self._worker_error
-        if exc is not None:
-            raise RecordingError(f"{self.path}: writing a chunk failed: {exc}") from exc
-
-    def _stop_worker(self) -> None:
-        if self._worker is not None:
-            self._jobs.put(None)
-            self._worker.join()
-            self._worker = None
+        assert self._out is not None
+        self._out.submit(job)
 
     def flush(self) -> None:
         """Close the open chunk and flush the file (complete chunks survive a crash).
@@ -611,13 +437,10 @@ class McapRecorder:
         With the chunk writer thread the flush happens as soon as the thread has
         written the chunks handed to it before.
         """
-        if self._file is None:
+        if self._out is None:
             return
         self._close_chunk()
-        if self._worker is None:
-            self._file.flush()
-        else:
-            self._jobs.put(_FLUSH)
+        self._out.flush()
         self._last_flush = time.monotonic()
 
     def _template(self, ts_len: int) -> _Template:
@@ -626,7 +449,7 @@ class McapRecorder:
         return tpl
 
     def sample(self, k: int, values: Sequence[np.ndarray]) -> None:
-        """Write sample ``k``: one message per channel plus the ned -> auv transform.
+        """Write sample ``k``: one message per channel (and the vehicle's transforms in turn).
 
         Parameters
         ----------
@@ -636,9 +459,11 @@ class McapRecorder:
             One row per channel, in the order of ``info.channels``.
         """
         if k <= self._last_k:
-            if self._file is None:
+            if self._out is None:
                 raise RecordingError(f"{self.path}: sample() called outside start() ... finish()")
             raise RecordingError(f"{self.path}: sample k={k} after k={self._last_k}")
+        if k % self.every:
+            return
         t_ns = self._base_ns + k * self._dt_ns
         if k >= self._next_republish:
             self._republish(k, t_ns)
@@ -646,20 +471,6 @@ class McapRecorder:
         tpl = self._templates.get(len(ts)) or self._template(len(ts))
         var = _SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts
         try:
-            x, y, z, phi, theta, psi = values[0][:6].tolist()
-            # ZYX Euler -> quaternion, as scene.euler_to_quaternion (inlined: hot path)
-            cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-            cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-            cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-            c = tpl.tf_consts
-            tpl.tf_struct.pack_into(
-                tpl.buf, tpl.tf_offset,
-                x, c[0], y, c[1], z, c[2],
-                sr * cp * cy - cr * sp * sy, c[3],
-                cr * sp * cy + sr * cp * sy, c[4],
-                cr * cp * sy - sr * sp * cy, c[5],
-                cr * cp * cy + sr * sp * sy,
-            )  # fmt: skip
             tpl.bytewise[tpl.positions] = np.concatenate(values, out=self._cat)
         except (ValueError, IndexError, TypeError) as exc:
             self._check_values(values)
@@ -675,6 +486,11 @@ class McapRecorder:
             self._chunk_t1 = self._last_time = t_ns
         self._n_samples += 1
         self._last_k = k
+        if k >= self._next_tf:
+            body, level = scene.vehicle_transforms(t_ns, values[0][:6].tolist())
+            self._loose_message(self._tf_cid, t_ns, body)
+            self._loose_message(self._tf_cid, t_ns, level)
+            self._next_tf = k + self._tf_every
         if self._chunk_len >= self.chunk_size:
             self._close_chunk()
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
@@ -709,7 +525,7 @@ class McapRecorder:
 
     def event(self, event: Event) -> None:
         """Write one ``foxglove.Log`` on ``/log`` at the log time of sample ``event.k``."""
-        if self._file is None:
+        if self._out is None:
             raise RecordingError(f"{self.path}: event() called before start()")
         if event.level not in scene.LOG_LEVELS:
             raise RecordingError(
@@ -723,12 +539,13 @@ class McapRecorder:
 
     def finish(self, status: str, message: str = "") -> None:
         """Write the run summary record, the summary section and the footer; close."""
-        if self._file is None:
+        out = self._out
+        if out is None:
             return
         try:
             self._close_chunk()
-            self._stop_worker()
-            self._raise_worker_error()
+            out.stop_worker()
+            out.raise_worker_error()
             summary = {
                 "status": status,
                 "message": message,
@@ -736,58 +553,16 @@ class McapRecorder:
                 "events": str(self._n_events),
                 "last_k": str(self._last_k),
             }
-            digest = self._digest.copy()
-            digest.update(_s(SUMMARY_RECORD) + _map(summary))
+            # the digest covers every CRC-less record before this one and this one's own items
+            digest = out.digest.copy()
+            digest.update(string(SUMMARY_RECORD) + string_map(summary))
             summary[DIGEST_KEY] = digest.hexdigest()
-            self._add_metadata(SUMMARY_RECORD, summary)
-            self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
-            self._write_summary()
+            out.add_metadata(SUMMARY_RECORD, summary)
+            counts_by_channel = dict(out.counts)
+            for cid in self._frame_cids:
+                counts_by_channel[cid] += self._n_samples
+            out.finish(counts_by_channel, self._first_time or 0, self._last_time)
         finally:
-            self._stop_worker()
-            self._file.close()
-            self._file = None
+            out.close()
+            self._out = None
             self._last_k = math.inf
-
-    def _write_summary(self) -> None:
-        summary_start = self._pos
-        groups: list[tuple[int, bytes]] = [
-            (OP_SCHEMA, b"".join(self._schemas)),
-            (OP_CHANNEL, b"".join(self._channels)),
-        ]
-        counts_by_channel = dict(self._counts)
-        for cid in self._frame_cids:
-            counts_by_channel[cid] += self._n_samples
-        counts = b"".join(struct.pack("<HQ", c, n) for c, n in counts_by_channel.items())
-        stats = (
-            struct.pack(
-                "<QHIIIIQQ",
-                sum(counts_by_channel.values()),
-                len(self._schemas),
-                len(self._channels),
-                self._stats_attachments,
-                self._stats_metadata,
-                self._n_chunks,
-                self._first_time or 0,
-                self._last_time,
-            )
-            + struct.pack("<I", len(counts))
-            + counts
-        )
-        groups.append((OP_STATISTICS, _record(OP_STATISTICS, stats)))
-        groups.append((OP_CHUNK_INDEX, b"".join(self._chunk_index)))
-        groups.append((OP_ATTACHMENT_INDEX, b"".join(self._attachment_index)))
-        groups.append((OP_METADATA_INDEX, b"".join(self._metadata_index)))
-        summary = bytearray()
-        offsets = bytearray()
-        for opcode, data in groups:
-            if data:
-                offsets += _record(
-                    OP_SUMMARY_OFFSET,
-                    struct.pack("<BQQ", opcode, summary_start + len(summary), len(data)),
-                )
-                summary += data
-        summary_offset_start = summary_start + len(summary)
-        summary += offsets
-        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._file.write(summary + footer_head + struct.pack("<I", crc) + MAGIC)  # type: ignore[union-attr]

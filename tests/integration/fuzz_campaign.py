@@ -449,14 +449,16 @@ def recording_campaign(n: int, seed: int, originals: list[Path], workdir: Path,
 
 
 def make_recordings(workdir: Path) -> list[Path]:
-    """Record a 30 s adaptive run twice: default 1 MiB chunks (4) and 64 kB chunks (~30)."""
+    """Record a 30 s adaptive run twice: 256 kB chunks (~8) and 64 kB chunks (~30)."""
     from cosim.master import run_scenario
     from cosim.recording import McapRecorder
     from cosim.scenario import load_scenario
 
-    big, small = workdir / "default_chunks.mcap", workdir / "small_chunks.mcap"
+    big, small = workdir / "chunks_256k.mcap", workdir / "chunks_64k.mcap"
     scenario = load_scenario(ROOT / "results" / "scenarios" / "triangle_adaptive.toml")
-    run_scenario(scenario, out=big, recorders=[McapRecorder(small, chunk_size=1 << 16)],
+    # (the default chunk holds minutes of a run: a 30 s file would have one chunk only)
+    run_scenario(scenario, out=None, recorders=[McapRecorder(big, chunk_size=1 << 18),
+                                                McapRecorder(small, chunk_size=1 << 16)],
                  duration=30.0)
     return [big, small]
 

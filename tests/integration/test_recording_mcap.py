@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import errno
 import math
 from pathlib import Path
 
@@ -13,8 +14,8 @@ from mcap.stream_reader import StreamReader
 from mcap_checks import read_with_python_mcap
 from mcap_protobuf.decoder import DecoderFactory
 
-from cosim.errors import RecordingError
-from cosim.observer import RunData
+from cosim.errors import RecordingError, RecordingWriteError
+from cosim.observer import RunData, RunInfo
 from cosim.recording import InMemoryRecorder, McapRecorder, read_run
 from cosim.recording.synthetic import damage_chunk, drive, synthetic_run_info
 
@@ -54,7 +55,7 @@ def test_round_trip_equals_in_memory(recording: tuple[Path, RunData]) -> None:
     assert back.signals["/auv/control"][3, 0] == np.inf
     assert back.signals["/auv/control"][3, 1] == -np.inf
     assert math.copysign(1.0, back.signals["/auv/error"][3, 0]) == -1.0
-    assert back.column("/auv/control", "tau_fnn[2]").shape == (N_STEPS + 1,)
+    assert back.column("/auv/control", "f_hat_Z").shape == (N_STEPS + 1,)
 
 
 def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
@@ -70,7 +71,8 @@ def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
         assert counts[ch.topic] == n
     assert schemas["/auv/state"] == "auv_cosim.State"
     assert schemas["/tf"] == "foxglove.FrameTransform"
-    assert counts["/tf"] == n + n_republish
+    n_tf = math.ceil(n / 3)  # the vehicle's two transforms at ~30 Hz: every 3rd sample
+    assert counts["/tf"] == 2 * n_tf + n_republish
     assert counts["/auv/hull"] == n_republish and schemas["/auv/hull"] == "foxglove.SceneUpdate"
     assert (
         counts["/auv/planned_path"] == 1 and schemas["/auv/planned_path"] == "foxglove.PosesInFrame"
@@ -93,9 +95,19 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         tfs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/tf"])]
-    static = [m for m in tfs if m.parent_frame_id == "world"]
+    static = [m for m in tfs if m.child_frame_id == "ned"]
     moving = [m for m in tfs if m.parent_frame_id == "ned"]
-    assert len(moving) == len(eta)
+    level = [m for m in tfs if m.child_frame_id == "auv_level"]
+    assert len(moving) == len(level) == math.ceil(len(eta) / 3)  # every 3rd sample: ~30 Hz
+    for k in (0, 10, 123):
+        m = level[k]  # z up at the vehicle, x along its heading (ENU)
+        x, y, z, psi = eta[3 * k, [0, 1, 2, 5]]
+        assert m.parent_frame_id == "world"
+        assert (m.translation.x, m.translation.y, m.translation.z) == (y, x, -z)
+        q = m.rotation
+        assert q.x == q.y == 0.0
+        yaw = 2 * math.atan2(q.z, q.w)
+        np.testing.assert_allclose([math.cos(yaw), math.sin(yaw)], [math.sin(psi), math.cos(psi)])
     r = math.sqrt(0.5)
     for m in static:
         assert m.child_frame_id == "ned"
@@ -104,7 +116,7 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     for k in (0, 10, 123):
         m = moving[k]
         assert m.child_frame_id == "auv"
-        assert (m.translation.x, m.translation.y, m.translation.z) == tuple(eta[k, :3])
+        assert (m.translation.x, m.translation.y, m.translation.z) == tuple(eta[3 * k, :3])
         x, y, z, w = m.rotation.x, m.rotation.y, m.rotation.z, m.rotation.w
         R = np.array(
             [
@@ -113,7 +125,7 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
             ]
         )
-        phi, theta, psi = eta[k, 3:]
+        phi, theta, psi = eta[3 * k, 3:]
         c, s = np.cos, np.sin
         Rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
         Ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
@@ -272,6 +284,20 @@ def test_timestamp_encoder_matches_protobuf() -> None:
         assert m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos == t
 
 
+def test_every_kth_sample_reads_back_at_its_times(tmp_path: Path) -> None:
+    info = synthetic_run_info(300)
+    live = InMemoryRecorder()
+    path = tmp_path / "every3.mcap"
+    drive([live, McapRecorder(path, every=3)], info)
+    back = read_run(path)
+    full = live.data()
+    np.testing.assert_array_equal(back.t, full.t[::3])
+    for topic, arr in full.signals.items():
+        assert back.signals[topic].tobytes() == arr[::3].tobytes()
+    with pytest.raises(RecordingError, match="every must be an integer >= 1"):
+        McapRecorder(path, every=0)
+
+
 def test_worker_thread_and_inline_writer_give_identical_files(tmp_path: Path) -> None:
     info = synthetic_run_info(600)
     a, b = tmp_path / "thread.mcap", tmp_path / "inline.mcap"
@@ -280,18 +306,26 @@ def test_worker_thread_and_inline_writer_give_identical_files(tmp_path: Path) ->
     assert a.read_bytes() == b.read_bytes()
 
 
-def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize("in_thread", [True, False])
+def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path, in_thread: bool) -> None:
     class Broken:
         def compress(self, data: bytes) -> bytes:
             raise MemoryError("no room for the chunk")
 
-    rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096)
-    rec._zstd = Broken()  # type: ignore[assignment]
+    rec = McapRecorder(tmp_path / "broken.mcap", chunk_size=4096, compress_in_thread=in_thread)
+    real_start = rec.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        assert rec._out is not None
+        rec._out._zstd = Broken()  # type: ignore[assignment]
+
+    rec.start = start  # type: ignore[method-assign]
     with pytest.raises(RecordingError, match="broken.mcap: writing a chunk failed: no room"):
         drive([rec], synthetic_run_info(200))
     with pytest.raises(RecordingError, match="writing a chunk failed"):
         rec.finish("failed", "chunk writer")
-    assert rec._file is None  # closed all the same
+    assert rec._out is None  # closed all the same
 
 
 def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
@@ -307,3 +341,73 @@ def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
     n = len(back.t)
     assert 0 < n < len(live.t)
     assert back.signals["/auv/state"].tobytes() == live.signals["/auv/state"][:n].tobytes()
+
+
+class _FillsUp:
+    """A file that takes ``limit`` bytes and then fails like a full disk."""
+
+    def __init__(self, f, limit: int) -> None:  # noqa: ANN001
+        self.f, self.room = f, limit
+
+    def write(self, data: bytes) -> int:
+        if len(data) > self.room:
+            self.f.write(bytes(data[: self.room]))
+            self.room = 0
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.room -= len(data)
+        return self.f.write(data)
+
+    def flush(self) -> None:
+        self.f.flush()
+
+    def close(self) -> None:
+        self.f.close()
+
+
+@pytest.mark.parametrize("in_thread", [True, False])
+def test_full_disk_mid_run_is_a_write_error_and_earlier_chunks_stay(
+    tmp_path: Path, in_thread: bool
+) -> None:
+    path = tmp_path / "full.mcap"
+    rec = McapRecorder(path, chunk_size=16 * 1024, compress_in_thread=in_thread)
+    real_start = rec.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        assert rec._out is not None and rec._out.file is not None
+        rec._out.file = _FillsUp(rec._out.file, 80_000)  # type: ignore[assignment]
+
+    rec.start = start  # type: ignore[method-assign]
+    with pytest.raises(RecordingWriteError, match="full.mcap failed: No space left on device"):
+        drive([rec], synthetic_run_info(3000))
+    with pytest.raises(RecordingWriteError):
+        rec.finish("failed", "disk full")
+    assert rec._out is None
+    back = read_run(path)
+    assert back.status == "truncated"
+    assert 0 < len(back.t) < 3001
+
+
+def test_field_names_that_protobuf_refuses_round_trip(tmp_path: Path) -> None:
+    import dataclasses
+
+    from cosim.observer import Channel
+
+    base = synthetic_run_info(50)
+    odd = Channel("/extra/odd", ("tau_total[0]", "2nd", "a-b", "a b", "timestamp"))
+    info = dataclasses.replace(base, channels=(*base.channels, odd))
+    live = InMemoryRecorder()
+    drive([live, McapRecorder(tmp_path / "odd.mcap")], info)
+    back = read_run(tmp_path / "odd.mcap")
+    assert back.fields["/extra/odd"] == odd.fields
+    assert back.signals["/extra/odd"].tobytes() == live.data().signals["/extra/odd"].tobytes()
+
+
+def test_chunk_thread_by_default_only_with_three_or_more_cpus(tmp_path, monkeypatch) -> None:
+    from cosim.recording import mcap_writer
+
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 2)
+    assert not McapRecorder(tmp_path / "a.mcap").compress_in_thread
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 3)
+    assert McapRecorder(tmp_path / "b.mcap").compress_in_thread
+    assert not McapRecorder(tmp_path / "c.mcap", compress_in_thread=False).compress_in_thread
