@@ -88,6 +88,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file (TOML)")
     r.add_argument("--out", metavar="RUN.mcap", help="MCAP recording to write")
     r.add_argument("--duration", metavar="S", type=float, help="simulated time [s] (overrides)")
+    r.add_argument("--fmu", metavar="FMU",
+                   help="plant FMU file (FMI 2.0 or 3.0), or 2.0 / 3.0 for the installed one "
+                        "(default 2.0)")
     r.add_argument("--every", metavar="K", type=int, default=1,
                    help="record every K-th sample only (smaller files; --verify needs 1)")
     _add_live_options(r, replay=False)
@@ -331,6 +334,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from cosim.scenario import _real
 
         _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+    if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
+        raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
     if args.duration is not None:
@@ -349,6 +354,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 scenario,
                 out=out,
                 recorders=recorders,
+                fmu=args.fmu,
                 duration=args.duration,
                 stop=stop,
                 progress=bar,

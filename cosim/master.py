@@ -365,7 +365,12 @@ def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
-        "fmu": {"guid": plant.guid, "file": plant.path.name, "sha256": plant.sha256},
+        "fmu": {
+            "guid": plant.guid,
+            "file": plant.path.name,
+            "sha256": plant.sha256,
+            "fmi_version": plant.fmi_version,
+        },
         # the plant settings replay --verify re-drives with (the scenario's [plant] table)
         "plant": {
             "fmu": "" if spec is None or spec.fmu is None else str(spec.fmu),
@@ -381,6 +386,7 @@ def run_scenario(
     recorders: Sequence[Recorder] = (),
     *,
     plant: PlantFMU | None = None,
+    fmu: str | Path | None = None,
     duration: float | None = None,
     stop: threading.Event | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -400,6 +406,11 @@ def run_scenario(
     plant : PlantFMU, optional
         An open plant to reuse (reset between runs); default: a fresh one of the scenario's
         ``[plant]`` (FMU, parameters, variable names), closed afterwards.
+    fmu : str or Path, optional
+        The plant FMU file of a fresh plant (FMI 2.0 or 3.0), or ``"2.0"`` / ``"3.0"`` for
+        the installed one of that version (:func:`cosim.fmu_path`); default the scenario's
+        ``plant.fmu`` (the FMI 2.0 one when absent). The ``[plant]`` parameters and variable
+        names apply to it too. Not allowed together with ``plant``.
     duration : float, optional
         Override of the scenario's duration [s].
     stop : threading.Event, optional
@@ -415,6 +426,7 @@ def run_scenario(
     -------
     RunResult
     """
+    from cosim import FMU_FILES, fmu_path
     from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
     from cosim.recording import InMemoryRecorder
     from cosim.scenario import (
@@ -424,6 +436,9 @@ def run_scenario(
         scenario_to_toml,
     )
 
+    if fmu is not None and plant is not None:
+        raise ValueError("run_scenario: give either plant or fmu, not both")
+    fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
     traj = build_trajectory(scenario.trajectory)
     current = build_current(scenario.current)
     ctrl = controller if controller is not None else build_controller(scenario.controller)
@@ -444,7 +459,8 @@ def run_scenario(
     with contextlib.ExitStack() as stack:
         if plant is None:
             spec = scenario.plant
-            plant = stack.enter_context(PlantFMU(spec.path, parameters=spec.parameters,
+            plant = stack.enter_context(PlantFMU(fmu_file if fmu_file is not None else spec.path,
+                                                 parameters=spec.parameters,
                                                  variables=spec.variables))
         recs: list[Recorder] = [memory, *recorders]
         if out_path is not None:

@@ -266,7 +266,7 @@ def _base_value(key: str, data: Mapping[str, Any], base: Scenario) -> Any:
     if v is None and parts[:2] == ["plant", "parameters"]:
         var = fmu_variables(base.plant.path).get(parts[2])
         if var is not None and var.start is not None:
-            v = float(var.start) if var.type == "Real" else var.start
+            v = float(var.start) if var.type in ("Real", "Float64", "Float32") else var.start
     return v
 
 

@@ -63,8 +63,9 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
         A recording read back (or a live run).
     fmu : str or Path, optional
         The FMU; default: the one the run was recorded with (the ``plant`` metadata) if that
-        file exists, else :func:`cosim.fmu_path`. The recorded plant parameters and variable
-        names are applied either way.
+        file exists, else the installed one of the FMI version the run was recorded with
+        (:func:`cosim.fmu_path`, the ``fmu.fmi_version`` metadata; 2.0 if absent). The
+        recorded plant parameters and variable names are applied either way.
 
     Returns
     -------
@@ -96,6 +97,11 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     parameters, variables, recorded_fmu = _plant_settings(data)
     if fmu is None and recorded_fmu and Path(recorded_fmu).is_file():
         fmu = recorded_fmu
+    if fmu is None:
+        from cosim import FMU_FILES, fmu_path
+
+        version = data.metadata.get("fmu", {}).get("fmi_version", "2.0")
+        fmu = fmu_path(version if version in FMU_FILES else "2.0")
     with PlantFMU(fmu, parameters=parameters, variables=variables) as plant:
         plant.initialize(t0, state[0, 0:6], state[0, 6:12])
         y = plant.read()

@@ -346,7 +346,9 @@ def _check_metadata(
                              "attachment")
     guid = meta.get("fmu", {}).get("guid")
     xml = att.get("modelDescription.xml")
-    if guid is not None and xml is not None and f'guid="{guid}"'.encode() not in xml:
+    # FMI 2.0 names it guid, FMI 3.0 instantiationToken
+    if guid is not None and xml is not None and not any(
+            f'{key}="{guid}"'.encode() in xml for key in ("guid", "instantiationToken")):
         raise _damaged(path, f"FMU GUID {guid!r} of the metadata is not the one of the "
                              "modelDescription.xml attachment")
     dt_a, dt_b = meta.get(RUN_RECORD, {}).get("dt"), meta.get("run", {}).get("dt")

@@ -19,38 +19,16 @@
 #include <string>
 #include <vector>
 
-#ifdef _WIN32
-#ifndef WIN32_LEAN_AND_MEAN
-#define WIN32_LEAN_AND_MEAN
-#endif
-#ifndef NOMINMAX
-#define NOMINMAX
-#endif
-#include <windows.h>
-#else
-#include <dlfcn.h>
-#endif
+#include "harness_common.hpp"
+#include "harness_loader.hpp"
 
 namespace {
 
-// ---- loader shim: the same harness drives AUV6DOF.so (dlopen) and AUV6DOF.dll (LoadLibrary)
-using Symbol = void (*)();
-#ifdef _WIN32
-using Library = HMODULE;
-Library open_library(const char* path) { return LoadLibraryA(path); }
-Symbol find_symbol(Library lib, const char* name) { return reinterpret_cast<Symbol>(GetProcAddress(lib, name)); }
-void close_library(Library lib) { FreeLibrary(lib); }
-std::string load_error() { return "LoadLibrary error " + std::to_string(GetLastError()); }
-#else
-using Library = void*;
-Library open_library(const char* path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-Symbol find_symbol(Library lib, const char* name) { return reinterpret_cast<Symbol>(dlsym(lib, name)); }
-void close_library(Library lib) { dlclose(lib); }
-std::string load_error() {
-    const char* e = dlerror();
-    return e ? e : "";
-}
-#endif
+using harness::close_library;
+using harness::find_symbol;
+using harness::Library;
+using harness::load_error;
+using harness::open_library;
 
 int g_failures = 0, g_checks = 0;
 #define CHECK(cond, ...)                                                \
@@ -529,68 +507,22 @@ std::string read_guid(const char* xml_path) {
     return x.substr(p + 6, e - p - 6);
 }
 
-std::uint64_t bits(double x) {
-    std::uint64_t b;
-    std::memcpy(&b, &x, sizeof b);
-    return b;
-}
-
-double from_bits(const std::string& hex) {
-    const std::uint64_t b = std::strtoull(hex.c_str(), nullptr, 16);
-    double x;
-    std::memcpy(&x, &b, sizeof x);
-    return x;
-}
-
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
-    std::ifstream in(in_path);
-    std::FILE* out = std::fopen(out_path, "w");
-    if (!in || !out) {
-        std::fprintf(stderr, "cannot open %s or %s\n", in_path, out_path);
-        if (out) std::fclose(out);
-        return 2;
-    }
     fmi2Component c = ready();
     if (!c) {
         std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
-        std::fclose(out);
         return 1;
     }
-    auto write_outputs = [&](fmi2Component comp) {
-        const std::vector<double> y = outputs(comp);
-        for (std::size_t i = 0; i < y.size(); ++i)
-            std::fprintf(out, "%016llx%c", static_cast<unsigned long long>(bits(y[i])), i + 1 < y.size() ? ' ' : '\n');
-    };
-    write_outputs(c);
     const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
-    double t = 0.0;
-    std::string line;
-    int steps = 0, status = 0;
-    while (std::getline(in, line)) {
-        std::istringstream fields(line);
-        std::string word;
-        std::vector<double> v;
-        while (fields >> word) v.push_back(from_bits(word));
-        if (v.empty()) continue;
-        if (v.size() != 9) {
-            std::fprintf(stderr, "%s: line %d has %zu numbers, expected 9\n", in_path, steps + 1, v.size());
-            status = 2;
-            break;
-        }
-        if (api.SetReal(c, vr, 8, v.data() + 1) != fmi2OK || api.DoStep(c, t, v[0], fmi2True) != fmi2OK) {
-            std::fprintf(stderr, "step %d at t = %.17g failed: %s\n", steps, t, g_last.c_str());
-            status = 1;
-            break;
-        }
-        t += v[0];
-        ++steps;
-        write_outputs(c);
-    }
+    const int rc = harness::run_schedule(
+        in_path, out_path,
+        [&](double t, double h, const double* inputs) {
+            return api.SetReal(c, vr, 8, inputs) == fmi2OK && api.DoStep(c, t, h, fmi2True) == fmi2OK;
+        },
+        [&]() { return outputs(c); }, &g_last);
     api.FreeInstance(c);
-    std::fclose(out);
-    std::printf("%d steps\n", steps);
-    return status;
+    return rc;
 }
 
 }  // namespace

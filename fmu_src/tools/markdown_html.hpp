@@ -1,13 +1,13 @@
 // Generic pieces of the FMU's documentation/index.html: a converter for the Markdown subset the
 // READMEs use (headings, paragraphs, nested "-" lists, pipe tables, fenced code, `code`, *em*,
-// **strong**, links) and the HTML variable table written from the same fmi2cs::ModelInfo as
-// modelDescription.xml, so that the page cannot drift from the interface.
+// **strong**, links) and the HTML variable table written from the same fmicore::ModelInfo as
+// modelDescription.xml (of either FMI version), so that the page cannot drift from the interface.
 #pragma once
 
 #include <string>
 #include <vector>
 
-#include "../fmi2cs/model_info.hpp"
+#include "../fmicore/model_info.hpp"
 
 namespace fmudoc {
 
@@ -27,12 +27,14 @@ std::string markdown_to_html(const std::string& markdown);
 /// &, <, >, " escaped.
 std::string escape(const std::string& text);
 
-/// The variable table: one row per variable in table order (vr, name, type, causality,
-/// variability, initial, unit, start, description), id="variables".
-std::string variable_table_html(const fmi2cs::ModelInfo& info);
+/// The variable table: one row per variable of that version's modelDescription.xml in its order
+/// (vr, name, type name of the version, causality, variability, initial, unit, start,
+/// description), id="variables"; for FMI 3.0 the independent variable (time) first.
+std::string variable_table_html(const fmicore::ModelInfo& info, fmicore::FmiVersion version);
 
-/// A complete HTML page: title and interface facts (FMI version, GUID, version) from the table,
-/// then body_html.
-std::string html_page(const fmi2cs::ModelInfo& info, const std::string& body_html);
+/// A complete HTML page: title and interface facts (FMI version, GUID or instantiationToken,
+/// version) from the table, then body_html.
+std::string html_page(const fmicore::ModelInfo& info, fmicore::FmiVersion version,
+                      const std::string& body_html);
 
 }  // namespace fmudoc

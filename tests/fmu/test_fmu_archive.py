@@ -1,9 +1,12 @@
-"""The FMU archive: what it holds per platform, and that building it twice gives the same bytes.
+"""The FMU archives: what each holds per platform, and that building it twice gives the same bytes.
 
-The FMU under test (installed by ``pip install .``, or ``$AUV6DOF_FMU``) must be the complete
-exchange artifact: binaries for linux64 and win64, sources/, documentation/. ``test_build`` builds
-the same tree again in another folder with another CMake invocation; the two archives must be
-byte-identical (entries in name order, one timestamp, fixed permissions, no PE link time).
+Every test runs once per archive (fixture ``kind``). The FMU under test (installed by ``pip install
+.``, or ``$AUV6DOF_FMU`` / ``$AUV6DOF_FMU3``) must be the complete exchange artifact: binaries for
+Linux and Windows in its version's platform folders (linux64 and win64; x86_64-linux and
+x86_64-windows), sources/, documentation/. ``test_build`` builds the same tree again in another
+folder with another CMake invocation; the two archives must be byte-identical (entries in name
+order, one timestamp, fixed permissions, no PE link time). fmpy's validator and ``fmutool -check``
+take the complete archives in ``test_fmu_validation.py`` and ``test_fmu3.py``.
 """
 
 from __future__ import annotations
@@ -12,21 +15,23 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from native_build import PLATFORM_BINARIES
+from native_build import FmuKind
 
 pytestmark = pytest.mark.slow
 
 
-def test_fmu_holds_every_platform_sources_and_documentation(fmu_file: Path) -> None:
+def test_fmu_holds_every_platform_sources_and_documentation(kind: FmuKind,
+                                                            kind_fmu_file: Path) -> None:
+    fmu_file = kind_fmu_file
     with zipfile.ZipFile(fmu_file) as z:
         names = z.namelist()
     binaries = sorted(n for n in names if n.startswith("binaries/"))
-    assert binaries == sorted(f"binaries/{p}/{b}" for p, b in PLATFORM_BINARIES.items()), (
+    assert binaries == sorted(f"binaries/{p}/{b}" for p, b in kind.binaries.items()), (
         f"{binaries}: a complete FMU needs MinGW-w64 at build time "
         "(apt-get install g++-mingw-w64-x86-64-posix, then pip install . again)")
     for needed in ("modelDescription.xml", "documentation/index.html",
                    "documentation/licenses/license.txt", "sources/buildDescription.xml",
-                   "sources/fmi2cs/fmi2_api.cpp", "sources/Eigen/Dense"):
+                   f"sources/{kind.api_source}", "sources/Eigen/Dense"):
         assert needed in names, needed
     tops = {n.split("/", 1)[0] for n in names}
     assert tops == {"modelDescription.xml", "binaries", "sources", "documentation"}
@@ -34,8 +39,9 @@ def test_fmu_holds_every_platform_sources_and_documentation(fmu_file: Path) -> N
     print(f"{fmu_file.name}: {len(names)} entries, {size / 1e6:.2f} MB")
 
 
-def test_archive_is_reproducible(fmu_file: Path, test_build: Path) -> None:
-    rebuilt = test_build / "AUV6DOF.fmu"
+def test_archive_is_reproducible(kind: FmuKind, kind_fmu_file: Path, test_build: Path) -> None:
+    fmu_file = kind_fmu_file
+    rebuilt = test_build / kind.file_name
     with zipfile.ZipFile(rebuilt) as z:
         infos = z.infolist()
     names = [i.filename for i in infos]
