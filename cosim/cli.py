@@ -509,6 +509,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C ends every command the same way (KeyboardInterrupt, exit 130; a run stops
+        # cleanly through its own handler), also when the process inherited SIGINT ignored,
+        # as a background job of a non-interactive shell does
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return int(args.func(args))
     except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed

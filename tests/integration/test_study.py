@@ -192,7 +192,15 @@ values = [4000.0, 7000.0]
     assert rms[("pd", "4000.0")] != rms[("pd", "7000.0")]
 
 
-def test_sigint_then_the_same_command_resumes(fmu_file: Path, tmp_path: Path) -> None:
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# "ignored": started as a background job of a non-interactive shell is (SIGINT inherited as
+# SIG_IGN); Ctrl-C must still stop the study
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_sigint_then_the_same_command_resumes(fmu_file: Path, tmp_path: Path,
+                                              inherited: str) -> None:
     path = write_study(tmp_path, """
 [[axis]]
 key = "plant.parameters.m"
@@ -202,7 +210,8 @@ values = [4000.0, 4500.0, 5000.0, 5500.0, 6000.0, 6500.0, 7000.0, 7500.0]
     args = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--out-dir", str(out),
             "--workers", "2", "--record", "none"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env_with_root())
+                            env=env_with_root(),
+                            preexec_fn=_ignore_sigint if inherited == "ignored" else None)
     try:
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline:
