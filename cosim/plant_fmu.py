@@ -26,6 +26,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cosim.channels import DOF_NAMES, ETA_NAMES, NU_NAMES
 from cosim.errors import FMUError
 
 __all__ = [
@@ -38,20 +39,18 @@ __all__ = [
     "fmi_version_of",
 ]
 
-_DOF = ("X", "Y", "Z", "K", "M", "N")
-_ETA = ("x", "y", "z", "phi", "theta", "psi")
-_NU = ("u", "v", "w", "p", "q", "r")
+# The FMU's variable names are built from the component names of the recorded signals.
 
 #: Output variables read every step, in this order: eta (6), nu (6), nu_dot (6).
 OUTPUT_NAMES = (
-    tuple(f"eta.{n}" for n in _ETA)
-    + tuple(f"nu.{n}" for n in _NU)
-    + tuple(f"nu_dot.{n}" for n in _NU)
+    tuple(f"eta.{n}" for n in ETA_NAMES)
+    + tuple(f"nu.{n}" for n in NU_NAMES)
+    + tuple(f"nu_dot.{n}" for n in NU_NAMES)
 )
 #: Input variables written every step, in this order: tau (6), current speed, direction.
-INPUT_NAMES = tuple(f"tau.{n}" for n in _DOF) + ("current.speed", "current.direction")
+INPUT_NAMES = tuple(f"tau.{n}" for n in DOF_NAMES) + ("current.speed", "current.direction")
 #: Initial-state parameters, in the order (eta0, nu0).
-START_NAMES = tuple(f"eta0.{n}" for n in _ETA) + tuple(f"nu0.{n}" for n in _NU)
+START_NAMES = tuple(f"eta0.{n}" for n in ETA_NAMES) + tuple(f"nu0.{n}" for n in NU_NAMES)
 
 
 @dataclass
