@@ -1,7 +1,5 @@
 #include "model_info.hpp"
 
-#include "../fmicore/format.hpp"
-
 namespace fmi2cs {
 
 std::string interface_guid(const ModelInfo& info) { return fmicore::interface_guid(info, FmiVersion::v2); }
@@ -9,8 +7,6 @@ std::string interface_guid(const ModelInfo& info) { return fmicore::interface_gu
 namespace {
 
 std::string esc(const std::string& s) { return fmicore::xml_escape(s); }
-
-std::string num(double x) { return fmicore::shortest(x); }
 
 const char* boolstr(bool b) { return b ? "true" : "false"; }
 
@@ -44,32 +40,7 @@ std::string model_description_xml(const ModelInfo& info) {
         x += "    </SourceFiles>\n  </CoSimulation>\n";
     }
 
-    x += "  <UnitDefinitions>\n";
-    for (const Unit& u : info.units) {
-        x += "    <Unit name=\"" + esc(u.name) + "\">\n      <BaseUnit";
-        const std::pair<const char*, int> exps[] = {{"kg", u.kg}, {"m", u.m},     {"s", u.s},
-                                                    {"A", u.A},   {"K", u.K},     {"mol", u.mol},
-                                                    {"cd", u.cd}, {"rad", u.rad}};
-        for (const auto& e : exps)
-            if (e.second != 0) x += std::string(" ") + e.first + "=\"" + std::to_string(e.second) + "\"";
-        x += "/>\n";
-        for (const DisplayUnit& d : u.display_units) {
-            x += "      <DisplayUnit name=\"" + esc(d.name) + "\" factor=\"" + num(d.factor) + "\"";
-            if (d.offset != 0.0) x += " offset=\"" + num(d.offset) + "\"";
-            x += "/>\n";
-        }
-        x += "    </Unit>\n";
-    }
-    x += "  </UnitDefinitions>\n";
-
-    x += "  <LogCategories>\n";
-    for (const LogCategory& c : info.log_categories)
-        x += "    <Category name=\"" + esc(c.name) + "\" description=\"" + esc(c.description) + "\"/>\n";
-    x += "  </LogCategories>\n";
-
-    const DefaultExperiment& e = info.experiment;
-    x += "  <DefaultExperiment startTime=\"" + num(e.start_time) + "\" stopTime=\"" + num(e.stop_time) +
-         "\" tolerance=\"" + num(e.tolerance) + "\" stepSize=\"" + num(e.step_size) + "\"/>\n";
+    x += fmicore::xml_shared_sections(info);
 
     x += "  <ModelVariables>\n";
     std::size_t index = 0;
@@ -82,13 +53,7 @@ std::string model_description_xml(const ModelInfo& info) {
         if (v.initial != Initial::none) x += std::string(" initial=\"") + to_string(v.initial) + "\"";
         x += ">\n      <";
         x += type_name(v.type, FmiVersion::v2);
-        if (v.type == Type::Float64) {
-            if (!v.unit.empty()) x += " unit=\"" + esc(v.unit) + "\"";
-            if (!v.display_unit.empty()) x += " displayUnit=\"" + esc(v.display_unit) + "\"";
-            if (v.has_start()) x += " start=\"" + num(v.start) + "\"";
-        } else if (v.has_start()) {
-            x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
-        }
+        x += fmicore::xml_value_attributes(v);
         x += "/>\n    </ScalarVariable>\n";
     }
     x += "  </ModelVariables>\n";

@@ -1,6 +1,9 @@
 #include "model_info.hpp"
 
 #include <cstdio>
+#include <utility>
+
+#include "format.hpp"
 
 namespace fmicore {
 
@@ -107,6 +110,50 @@ std::string xml_escape(const std::string& s) {
         }
     }
     return o;
+}
+
+std::string xml_shared_sections(const ModelInfo& info) {
+    const auto esc = xml_escape;
+    const auto num = shortest;
+    std::string x = "  <UnitDefinitions>\n";
+    for (const Unit& u : info.units) {
+        x += "    <Unit name=\"" + esc(u.name) + "\">\n      <BaseUnit";
+        const std::pair<const char*, int> exps[] = {{"kg", u.kg}, {"m", u.m},     {"s", u.s},
+                                                    {"A", u.A},   {"K", u.K},     {"mol", u.mol},
+                                                    {"cd", u.cd}, {"rad", u.rad}};
+        for (const auto& e : exps)
+            if (e.second != 0) x += std::string(" ") + e.first + "=\"" + std::to_string(e.second) + "\"";
+        x += "/>\n";
+        for (const DisplayUnit& d : u.display_units) {
+            x += "      <DisplayUnit name=\"" + esc(d.name) + "\" factor=\"" + num(d.factor) + "\"";
+            if (d.offset != 0.0) x += " offset=\"" + num(d.offset) + "\"";
+            x += "/>\n";
+        }
+        x += "    </Unit>\n";
+    }
+    x += "  </UnitDefinitions>\n";
+
+    x += "  <LogCategories>\n";
+    for (const LogCategory& c : info.log_categories)
+        x += "    <Category name=\"" + esc(c.name) + "\" description=\"" + esc(c.description) + "\"/>\n";
+    x += "  </LogCategories>\n";
+
+    const DefaultExperiment& e = info.experiment;
+    x += "  <DefaultExperiment startTime=\"" + num(e.start_time) + "\" stopTime=\"" + num(e.stop_time) +
+         "\" tolerance=\"" + num(e.tolerance) + "\" stepSize=\"" + num(e.step_size) + "\"/>\n";
+    return x;
+}
+
+std::string xml_value_attributes(const Variable& v) {
+    std::string x;
+    if (v.type == Type::Float64) {
+        if (!v.unit.empty()) x += " unit=\"" + xml_escape(v.unit) + "\"";
+        if (!v.display_unit.empty()) x += " displayUnit=\"" + xml_escape(v.display_unit) + "\"";
+        if (v.has_start()) x += " start=\"" + shortest(v.start) + "\"";
+    } else if (v.has_start()) {
+        x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
+    }
+    return x;
 }
 
 }  // namespace fmicore

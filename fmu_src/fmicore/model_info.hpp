@@ -110,4 +110,12 @@ unsigned long long fnv1a64(const void* data, std::size_t size,
 /// XML text escaping (&, <, >, ", ').
 std::string xml_escape(const std::string& s);
 
+/// The sections FMI 2.0 and FMI 3.0 write alike, in schema order: <UnitDefinitions>,
+/// <LogCategories> and <DefaultExperiment> (two-space indented, one line per element).
+std::string xml_shared_sections(const ModelInfo& info);
+
+/// The type-specific attributes of a variable's XML element, with a leading space each: unit,
+/// displayUnit and start of a Float64, start ("true"/"false") of a Boolean.
+std::string xml_value_attributes(const Variable& v);
+
 }  // namespace fmicore
