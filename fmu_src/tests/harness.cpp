@@ -14,8 +14,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -496,17 +494,6 @@ void test_cycles() {
     CHECK(true, "cycles");
 }
 
-std::string read_guid(const char* xml_path) {
-    std::ifstream f(xml_path);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    const std::string x = ss.str();
-    const std::size_t p = x.find("guid=\"");
-    if (p == std::string::npos) return "";
-    const std::size_t e = x.find('"', p + 6);
-    return x.substr(p + 6, e - p - 6);
-}
-
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
     fmi2Component c = ready();
@@ -533,7 +520,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "usage: %s LIBRARY modelDescription.xml [--schedule IN OUT]\n", argv[0]);
         return 2;
     }
-    guid = read_guid(argv[2]);
+    guid = harness::read_attribute(argv[2], "guid");
     api.lib = open_library(argv[1]);
     if (!api.lib || guid.empty()) {
         std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], load_error().c_str(), argv[2]);
