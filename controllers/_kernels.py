@@ -1,9 +1,9 @@
-"""Scalar numba kernels of the controllers' per-step path.
+"""Scalar numba kernels of the controllers' per-step path (compiled on demand: controllers.jit).
 
 Why numba: a plain-numpy step spends most of its time in numpy's per-call overhead (building
 J, J^-1 and J_dot from scalars alone costs ~18 us, against ~0.07 us of real work per rule), so
 the whole step (kinematics, references, robust term, FNN forward pass, weight law with
-projection) is fused into one compiled call. ``cache=True`` stores the machine code next to
+projection) is fused into one compiled call. numba's cache stores the machine code next to
 this file (``__pycache__``), so the JIT cost (a few seconds) is paid once per installation;
 ``fastmath`` stays off so results equal the numpy reference path (tested to ~1e-12).
 
@@ -24,18 +24,7 @@ import math
 
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-redef]
-        """Stand-in without numba: the kernels run as plain (slow, identical) Python."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
-else:
-    HAVE_NUMBA = True
+from controllers.jit import kernel
 
 OUT_LEN = 54
 S, B, TAU_PD, ALPHA, F_HAT, TAU, W_NORMS, NU_R, NU_R_DOT = (0, 6, 12, 18, 24, 30, 36, 42, 48)
@@ -50,7 +39,7 @@ P_LAM, P_KD, P_MK, P_RHO, P_DELTA, P_KE, P_KMD2, P_SCALE = 0, 6, 42, 48, 49, 50,
 FLAG_TANH, FLAG_ETA, FLAG_GROW = 1, 2, 4
 
 
-@njit(cache=True)
+@kernel
 def _all_finite(a):
     for i in range(a.shape[0]):
         if not math.isfinite(a[i]):
@@ -58,7 +47,7 @@ def _all_finite(a):
     return True
 
 
-@njit(cache=True)
+@kernel
 def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     """Kinematics, s, eta_r_dot, nu_r, nu_r_dot, b and tau_PD (controller.md sections 1-2).
 
@@ -194,7 +183,7 @@ def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     return OK
 
 
-@njit(cache=True)
+@kernel
 def robust_term(out, rho, delta, mode):
     """Boundary-layer robust term alpha = rho b / max(||b||, delta) (or the tanh form)."""
     nb = 0.0
@@ -210,7 +199,7 @@ def robust_term(out, rho, delta, mode):
     return nb
 
 
-@njit(cache=True)
+@kernel
 def scale_clip(xbar, scale):
     """x_bar = clip(x / x_max, -1, 1) in place."""
     for i in range(xbar.shape[0]):
@@ -222,7 +211,7 @@ def scale_clip(xbar, scale):
         xbar[i] = v
 
 
-@njit(cache=True)
+@kernel
 def fnn_forward(xbar, C, inv_sig2, W, n, psi, f, isotropic):
     """Softmax-normalized firing psi (log-sum-exp) and f = W^T psi; returns min ||x_bar - c_j||^2.
 
@@ -291,7 +280,7 @@ def fnn_forward(xbar, C, inv_sig2, W, n, psi, f, isotropic):
     return dmin2
 
 
-@njit(cache=True)
+@kernel
 def weight_update(W, n, psi, b, gain, Mk, wnorms):
     """Euler step of w_k += gain psi b_k, then radial projection onto ||w_k|| <= M_k (eq 30).
 
@@ -321,7 +310,7 @@ def weight_update(W, n, psi, b, gain, Mk, wnorms):
     return nproj
 
 
-@njit(cache=True)
+@kernel
 def adaptive_step(
     eta, nu, eta_d, eta_d_dot, eta_d_ddot, P, C, inv_sig2, W, psi, out, n, flags, gain
 ):
@@ -361,7 +350,7 @@ def adaptive_step(
     return OK, nb, adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, False)
 
 
-@njit(cache=True)
+@kernel
 def adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, recompute):
     """Form tau = f_hat + tau_PD + alpha, then apply the weight law; return the projections."""
     if recompute:
@@ -373,7 +362,7 @@ def adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, recompute):
     )
 
 
-@njit(cache=True)
+@kernel
 def pd_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     """PD baseline tau = J^T K_d s (controller.md section 2); fills out like adaptive_step."""
     status = tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)

@@ -204,6 +204,10 @@ class Master:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"h must be a positive finite step [s], got {h}")
         plant = self.plant
+        if n_steps >= 2000:  # long enough to repay numba's start-up (controllers.jit)
+            from controllers import jit
+
+            jit.compile_kernels()
         info = RunInfo(
             name=name,
             t0=float(t0),
