@@ -38,7 +38,7 @@ def kernel(fn: F) -> F:
     """Register ``fn`` as a kernel; return it (compiled already if :func:`compile_kernels` ran)."""
     _KERNELS.append((fn.__globals__, fn.__name__, fn))
     if _compiled:
-        return _njit(fn)  # type: ignore[no-any-return]
+        return _njit(fn)
     return fn
 
 

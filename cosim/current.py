@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from controllers.jit import kernel
 from cosim.errors import ScenarioError
 
 __all__ = [
@@ -50,6 +51,9 @@ class CurrentModel(Protocol):
         """Return ``(speed (n,) [m/s], direction (n,) [rad])`` at times ``t`` (n,) [s]."""
         ...
 
+    # optional: ``evaluate_block(times (m,), out (m, 2)) -> out`` with evaluate's values bit
+    # for bit lets the master's compiled loop evaluate a block of steps at once
+
 
 #: Fastest current a model may give [kn]: above the fastest tidal races (about 20 kn); the
 #: vehicle cruises at 4 kn, and a faster current only makes the plant's state overflow.
@@ -76,6 +80,26 @@ def _finite(name: str, value: Any) -> float:
 def _check_t(t: float) -> None:
     if not math.isfinite(t):
         raise ValueError(f"t: must be a finite time [s], got {t!r}")
+
+
+def _check_block(times: Any, out: Any) -> None:
+    """Check the arguments of an ``evaluate_block``: times (m,) float64, out (m, 2) float64."""
+    if not (isinstance(times, np.ndarray) and times.ndim == 1 and times.dtype == np.float64):
+        raise ValueError("times: expected a 1-D float64 array")
+    if not (isinstance(out, np.ndarray) and out.dtype == np.float64
+            and out.shape == (times.size, 2)):
+        raise ValueError(f"out: expected a float64 array ({times.size}, 2)")
+    if not np.all(np.isfinite(times)):
+        raise ValueError("t: every time must be finite")
+
+
+@kernel
+def _paper_times(times, v0, v1, fs, b0, b1, fd, out):
+    """Kernel of :meth:`PaperCurrent.evaluate_block` (the expressions of ``evaluate``)."""
+    for j in range(times.shape[0]):
+        t = times[j]
+        out[j, 0] = v0 + v1 * math.sin(fs * t)
+        out[j, 1] = b0 + b1 * math.sin(fd * t)
 
 
 def _check_t_many(t: Any) -> np.ndarray:
@@ -175,6 +199,13 @@ class PaperCurrent(_PaperCoefficients):
             self._b0 + self._b1 * math.sin(self.direction_frequency * t),
         )
 
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (m, 2) with :meth:`evaluate` (speed, direction) at each time, bitwise."""
+        _check_block(times, out)
+        _paper_times(times, self._v0, self._v1, self.speed_frequency, self._b0, self._b1,
+                     self.direction_frequency, out)
+        return out
+
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorized :meth:`evaluate`: times (n,) [s] → speeds, directions (n,) [m/s], [rad]."""
         t = _check_t_many(t)
@@ -224,6 +255,13 @@ class ConstantCurrent(_ConstantCoefficients):
         _check_t(t)
         return self._v, self._b
 
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (m, 2) with :meth:`evaluate` (speed, direction) at each time."""
+        _check_block(times, out)
+        out[:, 0] = self._v
+        out[:, 1] = self._b
+        return out
+
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorized :meth:`evaluate`: times (n,) [s] → speeds, directions (n,) [m/s], [rad]."""
         t = _check_t_many(t)
@@ -238,6 +276,12 @@ class NoCurrent:
         """Return ``(0.0, 0.0)`` at every finite ``t`` [s]."""
         _check_t(t)
         return 0.0, 0.0
+
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (m, 2) with zeros (speed, direction) at each time."""
+        _check_block(times, out)
+        out[:] = 0.0
+        return out
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorized :meth:`evaluate`: zeros (n,), (n,)."""

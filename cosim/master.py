@@ -18,6 +18,16 @@ from typing import Any, Protocol
 import numpy as np
 
 from cosim.channels import CHANNELS, StepRows
+from cosim.compiled_loop import (
+    BLOCK_END,
+    DONE,
+    FMU_SET,
+    FMU_TERMINATE,
+    PAUSED,
+    TAU_NONFINITE,
+    WARNED,
+    compiled_loop_for,
+)
 from cosim.errors import FMUError
 from cosim.limits import MAX_STEPS, check_run_size
 from cosim.observer import Event, Recorder, RunInfo
@@ -96,12 +106,16 @@ class RunOutcome:
         Samples handed to the recorders (``n_steps + 1`` when completed).
     n_steps : int
         Steps the FMU completed.
+    compiled_samples : int
+        Samples the compiled loop produced (:mod:`cosim.compiled_loop`); the general loop
+        produced the others.
     """
 
     status: str
     message: str
     n_samples: int
     n_steps: int
+    compiled_samples: int = 0
 
 
 class Master:
@@ -132,9 +146,13 @@ class Master:
         An open plant (``with PlantFMU() as plant``); the master does not close it.
     """
 
-    def __init__(self, plant: PlantFMU, stop: threading.Event | None = None) -> None:
+    def __init__(
+        self, plant: PlantFMU, stop: threading.Event | None = None, *, compiled: bool = True
+    ) -> None:
         self.plant = plant
         self._stop = stop if stop is not None else threading.Event()
+        #: run ordinary steps in the compiled loop where it can (False: always the general loop)
+        self.compiled = compiled
 
     def request_stop(self) -> None:
         """Ask the running loop to end after the current sample (safe from a signal handler)."""
@@ -229,7 +247,7 @@ class Master:
         eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
         inputs = plant.inputs
         tau_in = inputs[0:6]
-        hypot, isfinite = math.hypot, math.isfinite
+        isfinite = math.isfinite
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
         for rec in recorders:
@@ -237,6 +255,7 @@ class Master:
         status, message = "completed", ""
         k = 0
         n_samples = 0
+        compiled_samples = 0
         steps_done = 0
         try:
             plant.initialize(t0, np.asarray(eta0, float), np.asarray(nu0, float))
@@ -250,7 +269,57 @@ class Master:
             # a controller that writes its parts into the rows saves a dict per step
             write_parts = getattr(controller, "write_parts", None)
             diagnostics = controller.diagnostics
+            # ordinary steps go to the compiled loop where it can run them (same samples)
+            fast = (
+                compiled_loop_for(plant, controller, trajectory, current, recorders, t0, h,
+                                  n_steps)
+                if self.compiled else None
+            )
+            pending = False  # the compiled loop owes the step from sample k - 1
+            block = fast.max_block if fast is not None else 0
             while True:
+                if fast is not None:
+                    # a block ends before the next progress call (the step into it taken) or
+                    # sooner, owing its last step; a step run in Python starts small blocks
+                    k_pause = (k // progress_every + 1) * progress_every
+                    k_last = min(n_steps, k + block - 1, k_pause - 1)
+                    code, kc, fmi_status, n = fast.advance(
+                        k, pending, k_last, k_last == k_pause - 1 and k_last < n_steps
+                    )
+                    n_samples += n
+                    compiled_samples += n
+                    steps_done = kc  # the FMU is at sample kc (an owed step is not taken)
+                    block = min(fast.max_block, 2 * block)
+                    if code == BLOCK_END:
+                        k, pending = kc + 1, True
+                        if stop.is_set():
+                            status = "interrupted"
+                            message = f"stopped at t = {t0 + kc * h:.6g} s (sample {kc})"
+                            break
+                        continue
+                    k, pending = kc, False
+                    if code == DONE:
+                        break
+                    if code == TAU_NONFINITE:
+                        raise _ControllerError(_nonfinite_message(t0 + kc * h, fast.tau()))
+                    if FMU_SET <= code <= FMU_TERMINATE:  # the step from sample kc failed
+                        function = ("terminateSimulation" if code == FMU_TERMINATE
+                                    else plant.STEP_FUNCTIONS[code - FMU_SET])
+                        raise plant.step_error(t0 + kc * h, function, fmi_status)
+                    if code in (WARNED, PAUSED):  # stepped into k, as the general loop does
+                        for text in fmu_warnings:
+                            ev = Event(k, t0 + k * h, "warning", f"FMU: {text}")
+                            for rec in recorders:
+                                rec.event(ev)
+                        fmu_warnings.clear()
+                        if progress is not None and k % progress_every == 0:
+                            progress(k, n_steps)
+                        if not stop.is_set():
+                            continue
+                        # a stop request: sample k in Python, then the general loop stops
+                    else:  # CTRL_STOP: sample k is no ordinary step (a rule, a refusal)
+                        block = 16
+                # one step of the general loop
                 t = t0 + k * h
                 evaluate_r(t, ref3)
                 speed, direction = evaluate_c(t)
@@ -274,11 +343,8 @@ class Master:
                         rec.event(ev)
                 if k == n_steps:
                     break
-                if not isfinite(hypot(*ctrl_tau.tolist())):  # NaN or inf in tau
-                    raise _ControllerError(
-                        f"controller returned a non-finite tau at t = {t:.6g} s: "
-                        f"[{', '.join(f'{v:.6g}' for v in ctrl_tau.tolist())}]"
-                    )
+                if not all(map(isfinite, ctrl_tau.tolist())):  # NaN or inf in tau
+                    raise _ControllerError(_nonfinite_message(t, ctrl_tau))
                 if stop.is_set():
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
                     break
@@ -312,7 +378,14 @@ class Master:
             rec.finish(status, message)
         if progress is not None:
             progress(k, n_steps)
-        return RunOutcome(status, message, n_samples, steps_done)
+        return RunOutcome(status, message, n_samples, steps_done, compiled_samples)
+
+
+def _nonfinite_message(t: float, tau: np.ndarray) -> str:
+    return (
+        f"controller returned a non-finite tau at t = {t:.6g} s: "
+        f"[{', '.join(f'{v:.6g}' for v in tau.tolist())}]"
+    )
 
 
 class _ControllerError(Exception):
@@ -333,6 +406,8 @@ class RunResult:
         How the run ended ("completed", "interrupted", "failed") and why.
     path : Path or None
         The MCAP recording, if one was written.
+    compiled_samples : int
+        Samples the compiled loop produced (see :class:`RunOutcome`).
     """
 
     data: Any
@@ -340,6 +415,7 @@ class RunResult:
     status: str
     message: str
     path: Path | None = None
+    compiled_samples: int = 0
 
 
 def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
@@ -396,6 +472,7 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
     record_every: int = 1,
+    compiled: bool = True,
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
 
@@ -425,6 +502,9 @@ def run_scenario(
         Use this controller instead of the scenario's (tests, benchmarks).
     record_every : int, optional
         Write every ``record_every``-th sample to the MCAP file (default: all).
+    compiled : bool, optional
+        Let the compiled loop run the ordinary steps where it can (default); False runs
+        every step in the general loop (the same samples, slower).
 
     Returns
     -------
@@ -472,7 +552,7 @@ def run_scenario(
 
             out_path.parent.mkdir(parents=True, exist_ok=True)
             recs.append(McapRecorder(out_path, every=record_every))
-        master = Master(plant, stop)
+        master = Master(plant, stop, compiled=compiled)
         outcome = master.run(
             controller=ctrl,
             trajectory=traj,
@@ -502,4 +582,5 @@ def run_scenario(
         status=outcome.status,
         message=outcome.message,
         path=out_path,
+        compiled_samples=outcome.compiled_samples,
     )

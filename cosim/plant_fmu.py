@@ -153,6 +153,8 @@ class PlantFMU:
         self._state = _FMIState()
         #: warning messages of the FMU not yet reported (the master turns them into events)
         self.warnings: list[str] = []
+        #: warnings the FMU has logged since it was opened (the compiled loop reads it)
+        self.warning_count = np.zeros(1, dtype=np.int64)
         self._unzip_dir: str | None = None
         self._fmu: Any = None
         self._callbacks: Any = None
@@ -308,12 +310,29 @@ class PlantFMU:
         """
         raise NotImplementedError
 
+    #: the set, doStep and get functions of the step, as named in the FMI standard
+    STEP_FUNCTIONS: ClassVar[tuple[str, str, str]] = ("", "", "")
+
+    def compiled_step_args(self) -> tuple[Any, ...]:
+        """Return the set, doStep and get functions and their arguments, for the compiled loop.
+
+        :mod:`cosim.compiled_loop` calls the three functions through their C pointers on
+        :attr:`inputs` and :attr:`outputs`; :meth:`step_error` turns a failed call into the
+        error :meth:`exchange_and_step` raises.
+        """
+        raise NotImplementedError
+
+    def step_error(self, t: float, function: str, status: int) -> FMUError:
+        """Return the :class:`FMUError` of a step from ``t`` [s] whose ``function`` failed."""
+        return self._to_fmu_error(f"step at t = {t:.6g} s", function, status)
+
     def _logger_entry(self, status: int, category: bytes | None, msg: bytes | None) -> None:
         label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
         text = (msg or b"").decode("utf-8", "replace")
         self._state.log.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
         if status == 1:
             self.warnings.append(text)
+            self.warning_count[0] += 1
 
     def _instantiate(self) -> None:
         fn = "fmi2Instantiate" if self.fmi_version == "2.0" else "fmi3InstantiateCoSimulation"
@@ -409,6 +428,19 @@ class PlantFMU:
 _LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
+def _function_address(fn: Any) -> int:
+    """Return the C address of a ctypes function fmpy loaded."""
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    assert address is not None  # fmpy loaded it
+    return address
+
+
+def _component_address(component: Any) -> int:
+    """Return the FMU instance pointer (fmpy keeps it as a c_void_p or an int) as an int."""
+    value = component.value if isinstance(component, ctypes.c_void_p) else component
+    return int(value or 0)
+
+
 class PlantFMU2(PlantFMU):
     """The FMI 2.0 variant of :class:`PlantFMU` (fmpy's ``FMU2Slave``)."""
 
@@ -495,14 +527,31 @@ class PlantFMU2(PlantFMU):
         c = self._fmu.component
         status = self._c_set(c, self._vr_in, self._n_in, self._buf_in)
         if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2SetReal", status)
+            raise self.step_error(t, "fmi2SetReal", status)
         status = self._c_do_step(c, t, h, 1)
         if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2DoStep", status)
+            raise self.step_error(t, "fmi2DoStep", status)
         status = self._c_get(c, self._vr_out, self._n_out, self._buf_out)
         if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi2GetReal", status)
+            raise self.step_error(t, "fmi2GetReal", status)
         return self.outputs
+
+    #: the functions of :meth:`compiled_step_args` by the failure codes of cosim.compiled_loop
+    STEP_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+
+    def compiled_step_args(self) -> tuple[Any, ...]:
+        """Return fmi2SetReal, fmi2DoStep, fmi2GetReal as C pointers and their arguments."""
+        size_t, c_int, c_double = ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+        values = ctypes.CFUNCTYPE(c_int, size_t, size_t, size_t, size_t)
+        do_step = ctypes.CFUNCTYPE(c_int, size_t, c_double, c_double, c_int)
+        addr = _function_address
+        fns = self._fmu._functions
+        return (
+            values(addr(fns["fmi2SetReal"])), do_step(addr(fns["fmi2DoStep"])),
+            values(addr(fns["fmi2GetReal"])), _component_address(self._fmu.component),
+            ctypes.addressof(self._vr_in), self._n_in, ctypes.addressof(self._buf_in),
+            ctypes.addressof(self._vr_out), self._n_out, ctypes.addressof(self._buf_out),
+        )
 
 
 class PlantFMU3(PlantFMU):
@@ -617,18 +666,45 @@ class PlantFMU3(PlantFMU):
         c = self._fmu.component
         status = self._c_set(c, self._a_vr_in, self._n_in, self._a_buf_in, self._n_in)
         if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3SetFloat64", status)
+            raise self.step_error(t, "fmi3SetFloat64", status)
         event, terminate, early, last_time = self._out_addresses
         status = self._c_do_step(c, t, h, True, event, terminate, early, last_time)
         if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3DoStep", status)
+            raise self.step_error(t, "fmi3DoStep", status)
         if self._terminate.value:
+            raise self.step_error(t, "terminateSimulation", 0)
+        status = self._c_get(c, self._a_vr_out, self._n_out, self._a_buf_out, self._n_out)
+        if status > 1:
+            raise self.step_error(t, "fmi3GetFloat64", status)
+        return self.outputs
+
+    STEP_FUNCTIONS = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+
+    def step_error(self, t: float, function: str, status: int) -> FMUError:
+        """Return the error of a failed step (also of a terminateSimulation the FMU set)."""
+        if function == "terminateSimulation":  # fmi3DoStep set terminateSimulation
             self._state.broken = True
-            raise FMUError(
+            return FMUError(
                 f"step at t = {t:.6g} s: the FMU asked to terminate the simulation"
                 f"{self._log_suffix()}"
             )
-        status = self._c_get(c, self._a_vr_out, self._n_out, self._a_buf_out, self._n_out)
-        if status > 1:
-            raise self._to_fmu_error(f"step at t = {t:.6g} s", "fmi3GetFloat64", status)
-        return self.outputs
+        return super().step_error(t, function, status)
+
+    def compiled_step_args(self) -> tuple[Any, ...]:
+        """Return fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 as C pointers and their arguments."""
+        size_t, c_int, c_double = ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+        values = ctypes.CFUNCTYPE(c_int, size_t, size_t, size_t, size_t, size_t)
+        do_step = ctypes.CFUNCTYPE(c_int, size_t, c_double, c_double, ctypes.c_bool,
+                                   size_t, size_t, size_t, size_t)
+        addr = _function_address
+        fns = self._fmu._functions
+        # doStep's out-parameters: event, terminate, early return (bools), last time
+        self._loop_flags = np.zeros(3, dtype=np.uint8)
+        self._loop_last = np.zeros(1)
+        return (
+            values(addr(fns["fmi3SetFloat64"])), do_step(addr(fns["fmi3DoStep"])),
+            values(addr(fns["fmi3GetFloat64"])), _component_address(self._fmu.component),
+            self._a_vr_in, self._n_in, self._a_buf_in, self._a_vr_out, self._n_out,
+            self._a_buf_out, self._loop_flags.ctypes.data, self._loop_flags,
+            self._loop_last.ctypes.data,
+        )

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.jit import kernel
 from cosim.current import KNOT
 from cosim.errors import ScenarioError
 
@@ -522,6 +523,78 @@ def _eval_segment(seg: tuple, sigma: float, U: float, out: np.ndarray) -> None:
         out[2, 2] = a * cg
 
 
+@kernel
+def _evaluate_times(times, U, length, s0, kinds, params, end, out):
+    """Kernel of :meth:`Trajectory.evaluate_block`: row j of ``out`` (m, 18) = evaluate(times[j]).
+
+    The segment is found as :meth:`Trajectory.evaluate` finds it (the last start <= s) and
+    evaluated with :func:`_eval_segment`'s expressions in the same order, so each value
+    equals the scalar path's bit for bit (tests/integration).
+    """
+    n_seg = s0.shape[0]
+    for j in range(times.shape[0]):
+        s = times[j] * U
+        o = out[j]
+        for c in range(18):
+            o[c] = 0.0
+        if s >= length:
+            o[0] = end[0]
+            o[1] = end[1]
+            o[2] = end[2]
+            o[5] = end[3]
+            continue
+        lo, hi = 0, n_seg  # bisect_right(s0, s) - 1
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s < s0[mid]:
+                hi = mid
+            else:
+                lo = mid + 1
+        i = lo - 1
+        sigma = s - s0[i]
+        p = params[i]
+        kind = kinds[i]
+        if kind == 0:  # _LINE: x0, y0, z0, dx, dy, dz, psi
+            o[0] = p[0] + p[3] * sigma
+            o[1] = p[1] + p[4] * sigma
+            o[2] = p[2] + p[5] * sigma
+            o[5] = p[6]
+            o[6] = U * p[3]
+            o[7] = U * p[4]
+            o[8] = U * p[5]
+        elif kind == 1:  # _HARC: cx, cy, z, R, k, psi0
+            R, k = p[3], p[4]
+            psi = p[5] + k * sigma / R
+            sn, cs = math.sin(psi), math.cos(psi)
+            a = k * U * U / R
+            o[0] = p[0] + R * k * sn
+            o[1] = p[1] - R * k * cs
+            o[2] = p[2]
+            o[5] = psi
+            o[6] = U * cs
+            o[7] = U * sn
+            o[11] = k * U / R
+            o[12] = -a * sn
+            o[13] = a * cs
+        else:  # _VARC: x0, y0, z0, psi_h, gamma0, Rv, k
+            psi_h, g0, Rv, k = p[3], p[4], p[5], p[6]
+            g = g0 + k * sigma / Rv
+            sg, cg = math.sin(g), math.cos(g)
+            ch, sh = math.cos(psi_h), math.sin(psi_h)
+            along = k * Rv * (sg - math.sin(g0))
+            a = k * U * U / Rv
+            o[0] = p[0] + along * ch
+            o[1] = p[1] + along * sh
+            o[2] = p[2] - k * Rv * (cg - math.cos(g0))
+            o[5] = psi_h
+            o[6] = U * cg * ch
+            o[7] = U * cg * sh
+            o[8] = U * sg
+            o[12] = -a * sg * ch
+            o[13] = -a * sg * sh
+            o[14] = a * cg
+
+
 # --------------------------------------------------------------------------- trajectory
 class Trajectory:
     """A reference path flown at constant speed, evaluated analytically.
@@ -577,6 +650,7 @@ class Trajectory:
         # End pose, held after the end.
         end_p, end_psi = _segment_end(segs[-1])
         self._end = (float(end_p[0]), float(end_p[1]), float(end_p[2]), end_psi)
+        self._end_arr = np.array(self._end)
         # Vectorized tables.
         n = len(segs)
         self._kind_arr = np.array([seg[0] for seg in segs], dtype=np.int64)
@@ -627,6 +701,32 @@ class Trajectory:
             i = bisect_right(self._s0, s) - 1
             self._i = i
         _eval_segment(self._segs[i], s - self._s0[i], self.speed, out)
+        return out
+
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (m, 18) with :meth:`evaluate` at each of ``times`` (m,), bit for bit.
+
+        Row j is ``[eta_d, eta_d_dot, eta_d_ddot]`` at ``times[j]`` flattened, the reference
+        row of a sample; the master's compiled loop evaluates a block of steps at once.
+
+        Raises
+        ------
+        ValueError
+            If a time is not finite or negative, or the arrays do not fit.
+        """
+        if not (isinstance(times, np.ndarray) and times.ndim == 1 and times.dtype == np.float64):
+            raise ValueError("times: expected a 1-D float64 array")
+        if not (
+            isinstance(out, np.ndarray) and out.dtype == np.float64
+            and out.shape == (times.size, 18) and out.flags.c_contiguous
+        ):
+            raise ValueError(f"out: expected a C-contiguous float64 array ({times.size}, 18)")
+        if not (np.all(np.isfinite(times)) and np.all(times >= 0.0)):
+            raise ValueError("t: every time must be finite and >= 0 s")
+        _evaluate_times(
+            times, self.speed, self.length, self._s0_arr, self._kind_arr, self._params,
+            self._end_arr, out,
+        )
         return out
 
     def evaluate_many(self, t: np.ndarray) -> np.ndarray:

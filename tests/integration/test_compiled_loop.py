@@ -1,0 +1,237 @@
+"""The compiled closed loop gives the general loop's recordings, byte for byte.
+
+Each case runs one scenario twice, ``compiled=False`` (every step in the Python loop) and
+``compiled=True`` (ordinary steps in the kernel of :mod:`cosim.compiled_loop`), and compares
+every message of the two MCAP files (topic, log and publish time, sequence, bytes), the
+metadata records (including the run summary), the in-memory arrays and the outcome. The
+cases reach each way a kernel call ends: blocks, progress pauses, steps handed to Python
+(rules added, a refused input), the end of the run, a stop request, a failing FMU step and
+a non-finite tau. The chunk boundaries of the two files may differ (they follow the wall
+clock), which is why messages are compared rather than file bytes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from controllers import jit
+from controllers.adaptive import AdaptiveFNNController
+from controllers.pd import PDController
+from cosim import fmu_path
+from cosim.master import run_scenario
+from cosim.paper import make_scenario
+from cosim.plant_fmu import PlantFMU
+from cosim.scenario import StartSpec, build_current, build_trajectory
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled_kernels() -> None:
+    jit.compile_kernels()
+
+
+def _contents(path: Path) -> tuple[list[tuple], dict[str, dict[str, str]]]:
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        messages = [
+            (ch.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+            for _, ch, m in reader.iter_messages(log_time_order=False)
+        ]
+        metadata = {r.name: dict(r.metadata) for r in reader.iter_metadata()}
+    return messages, metadata
+
+
+def _both(tmp_path: Path, scenario, *, expect_compiled: bool = True, **kwargs):
+    """Run ``scenario`` in the general and the compiled loop; assert the same results."""
+    results = {}
+    for compiled in (False, True):
+        out = tmp_path / f"{compiled}.mcap"
+        extra = {k: (v() if callable(v) else v) for k, v in kwargs.items()}
+        results[compiled] = (run_scenario(scenario, out=out, compiled=compiled, **extra), out)
+    (general, g_path), (fast, f_path) = results[False], results[True]
+    assert general.compiled_samples == 0
+    if expect_compiled:
+        assert fast.compiled_samples > 0, "the compiled loop did not run"
+    assert (fast.status, fast.message) == (general.status, general.message)
+    g_msgs, g_meta = _contents(g_path)
+    f_msgs, f_meta = _contents(f_path)
+    assert len(f_msgs) == len(g_msgs)
+    assert f_msgs == g_msgs
+    assert f_meta == g_meta
+    for topic, values in general.data.signals.items():
+        np.testing.assert_array_equal(fast.data.signals[topic], values, err_msg=topic)
+    return general, fast
+
+
+def test_paper_scenario_adaptive(tmp_path):
+    general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "adaptive", 60.0))
+    assert general.status == "completed"
+    assert fast.compiled_samples > 5900  # almost every step in the kernel
+
+
+def test_rules_added_hand_steps_to_python(tmp_path):
+    # off the path, with a small distance threshold: a rule every few steps, up to the cap
+    scenario = dataclasses.replace(
+        make_scenario("comb", "sharp", "adaptive", 40.0),
+        start=StartSpec(eta0=(20.0, -15.0, 5.0, 0.0, 0.0, 1.0)),
+    )
+    general, fast = _both(
+        tmp_path, scenario, controller=lambda: AdaptiveFNNController(k_md=0.005, max_rules=300)
+    )
+    n_rules = general.data.signals["/controller/fnn"][:, 0]
+    assert n_rules[-1] == 300  # grown to the cap (storage reallocated on the way)
+    assert fast.compiled_samples < general.data.t.size  # the steps adding a rule ran in Python
+
+
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_pd_both_fmi_versions_every_third_sample(tmp_path, fmi_version):
+    scenario = make_scenario("3d", "rounded", "pd", 30.0)
+    _both(tmp_path, scenario, fmu=fmi_version, record_every=3)
+
+
+def test_tanh_robust_term_and_eta_inputs(tmp_path):
+    scenario = make_scenario("comb", "sharp", "adaptive", 30.0)
+    _both(tmp_path, scenario,
+          controller=lambda: AdaptiveFNNController(robust="tanh", inputs="eta", k_md=0.05))
+
+
+def test_stop_request_from_progress(tmp_path):
+    scenario = make_scenario("triangle", "rounded", "adaptive", 30.0)
+
+    def stopper():
+        stop = threading.Event()
+
+        def progress(k, n):
+            if k >= 1500:  # progress comes every 1000 steps: seen at k = 2000
+                stop.set()
+
+        return {"stop": stop, "progress": progress}
+
+    results = []
+    for compiled in (False, True):
+        kw = stopper()
+        res = run_scenario(scenario, out=tmp_path / f"{compiled}.mcap", compiled=compiled, **kw)
+        results.append(res)
+    general, fast = results
+    assert general.status == fast.status == "interrupted"
+    assert general.message == fast.message == "stopped at t = 20 s (sample 2000)"
+    assert fast.compiled_samples > 0
+    assert _contents(tmp_path / "False.mcap") == _contents(tmp_path / "True.mcap")
+
+
+class _BadReferenceAfter:
+    """A trajectory that gives a NaN reference from ``t_bad`` on (the controller refuses it)."""
+
+    def __init__(self, inner, t_bad):
+        self.inner, self.t_bad = inner, t_bad
+        self.duration = inner.duration
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def evaluate(self, t, out):
+        self.inner.evaluate(t, out)
+        if t >= self.t_bad:
+            out[0, 0] = math.nan
+        return out
+
+    def evaluate_block(self, times, out):
+        self.inner.evaluate_block(times, out)
+        out[times >= self.t_bad, 0] = math.nan
+        return out
+
+
+def test_refused_input_ends_both_runs_alike(tmp_path, monkeypatch):
+    import cosim.scenario as scenario_module
+
+    original = scenario_module.build_trajectory
+    monkeypatch.setattr(scenario_module, "build_trajectory",
+                        lambda spec: _BadReferenceAfter(original(spec), 12.345))
+    general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 30.0))
+    assert general.status == "failed"
+    assert "controller refused the step at t = 12.35 s" in general.message
+
+
+class _NaNCurrentAfter:
+    """A current whose speed becomes NaN at ``t_bad``: the FMU refuses the step's input."""
+
+    def __init__(self, inner, t_bad):
+        self.inner, self.t_bad = inner, t_bad
+
+    def evaluate(self, t):
+        v, d = self.inner.evaluate(t)
+        return (math.nan if t >= self.t_bad else v), d
+
+    def evaluate_block(self, times, out):
+        self.inner.evaluate_block(times, out)
+        out[times >= self.t_bad, 0] = math.nan
+        return out
+
+
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_failing_fmu_step_ends_both_runs_alike(tmp_path, monkeypatch, fmi_version):
+    import cosim.scenario as scenario_module
+
+    original = scenario_module.build_current
+    monkeypatch.setattr(scenario_module, "build_current",
+                        lambda spec: _NaNCurrentAfter(original(spec), 7.5))
+    general, _ = _both(tmp_path, make_scenario("rectangle", "rounded", "adaptive", 20.0),
+                       fmu=fmi_version)
+    assert general.status == "failed"
+    assert "step at t = 7.5 s" in general.message
+
+
+def test_nonfinite_tau_ends_both_runs_alike(tmp_path):
+    # gains at the float limit and a start 100 m off the path: J^T K_d s overflows to inf
+    scenario = dataclasses.replace(
+        make_scenario("triangle", "rounded", "pd", 20.0),
+        start=StartSpec(eta0=(100.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+    )
+    general, _ = _both(tmp_path, scenario, controller=lambda: PDController(K_d=1.7e308))
+    assert general.status == "failed"
+    assert "non-finite tau" in general.message
+
+
+def test_user_controller_runs_in_the_general_loop(tmp_path):
+    class Zero(PDController):  # a subclass: its step may differ, so no kernel
+        pass
+
+    scenario = make_scenario("triangle", "rounded", "pd", 5.0)
+    res = run_scenario(scenario, controller=Zero())
+    assert res.status == "completed"
+    assert res.compiled_samples == 0
+
+
+def test_block_evaluators_equal_scalar_ones():
+    for kind in ("triangle", "rectangle", "comb", "3d"):
+        for corners in ("sharp", "rounded"):
+            spec = make_scenario(kind, corners, "pd").trajectory
+            traj = build_trajectory(spec)
+            times = np.concatenate([np.arange(0.0, traj.duration * 1.01, 0.01),
+                                    traj.segment_times, np.nextafter(traj.segment_times, 0)])
+            times = times[times >= 0.0]
+            block = traj.evaluate_block(times, np.empty((times.size, 18)))
+            one = np.array([traj.evaluate(t, np.empty((3, 6))).ravel() for t in times])
+            np.testing.assert_array_equal(block, one, err_msg=f"{kind} {corners}")
+    current = build_current(make_scenario("triangle", "rounded", "pd").current)
+    times = np.arange(0.0, 3000.0, 0.37)
+    block = current.evaluate_block(times, np.empty((times.size, 2)))
+    np.testing.assert_array_equal(block, np.array([current.evaluate(t) for t in times]))
+    with pytest.raises(ValueError, match="finite"):
+        current.evaluate_block(np.array([0.0, math.inf]), np.empty((2, 2)))
+    with pytest.raises(ValueError, match=">= 0"):
+        traj.evaluate_block(np.array([-1.0]), np.empty((1, 18)))
+
+
+def test_plant_gives_its_step_functions():
+    with PlantFMU(fmu_path("3.0")) as plant:
+        args = plant.compiled_step_args()
+        assert len(args) == 13
+        err = plant.step_error(1.5, "terminateSimulation", 0)
+        assert "asked to terminate" in str(err)
