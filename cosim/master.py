@@ -140,10 +140,19 @@ class Master:
     SIGTERM handler the CLI installs) ends the run after the current sample with
     ``"interrupted"``.
 
+    Ordinary steps run in the compiled loop of :mod:`cosim.compiled_loop` where it can run
+    them (the kernels compiled, a built-in controller, trajectory and current): the same
+    samples, events and outcome, many steps per call. Every other step, and every step of a
+    user-written controller, trajectory or current, runs in the general loop here.
+
     Parameters
     ----------
     plant : PlantFMU
         An open plant (``with PlantFMU() as plant``); the master does not close it.
+    stop : threading.Event, optional
+        Set it to end the run after the current sample ("interrupted").
+    compiled : bool
+        Let the compiled loop run the ordinary steps (default); False runs every step here.
     """
 
     def __init__(

@@ -858,6 +858,9 @@ def run_study(
                     if progress is not None:
                         progress(len(rows), total, n_failed)
     finally:
+        # the CSV is the table of record and the Parquet file its complete rows, so the two
+        # agree also when Ctrl-C lands between writing a row and keeping it here
+        rows = [r for r in _read_rows(csv_path, header) if r["run_id"] in known]
         order = {r.run_id: i for i, r in enumerate(study.runs)}
         rows.sort(key=lambda r: order[r["run_id"]])
         write_parquet(out_dir / "results.parquet", rows, header)
