@@ -33,7 +33,7 @@ from cosim.master import Master, PlantFMU, run_scenario
 from cosim.observer import RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder
-from cosim.scenario import build_controller
+from cosim.scenario import build_controller, build_current, build_trajectory
 
 
 def best_of(fn, repeat: int = 3) -> float:
@@ -202,21 +202,66 @@ def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
     return mem, mcap
 
 
-def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> tuple[float, float, float, float]:
-    """Full adaptive loop: MCAP (default chunk writer), memory only, MCAP thread, MCAP inline."""
+class _NullBlockRecorder:
+    """Takes every block and drops it: the closed loop's own cost, without recording."""
+
+    def start(self, info) -> None:
+        pass
+
+    def sample_block(self, k0, rows) -> None:
+        pass
+
+    def sample(self, k, rows) -> None:
+        pass
+
+    def event(self, event) -> None:
+        pass
+
+    def finish(self, status, message="") -> None:
+        pass
+
+
+def bench_compiled_loop(plant: PlantFMU, seconds: float) -> tuple[float, int]:
+    """The compiled loop alone (FMU, adaptive controller, reference, current, rows, norms)."""
+    scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
+    traj, cur = build_trajectory(scenario.trajectory), build_current(scenario.current)
+    ctrl = build_controller(scenario.controller)
+    eta0, nu0 = traj.start_state()
+    n = int(round(seconds / 0.01))
+    m = Master(plant)
+    compiled = [0]
+
+    def run() -> float:
+        t = time.perf_counter()
+        out = m.run(controller=ctrl, trajectory=traj, current=cur, h=0.01, n_steps=n,
+                    eta0=eta0, nu0=nu0, recorders=[_NullBlockRecorder()])
+        dt = (time.perf_counter() - t) / n
+        compiled[0] = out.compiled_samples
+        return dt
+
+    return best_of(run), compiled[0]
+
+
+def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> dict[str, float]:
+    """Full adaptive loop (the paper's run_scenario): compiled and general, MCAP and memory."""
     scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
     n = int(round(seconds / 0.01))
 
-    def run(out, in_thread=None) -> float:
+    def run(out, in_thread=None, compiled=True) -> float:
         recs = [] if in_thread is None else [McapRecorder(out, compress_in_thread=in_thread)]
         t = time.perf_counter()
         run_scenario(scenario, out=out if in_thread is None else None, recorders=recs,
-                     plant=plant)
+                     plant=plant, compiled=compiled)
         return (time.perf_counter() - t) / n
 
-    return (best_of(lambda: run(tmp / "full.mcap")), best_of(lambda: run(None)),
-            best_of(lambda: run(tmp / "thread.mcap", True)),
-            best_of(lambda: run(tmp / "inline.mcap", False)))
+    return {
+        "mcap": best_of(lambda: run(tmp / "full.mcap")),
+        "memory": best_of(lambda: run(None)),
+        "thread": best_of(lambda: run(tmp / "thread.mcap", True)),
+        "inline": best_of(lambda: run(tmp / "inline.mcap", False)),
+        "general_mcap": best_of(lambda: run(tmp / "general.mcap", compiled=False)),
+        "general_memory": best_of(lambda: run(None, compiled=False)),
+    }
 
 
 def bench_startup(tmp: Path, repeat: int = 5) -> float:
@@ -238,6 +283,9 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true", help="also time the 8 main paper runs")
     args = ap.parse_args()
     n = args.steps
+    from controllers import jit
+
+    jit.compile_kernels()  # steady-state figures; the start-up line measures a fresh process
     fmu = fmu_path()
     print(f"FMU: {fmu.name}; {n} steps of h = 0.01 s per figure, best of 3; "
           f"{os.cpu_count()} CPUs (shared)")
@@ -251,8 +299,8 @@ def main() -> None:
             loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
             rec_mem, rec_mcap = bench_recorders(n, tmp)
-            full_mcap, full_mem, full_thread, full_inline = bench_full(
-                plant, min(n, 6000) * 0.01, tmp)
+            loop_c, n_compiled = bench_compiled_loop(plant, min(n, 6000) * 0.01)
+            full = bench_full(plant, min(n, 6000) * 0.01, tmp)
         startup = bench_startup(tmp)
         us = 1e6
         print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
@@ -270,13 +318,19 @@ def main() -> None:
         print(f"controller: PD step+write_parts       {ctrl_pd * us:8.2f} us/step")
         print(f"recording: in-memory sample           {rec_mem * us:8.2f} us/step")
         print(f"recording: MCAP sample (real rows)    {rec_mcap * us:8.2f} us/step")
-        print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
-              f"-> ratio to simulate_fmu {full_mcap / sim_slope:.2f} (target <= 1.0)")
-        print(f"  chunks on the worker thread         {full_thread * us:8.2f} us/step")
+        print(f"compiled loop alone (FMU, adaptive, reference, current, rows) "
+              f"{loop_c * us:6.2f} us/step ({n_compiled} of {min(n, 6000) + 1} samples compiled)")
+        print(f"full loop adaptive + MCAP (+memory)   {full['mcap'] * us:8.2f} us/step "
+              f"-> ratio to simulate_fmu {full['mcap'] / sim_slope:.2f} (target <= 1.0)")
+        print(f"  chunks on the worker thread         {full['thread'] * us:8.2f} us/step")
         default = "thread" if McapRecorder(tmp / "x").compress_in_thread else "inline"
-        print(f"  chunks compressed inline            {full_inline * us:8.2f} us/step "
+        print(f"  chunks compressed inline            {full['inline'] * us:8.2f} us/step "
               f"(default here: {default})")
-        print(f"full loop adaptive, memory only       {full_mem * us:8.2f} us/step")
+        print(f"full loop adaptive, memory only       {full['memory'] * us:8.2f} us/step")
+        print(f"general loop (compiled=False): MCAP {full['general_mcap'] * us:.2f}, memory only "
+              f"{full['general_memory'] * us:.2f} us/step -> compiled "
+              f"{full['general_mcap'] / full['mcap']:.1f}x / "
+              f"{full['general_memory'] / full['memory']:.1f}x faster")
         versions = bench_fmi_versions(n)
         (e2, l2), (e3, l3) = versions["2.0"], versions["3.0"]
         print(f"FMI 2.0 vs FMI 3.0 FMU, alternately: exchange {e2 * us:.2f} vs {e3 * us:.2f} "
