@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from controllers.jit import kernel
+from controllers.jit import entry_kernel, kernel
 
 OUT_LEN = 54
 S, B, TAU_PD, ALPHA, F_HAT, TAU, W_NORMS, NU_R, NU_R_DOT = (0, 6, 12, 18, 24, 30, 36, 42, 48)
@@ -310,7 +310,7 @@ def weight_update(W, n, psi, b, gain, Mk, wnorms):
     return nproj
 
 
-@kernel
+@entry_kernel
 def adaptive_step(
     eta, nu, eta_d, eta_d_dot, eta_d_ddot, P, C, inv_sig2, W, psi, out, n, flags, gain
 ):
@@ -362,7 +362,7 @@ def adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, recompute):
     )
 
 
-@kernel
+@entry_kernel
 def pd_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     """PD baseline tau = J^T K_d s (controller.md section 2); fills out like adaptive_step."""
     status = tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)

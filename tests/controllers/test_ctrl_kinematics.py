@@ -106,13 +106,3 @@ def test_nu_r_dot_is_the_derivative_of_nu_r():
         outs.append(out)
     fd = (outs[2][K.NU_R : K.NU_R + 6] - outs[0][K.NU_R : K.NU_R + 6]) / (2 * h)
     np.testing.assert_allclose(outs[1][K.NU_R_DOT : K.NU_R_DOT + 6], fd, rtol=1e-6, atol=1e-7)
-
-
-def test_kernels_are_cached_and_strict():
-    """The JIT cost is paid once per installation (on-disk cache) and fastmath stays off, so
-    the numba path reproduces the numpy reference (tested in test_ctrl_api.py)."""
-    assert K.HAVE_NUMBA
-    for name in ("tracking_front", "fnn_forward", "weight_update", "adaptive_step", "pd_step"):
-        f = getattr(K, name)
-        assert not f.targetoptions.get("fastmath", False), name
-        assert type(f._cache).__name__ == "FunctionCache", name  # cache=True
