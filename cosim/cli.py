@@ -502,6 +502,20 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return rc
 
 
+#: The commands that step controllers (and so compile their kernels or not: controllers.jit).
+_RUNS_CONTROLLERS = ("run", "paper", "sweep")
+
+
+def _check_jit_mode() -> None:
+    """Refuse a bad AUV_COSIM_JIT before anything runs (it would fail every run's first step)."""
+    from controllers import jit
+
+    try:
+        jit.mode()
+    except ValueError as exc:
+        raise _UserError(str(exc)) from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``auv-cosim``; returns the exit status."""
     parser = _build_parser()
@@ -515,6 +529,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # as a background job of a non-interactive shell does
         signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        if args.command in _RUNS_CONTROLLERS:
+            _check_jit_mode()
         return int(args.func(args))
     except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)

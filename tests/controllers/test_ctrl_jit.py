@@ -183,6 +183,16 @@ def test_prepare_takes_numpy_integers(monkeypatch):
     jit.prepare(np.int64(0))
 
 
+def test_the_cli_refuses_a_bad_mode_as_bad_input(monkeypatch, capsys):
+    from cosim.cli import main
+
+    monkeypatch.setenv(jit.ENV_VAR, "fast")
+    scenario = ROOT / "results" / "scenarios" / "triangle_adaptive.toml"
+    assert main(["run", str(scenario), "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "error: AUV_COSIM_JIT='fast' is not a JIT mode" in err
+
+
 def test_compile_kernels_puts_cached_strict_dispatchers_in_place(monkeypatch):
     """After compile_kernels() every kernel is a numba dispatcher with the on-disk cache on
     (the JIT cost is paid once per installation) and fastmath off (the floats stay those of
