@@ -12,33 +12,38 @@ numba never given ``fastmath``; tested), so which one runs is a speed choice onl
 
 When to compile (the policy)
 ----------------------------
-Compiling costs a fixed start-up, interpreting costs per step. Measured on the 2-core
-development machine (``python benchmarks/bench_controllers.py``, numba's on-disk cache warm):
+Compiling costs a fixed start-up, interpreting costs per step. Measured on the shared 2-core
+development machine (``python benchmarks/bench_controllers.py``: CPU us per step, numba's
+on-disk cache warm; break-even = start-up / (interpreted - compiled)):
 
-============================================  ==============  ============  ===========
-                                              interpreted     compiled      break-even
-============================================  ==============  ============  ===========
-start-up: import numba, first calls (cache)                   0.37 s
-``PDController.step``                         46 us           2.7 us        ~8 600 steps
-``AdaptiveFNNController.step``, 0 rules       61 us           3.7 us        ~6 500 steps
-... 10 rules                                  151 us          3.9 us        ~2 500 steps
-... 50 rules                                  493 us          4.8 us        ~760 steps
-... 200 rules                                 1 780 us        7.0 us        ~210 steps
-============================================  ==============  ============  ===========
+============================================  ===========  ========  ==========
+step                                          interpreted  compiled  break-even
+============================================  ===========  ========  ==========
+``PDController.step``                         51 us        2.9 us    8 500 steps
+``AdaptiveFNNController.step``, 0 rules       69 us        3.9 us    6 300 steps
+... 10 rules                                  168 us       4.0 us    2 500 steps
+... 50 rules                                  659 us       5.1 us    630 steps
+... 200 rules                                 1 835 us     7.6 us    230 steps
+============================================  ===========  ========  ==========
 
-The interpreted step grows by ~8.6 us per rule, so no fixed step count is right for every
+The start-up is 0.41 s (0.37-0.45 s over the day's runs): importing numba 0.17 s and the
+first calls, which initialize numba's compiler target and load the machine code from the
+cache, 0.25 s. With an empty cache (a fresh installation) the first calls compile, about
+3 s, once.
+
+The interpreted step grows by ~9 us per rule, so no fixed step count is right for every
 controller. The policy therefore counts time, not steps (the ski-rental rule: never pay
 more than twice the cheaper choice):
 
 * every interpreted call of an entry kernel is timed; when the interpreted time of the
   process reaches :data:`AUTO_BUDGET_S` (the start-up above), the kernels are compiled. A
   user's own loop (a test, a notebook, a benchmark) thus runs compiled after at most
-  ~0.4 s of interpreted steps, a few thousand steps at most, sooner with many rules;
-* :func:`prepare` tells the policy how many steps a run is about to take (the master calls
-  it with the run length). The kernels are then compiled as soon as the remaining steps at
-  the measured per-step cost would take longer interpreted than :data:`AUTO_BUDGET_S`: a
-  long run compiles at its first steps, a 1 s run (100 steps) stays interpreted and never
-  imports numba.
+  ~0.4 s of interpreted steps: ~8 000 PD steps, ~200 steps of a 200-rule network;
+* :func:`prepare` tells the policy how many steps a run is about to take (a master loop
+  calls it with the run length before its first step). The kernels are then compiled as
+  soon as the remaining steps at the measured per-step cost would take longer interpreted
+  than :data:`AUTO_BUDGET_S`: a long run compiles at its first steps, a 1 s run (100
+  steps) stays interpreted and never imports numba.
 
 Nothing is compiled before an entry kernel is called: a run with another controller (or the
 numpy reference backend, ``backend="numpy"``) never imports numba.
@@ -88,7 +93,7 @@ ENV_VAR = "AUV_COSIM_JIT"
 #: Its values (``auto`` also when unset or empty).
 MODES = ("auto", "always", "never")
 #: Interpreted seconds that pay for compiling: numba's import and first (cached) calls,
-#: measured at 0.37 s (median of 5 fresh processes; see the module docstring).
+#: measured at 0.37-0.45 s (median of 5 fresh processes; see the module docstring).
 AUTO_BUDGET_S = 0.4
 
 #: (module namespace, name, plain function) of every registered kernel, in import order.
