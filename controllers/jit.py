@@ -161,7 +161,8 @@ def entry_kernel(fn: F) -> F:
     @functools.wraps(fn)
     def timed(*args: Any) -> Any:
         global _spent, _horizon, _last_dt
-        if _first_call and _first_use():
+        # compiled meanwhile (a caller holding this wrapper), or compiled now under "always"
+        if _compiled or (_first_call and _first_use()):
             return namespace[name](*args)
         t = _clock()
         result = fn(*args)
@@ -202,7 +203,7 @@ def _auto_compile() -> None:
 
 
 def prepare(n_steps: int) -> None:
-    """Announce a run of ``n_steps`` controller steps (the master calls it before a run).
+    """Announce a run of ``n_steps`` controller steps (a master calls it before the run).
 
     Under ``auto`` the kernels are compiled during the run's first steps if its remaining
     steps, at the measured cost per interpreted step, would take longer than

@@ -217,3 +217,26 @@ def test_compile_kernels_puts_cached_strict_dispatchers_in_place(monkeypatch):
         ref = make(backend="numpy").step(0.0, z, z, eta_d, z, z)
         np.testing.assert_allclose(tau, ref, rtol=1e-12)
     assert jit.compile_kernels() is True  # once only
+
+
+def test_a_kernel_held_before_compiling_runs_compiled_after(tmp_path):
+    """A caller that bound an entry kernel before the switch gets the compiled one too."""
+    env = dict(os.environ)
+    env.pop(jit.ENV_VAR, None)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    code = (
+        "import numpy as np\n"
+        "from controllers import _kernels as K, jit\n"
+        "held = K.pd_step\n"
+        "z = np.zeros(6); out = np.zeros(K.OUT_LEN); lam = np.full(6, 0.1)\n"
+        "Kd = np.eye(6).ravel()\n"
+        "held(z, z, z, z, z, lam, Kd, out)\n"
+        "before = jit.interpreted_seconds()\n"
+        "assert jit.compile_kernels() and held is not K.pd_step\n"
+        "held(z, z, z, z, z, lam, Kd, out)\n"
+        "print(before > 0, jit.interpreted_seconds() == before)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["True", "True"]
