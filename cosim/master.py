@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from controllers import jit
 from cosim.channels import CHANNELS, StepRows
 from cosim.compiled_loop import (
     BLOCK_END,
@@ -26,6 +27,7 @@ from cosim.compiled_loop import (
     PAUSED,
     TAU_NONFINITE,
     WARNED,
+    CompiledLoop,
     compiled_loop_for,
 )
 from cosim.errors import FMUError
@@ -231,10 +233,8 @@ class Master:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"h must be a positive finite step [s], got {h}")
         plant = self.plant
-        if n_steps >= 2000:  # long enough to repay numba's start-up (controllers.jit)
-            from controllers import jit
-
-            jit.compile_kernels()
+        # a long run compiles the kernels at its first steps, a short one stays interpreted
+        jit.prepare(n_steps + 1)
         info = RunInfo(
             name=name,
             t0=float(t0),
@@ -279,11 +279,13 @@ class Master:
             write_parts = getattr(controller, "write_parts", None)
             diagnostics = controller.diagnostics
             # ordinary steps go to the compiled loop where it can run them (same samples)
-            fast = (
-                compiled_loop_for(plant, controller, trajectory, current, recorders, t0, h,
-                                  n_steps)
-                if self.compiled else None
-            )
+            want_fast = self.compiled
+
+            def compiled_loop() -> CompiledLoop | None:
+                return compiled_loop_for(plant, controller, trajectory, current, recorders,
+                                         t0, h, n_steps)
+
+            fast = compiled_loop() if want_fast else None
             pending = False  # the compiled loop owes the step from sample k - 1
             block = fast.max_block if fast is not None else 0
             while True:
@@ -371,6 +373,10 @@ class Master:
                     fmu_warnings.clear()
                 if progress is not None and k % progress_every == 0:
                     progress(k, n_steps)
+                if want_fast and fast is None and jit.is_compiled():  # compiled by now
+                    fast = compiled_loop()
+                    want_fast = fast is not None
+                    block = fast.max_block if fast is not None else 0
         except (FMUError, _ControllerError) as exc:
             status, message = "failed", str(exc)
             ev = Event(k, t0 + k * h, "error", message)
@@ -383,6 +389,7 @@ class Master:
                 with contextlib.suppress(Exception):
                     rec.finish("failed", f"{type(exc).__name__}: {exc}")
             raise
+        jit.prepare(0)  # the run's announcement ends with it
         for rec in recorders:
             rec.finish(status, message)
         if progress is not None:
