@@ -134,6 +134,47 @@ def test_context_manager_cleans_up_also_on_exceptions(fmu_file: Path) -> None:
         plant.initialize(0.0, np.zeros(6), np.zeros(6))
 
 
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_only_what_loading_needs_is_extracted(fmi_version: str, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    import zipfile
+
+    import fmpy
+
+    from cosim import fmu_path
+
+    path = fmu_path(fmi_version)
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+    assert any(n.startswith("sources/") for n in names)  # the archive carries them
+    with PlantFMU(path) as plant:
+        unzip = Path(plant._unzip_dir)
+        extracted = [p.relative_to(unzip).as_posix() for p in unzip.rglob("*") if p.is_file()]
+        plant.initialize(0.0, np.zeros(6), np.zeros(6))
+        plant.exchange_and_step(0.0, 0.01)
+    assert "modelDescription.xml" in extracted
+    assert not [n for n in extracted if n.startswith(("sources/", "documentation/"))]
+    own = {n.split("/")[1] for n in extracted if n.startswith("binaries/")}
+    assert len(own) == 1  # this platform's folder only
+    # without a binary for this platform the whole archive is extracted (then refused)
+    stripped = tmp_path / "no_binary.fmu"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(stripped, "w") as dst:
+        for n in names:
+            if not n.startswith(f"binaries/{next(iter(own))}/"):
+                dst.writestr(n, src.read(n))
+    calls: list[bool] = []
+    real_extract = fmpy.extract
+
+    def spy(filename, unzipdir=None, include=None):
+        calls.append(include is None)
+        return real_extract(filename, unzipdir, include=include)
+
+    monkeypatch.setattr(fmpy, "extract", spy)
+    with pytest.raises(FMUError, match="cannot load"), PlantFMU(stripped):
+        pass
+    assert calls == [False, True]  # the selective pass found no binary: everything
+
+
 def test_missing_fmu_is_an_fmu_error(tmp_path: Path) -> None:
     with pytest.raises(FMUError, match="does not exist"):
         PlantFMU(tmp_path / "nope.fmu")
