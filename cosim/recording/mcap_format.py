@@ -18,9 +18,10 @@ import queue
 import struct
 import threading
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import zstandard
@@ -88,21 +89,56 @@ def record(opcode: int, content: bytes) -> bytes:
     return struct.pack("<BQ", opcode, len(content)) + content
 
 
+#: Index entries as the recorder collects them: a list of ints or an integer ndarray
+#: (frames), a list of (log time, offset) tuples or an (n, 2) integer ndarray (loose).
+IndexPart = Sequence[Any] | np.ndarray
+
+
 @dataclass
 class ChunkJob:
     """A closed chunk on its way to the file: raw records and what its indexes need.
 
-    ``frames`` describes the messages written as fixed frames (one per sample):
-    their log times, offsets in the chunk, template keys, and a table of each
-    frame channel's message offset within a frame by template key. ``loose`` holds
-    the (log time, offset) of every other message, by channel.
+    ``raw`` is the chunk's records (a view of ``buffer``, which goes back to the pool of
+    :meth:`McapFile.chunk_buffer` once the chunk is written). ``frames`` describes the
+    messages written as fixed frames (one per sample), in chunk order: segments of (log
+    times, offsets in the chunk, template keys), each a list or an integer array;
+    ``rel_by_len`` is a table of each frame channel's message offset within a frame by
+    template key. ``loose`` holds the (log time, offset) of every other message, by
+    channel, in chunk order: tuples or (n, 2) integer arrays of them.
     """
 
-    raw: bytes
+    raw: memoryview
+    buffer: bytearray | None
     t0: int
     t1: int
-    frames: tuple[list[int], list[int], list[int], np.ndarray]
-    loose: dict[int, list[tuple[int, int]]]
+    frames: list[tuple[IndexPart, IndexPart, IndexPart]]
+    rel_by_len: np.ndarray
+    loose: dict[int, list[Any]]
+
+
+def _as_entries(items: list[Any]) -> np.ndarray:
+    """(n, 2) uint64 array of loose index entries given as tuples and (n, 2) arrays."""
+    if all(isinstance(x, tuple) for x in items):  # the per-sample path only: one conversion
+        return np.asarray(items, dtype=np.uint64).reshape(-1, 2)
+    blocks: list[np.ndarray] = []
+    tuples: list[tuple[int, int]] = []
+    for x in items:
+        if isinstance(x, tuple):
+            tuples.append(x)
+            continue
+        if tuples:
+            blocks.append(np.asarray(tuples, dtype=np.uint64).reshape(-1, 2))
+            tuples = []
+        blocks.append(np.asarray(x).astype(np.uint64, copy=False).reshape(-1, 2))
+    if tuples:
+        blocks.append(np.asarray(tuples, dtype=np.uint64).reshape(-1, 2))
+    return np.concatenate(blocks)
+
+
+def _as_column(parts: list[IndexPart]) -> np.ndarray:
+    """uint64 array of the concatenated frame index segments (lists or arrays)."""
+    cols = [np.asarray(p).astype(np.uint64, copy=False) for p in parts]
+    return cols[0] if len(cols) == 1 else np.concatenate(cols)
 
 
 #: Chunk writer request: flush the file.
@@ -155,6 +191,8 @@ class McapFile:
         #: messages per channel outside the frames (the frames are counted at finish)
         self.counts: dict[int, int] = {}
         self._chunk_index: list[bytes] = []
+        #: buffers of written chunks, for the next ones (list.append/pop are atomic)
+        self._free_buffers: list[bytearray] = []
         self._metadata_index: list[bytes] = []
         self._attachment_index: list[bytes] = []
         self._n_metadata = 0
@@ -250,6 +288,18 @@ class McapFile:
         return cid
 
     # ------------------------------------------------------------------ chunks
+    def chunk_buffer(self, size: int) -> bytearray:
+        """Return a buffer of at least ``size`` bytes for a chunk (a written one's if any).
+
+        Reusing buffers spares the page faults of a fresh multi-megabyte allocation per
+        chunk; the chunk writer gives each buffer back when its chunk is written.
+        """
+        while self._free_buffers:
+            buf = self._free_buffers.pop()
+            if len(buf) >= size:
+                return buf
+        return bytearray(size)
+
     def start_worker(self) -> None:
         """Start the chunk writer thread (if ``compress_in_thread``)."""
         if not self.compress_in_thread:
@@ -300,29 +350,33 @@ class McapFile:
         # message indexes: (log_time, offset) per channel; frame messages are derived
         # from the frame offsets, loose ones recorded as written; sorted by offset
         per_channel: dict[int, np.ndarray] = {
-            cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in job.loose.items()
+            cid: _as_entries(v) for cid, v in job.loose.items()
         }
-        frames_t, frames_off, frames_len, rel_by_len = job.frames
-        if frames_t:
-            t = np.asarray(frames_t, dtype=np.uint64)
-            off = np.asarray(frames_off, dtype=np.uint64)
-            rel = rel_by_len[np.asarray(frames_len, dtype=np.int64)]
+        frames = [seg for seg in job.frames if len(seg[0])]
+        if frames:
+            t = _as_column([seg[0] for seg in frames])
+            off = _as_column([seg[1] for seg in frames])
+            rel = job.rel_by_len[_as_column([seg[2] for seg in frames]).astype(np.intp)]
             for j, cid in enumerate(self.frame_cids):
-                frame_entries = np.column_stack([t, off + rel[:, j]])
+                frame_entries = np.empty((len(t), 2), dtype=np.uint64)
+                frame_entries[:, 0] = t
+                np.add(off, rel[:, j], out=frame_entries[:, 1])
                 if len(per_channel[cid]):
                     both = np.concatenate([per_channel[cid], frame_entries])
                     per_channel[cid] = both[np.argsort(both[:, 1], kind="stable")]
                 else:
                     per_channel[cid] = frame_entries
         compressed = self._zstd.compress(raw)
-        content = (
+        head = (
             struct.pack("<QQQI", job.t0, job.t1, len(raw), zlib.crc32(raw))
             + string("zstd")
             + _U8.pack(len(compressed))
-            + compressed
         )
-        chunk_rec = record(OP_CHUNK, content)
-        chunk_at = self.write(chunk_rec)
+        # the chunk record is written as its head and the compressed data (the same
+        # bytes as one record, without copying the data twice)
+        chunk_len = 9 + len(head) + len(compressed)
+        chunk_at = self.write(struct.pack("<BQ", OP_CHUNK, len(head) + len(compressed)) + head)
+        self.write(compressed)
         index_offsets = []
         index_bytes = bytearray()
         idx_start = self.pos
@@ -334,16 +388,20 @@ class McapFile:
             index_offsets.append((cid, idx_start + len(index_bytes)))
             index_bytes += record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(arr)) + arr)
         self.write(index_bytes)
+        raw_len = len(raw)
+        if job.buffer is not None:  # written: the buffer may hold the next chunk
+            raw.release()
+            self._free_buffers.append(job.buffer)
         offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets)
         self._chunk_index.append(
             record(
                 OP_CHUNK_INDEX,
-                struct.pack("<QQQQ", job.t0, job.t1, chunk_at, len(chunk_rec))
+                struct.pack("<QQQQ", job.t0, job.t1, chunk_at, chunk_len)
                 + struct.pack("<I", len(offsets_map))
                 + offsets_map
                 + _U8.pack(len(index_bytes))
                 + string("zstd")
-                + struct.pack("<QQ", len(compressed), len(raw)),
+                + struct.pack("<QQ", len(compressed), raw_len),
             )
         )
 

@@ -19,7 +19,13 @@ import numpy as np
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData, RunInfo
 
-__all__ = ["MAX_MEMORY_BYTES", "InMemoryRecorder", "memory_bytes", "sample_times"]
+__all__ = [
+    "MAX_MEMORY_BYTES",
+    "InMemoryRecorder",
+    "check_block",
+    "memory_bytes",
+    "sample_times",
+]
 
 #: Largest in-memory recording [B]: 8 GiB, 12.9 M samples of the master's 82 fields.
 MAX_MEMORY_BYTES = 8 * 2**30
@@ -50,6 +56,45 @@ def sample_times(info: RunInfo, k: np.ndarray) -> np.ndarray:
     (n,) ndarray [s]
     """
     return info.t0 + np.asarray(k, dtype=np.float64) * info.dt
+
+
+def check_block(where: str, k0: object, block: object, n_fields: int) -> int:
+    """Check the arguments of a recorder's ``sample_block``; return ``k0`` as an int.
+
+    Parameters
+    ----------
+    where : str
+        What the error messages start with (the recording).
+    k0 : int
+        Sample index of the first row.
+    block : (m, n_fields) ndarray
+        Must be float64 and C-contiguous.
+    n_fields : int
+        The channels' fields in all.
+
+    Raises
+    ------
+    RecordingError
+        Naming what is wrong.
+    """
+    if isinstance(k0, bool) or not isinstance(k0, int | np.integer):
+        raise RecordingError(f"{where}: sample_block k0 must be an integer, got {k0!r}")
+    if not isinstance(block, np.ndarray):
+        raise RecordingError(
+            f"{where}: sample_block needs a numpy array, got {type(block).__name__}"
+        )
+    if block.ndim != 2 or block.shape[1] != n_fields:
+        raise RecordingError(
+            f"{where}: sample_block needs shape (m, {n_fields}) (one row per sample, the "
+            f"channels' fields side by side), got {block.shape}"
+        )
+    if block.dtype != np.float64:
+        raise RecordingError(f"{where}: sample_block needs float64 values, got {block.dtype}")
+    if not block.flags.c_contiguous:
+        raise RecordingError(
+            f"{where}: sample_block needs a C-contiguous block (np.ascontiguousarray)"
+        )
+    return int(k0)
 
 
 class InMemoryRecorder:
@@ -119,6 +164,29 @@ class InMemoryRecorder:
         self._k[n] = k
         self._last_k = k
         self._n = n + 1
+
+    def sample_block(self, k0: int, block: np.ndarray) -> None:
+        """Copy samples ``k0 .. k0 + m - 1``: row i of ``block`` is sample ``k0 + i``.
+
+        ``block`` is a C-contiguous (m, n_fields) float64 array, the channels' fields
+        side by side; the same as calling :meth:`sample` for each row (rows past
+        ``n_steps + 1`` samples are refused after the ones that fit are kept).
+        """
+        info = self._info
+        if info is None:
+            raise RecordingError("sample_block() called before start()")
+        k0 = check_block(f"run {info.name!r}", k0, block, self._table.shape[1])
+        if k0 <= self._last_k:
+            self._refuse(k0)
+        n = self._n
+        fit = min(len(block), self._rows - n)
+        self._table[n : n + fit] = block[:fit]
+        self._k[n : n + fit] = np.arange(k0, k0 + fit)
+        if fit:
+            self._last_k = k0 + fit - 1
+        self._n = n + fit
+        if fit < len(block):
+            self._refuse(k0 + fit)
 
     def _refuse(self, k: int) -> None:
         if self._info is None:
