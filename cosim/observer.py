@@ -84,7 +84,19 @@ class RunInfo:
 
 
 class Recorder(Protocol):
-    """Observer of a run. Calls arrive in the order start, (sample | event)*, finish."""
+    """Observer of a run. Calls arrive in the order start, (sample | event)*, finish.
+
+    Optional: ``sample_block(k0, block)``, samples ``k0 .. k0 + m - 1`` at once. ``block``
+    is a C-contiguous (m, n_fields) float64 array, one row per sample, whose columns are
+    the fields of ``info.channels`` side by side in channel order (row i holds the
+    ``values`` that ``sample(k0 + i, values)`` would get, concatenated). It must record
+    what those m ``sample`` calls would (``McapRecorder`` writes the same file, except
+    that its wall-clock flush check runs once per block) and refuse a ``k0`` not after
+    the last sample and a block of the wrong shape, dtype or layout with a
+    ``RecordingError``. A recorder without ``sample_block`` gets one ``sample`` call
+    per row, so the method is not part of this protocol; ``InMemoryRecorder`` and
+    ``McapRecorder`` have it.
+    """
 
     def start(self, info: RunInfo) -> None:
         """Begin a run."""
