@@ -182,10 +182,15 @@ def bench_controller(n: int) -> tuple[float, float, int]:
     return out["adaptive"], out["pd"], res.metrics.final_rules
 
 
-def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
-    """One sample per recorder on the rows of a real run (what zstd compresses matters)."""
+def bench_recorders(n: int, tmp: Path, block_rows: int = 1000) -> tuple[float, float, float]:
+    """One sample per recorder on the rows of a real run (what zstd compresses matters).
+
+    Also McapRecorder.sample_block on the same rows, in blocks of ``block_rows`` (the
+    kernels are compiled by then: the runs before were long enough).
+    """
     data = run_scenario(make_scenario("rectangle", "rounded", "adaptive", duration=60.0)).data
     real = [[data.signals[ch.topic][k].copy() for ch in CHANNELS] for k in range(data.t.size)]
+    block = np.ascontiguousarray([np.concatenate(real[k % len(real)]) for k in range(n + 1)])
     info = RunInfo(name="bench", t0=0.0, dt=0.01, n_steps=n, epoch_ns=0, channels=CHANNELS)
 
     def run(rec) -> float:
@@ -197,9 +202,19 @@ def bench_recorders(n: int, tmp: Path) -> tuple[float, float]:
         rec.finish("completed")
         return dt
 
+    def run_blocks(rec) -> float:
+        rec.start(info)
+        t = time.perf_counter()
+        for k0 in range(0, n + 1, block_rows):
+            rec.sample_block(k0, block[k0 : k0 + block_rows])
+        dt = (time.perf_counter() - t) / (n + 1)
+        rec.finish("completed")
+        return dt
+
     mem = best_of(lambda: run(InMemoryRecorder()))
     mcap = best_of(lambda: run(McapRecorder(tmp / "bench.mcap")))
-    return mem, mcap
+    mcap_block = best_of(lambda: run_blocks(McapRecorder(tmp / "bench.mcap")))
+    return mem, mcap, mcap_block
 
 
 def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> tuple[float, float, float, float]:
@@ -250,7 +265,7 @@ def main() -> None:
             loop = bench_master_loop(plant, n)
             loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
-            rec_mem, rec_mcap = bench_recorders(n, tmp)
+            rec_mem, rec_mcap, rec_block = bench_recorders(n, tmp)
             full_mcap, full_mem, full_thread, full_inline = bench_full(
                 plant, min(n, 6000) * 0.01, tmp)
         startup = bench_startup(tmp)
@@ -270,6 +285,8 @@ def main() -> None:
         print(f"controller: PD step+write_parts       {ctrl_pd * us:8.2f} us/step")
         print(f"recording: in-memory sample           {rec_mem * us:8.2f} us/step")
         print(f"recording: MCAP sample (real rows)    {rec_mcap * us:8.2f} us/step")
+        print(f"recording: MCAP sample_block (same)   {rec_block * us:8.2f} us/step "
+              f"(blocks of 1000 rows; x sample {rec_block / rec_mcap:.2f})")
         print(f"full loop adaptive + MCAP (+memory)   {full_mcap * us:8.2f} us/step "
               f"-> ratio to simulate_fmu {full_mcap / sim_slope:.2f} (target <= 1.0)")
         print(f"  chunks on the worker thread         {full_thread * us:8.2f} us/step")

@@ -8,6 +8,13 @@ libraries (protobuf message objects reused, fields set one by one, serialized,
 written with ``mcap.writer.Writer.add_message``) and JSON encoding of the same
 signals (NaN/Inf mapped to null). Also the cost of read_run per sample.
 
+``McapRecorder.sample_block`` (blocks of ``--block-rows`` samples, the (m, 82) arrays the
+master's compiled loop hands over) is compared with ``sample`` on the same samples, in
+turns in the same run: its numpy path and its kernel (compiled by
+``controllers.jit.compile_kernels()``), each with the chunks compressed inline and on the
+worker thread. For the inline runs the time spent in zstd is timed where it runs and
+subtracted: what the recorder costs beyond the compression.
+
 Times are CPU times, best of ``--repeat``, so that other load on a shared machine
 inflates them less than wall time would: ``time.thread_time`` of the recording thread
 (what the simulation loop pays; McapRecorder compresses closed chunks on a worker
@@ -21,7 +28,7 @@ and the ratio and speed of zstd level 1, level 3, ``CHUNK_COMPRESSION`` and an o
 parser on the
 same chunk contents.
 
-Usage: python benchmarks/bench_recording.py [--samples N] [--repeat R]
+Usage: python benchmarks/bench_recording.py [--samples N] [--repeat R] [--block-rows M]
        python benchmarks/bench_recording.py --size [--duration S]
 """
 
@@ -73,6 +80,88 @@ def time_recorder_process(make, info, samples) -> float:
         rec.sample(k, values)
     rec.finish("completed")
     return (time.process_time() - t) / len(samples) * 1e6
+
+
+class TimedZstd:
+    """Wraps a recorder's zstd compressor and adds up the thread time spent in it."""
+
+    def __init__(self, zstd) -> None:  # noqa: ANN001
+        self.zstd, self.seconds = zstd, 0.0
+
+    def compress(self, data) -> bytes:  # noqa: ANN001
+        t = time.thread_time()
+        out = self.zstd.compress(data)
+        self.seconds += time.thread_time() - t
+        return out
+
+
+def time_mcap(path: Path, info, feed, *, in_thread: bool, use_kernel: bool | None):  # noqa: ANN001
+    """One recording: (recording thread, all threads, zstd on the recording thread) [s].
+
+    zstd is timed where it runs (with the chunks compressed inline it is on the recording
+    thread, its cache misses included), so the difference is what the recorder costs
+    beyond the compression. ``use_kernel`` picks sample_block's path (the recorder's
+    switch; None: the kernel if compiled).
+    """
+    rec = McapRecorder(path, compress_in_thread=in_thread)
+    t, p = time.thread_time(), time.process_time()
+    rec.start(info)
+    rec._use_kernel = use_kernel
+    rec._out._zstd = timed = TimedZstd(rec._out._zstd)  # the file's compressor
+    feed(rec)
+    rec.finish("completed")
+    return time.thread_time() - t, time.process_time() - p, timed.seconds
+
+
+def compare_block_path(info, samples, block, m: int, repeat: int, path: Path):  # noqa: ANN001
+    """sample vs sample_block (numpy path, kernel path), chunks inline and on the thread.
+
+    The configurations are timed in turn, ``repeat`` rounds, best of each (the load of a
+    shared machine drifts: timing them one after the other would compare its phases).
+    Returns {(name, where): (recording thread, all threads, zstd)} [us/sample].
+    """
+    from controllers import jit
+
+    def per_sample(rec) -> None:  # noqa: ANN001
+        for k, values in enumerate(samples):
+            rec.sample(k, values)
+
+    def per_block(rec) -> None:  # noqa: ANN001
+        for k0 in range(0, len(block), m):
+            rec.sample_block(k0, block[k0 : k0 + m])
+
+    jit.compile_kernels()
+    time_mcap(path, info, per_block, in_thread=False, use_kernel=True)  # compile/load the kernel
+    configs = {
+        ("McapRecorder.sample", where): (per_sample, None) for where in ("inline", "thread")
+    }
+    for where in ("inline", "thread"):
+        configs["sample_block, numpy", where] = (per_block, False)
+        configs["sample_block, kernel", where] = (per_block, True)
+    best: dict[tuple[str, str], tuple[float, float, float]] = {}
+    for _ in range(repeat):
+        for (name, where), (feed, use_kernel) in configs.items():
+            r = time_mcap(path, info, feed, in_thread=where == "thread", use_kernel=use_kernel)
+            us = (r[0] / len(samples) * 1e6, r[1] / len(samples) * 1e6, r[2] / len(samples) * 1e6)
+            old = best.get((name, where))
+            if old is None or us[0] - us[2] < old[0] - old[2]:  # least beyond zstd
+                best[name, where] = us
+    return best
+
+
+def print_block_path(best, m: int) -> None:  # noqa: ANN001
+    """The table of :func:`compare_block_path`."""
+    print(f"sample vs sample_block (blocks of {m} rows; numpy path, and the kernel compiled "
+          "by controllers.jit) [us/sample]:")
+    print(f"  {'':22s} {'chunks inline: total = zstd + the rest':>40s}   "
+          f"{'chunk thread: recording thread, all threads':>44s}")
+    ref = best["McapRecorder.sample", "inline"]
+    for name in ("McapRecorder.sample", "sample_block, numpy", "sample_block, kernel"):
+        total, _, zstd_us = best[name, "inline"]
+        rec_thread, all_threads, _ = best[name, "thread"]
+        rest = total - zstd_us
+        print(f"  {name:22s} {total:9.2f} = {zstd_us:5.2f} + {rest:5.2f} "
+              f"(x sample {rest / (ref[0] - ref[2]):.2f})   {rec_thread:30.2f}, {all_threads:6.2f}")
 
 
 def time_library_writer(info, samples, path: Path) -> float:
@@ -193,6 +282,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=20_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--block-rows", type=int, default=1000, help="rows per sample_block call")
     ap.add_argument("--size", action="store_true", help="bytes of a real run's recording")
     ap.add_argument("--duration", type=float, default=200.0, help="with --size [s]")
     args = ap.parse_args()
@@ -224,12 +314,15 @@ def main() -> None:
         t = time.process_time()
         data = read_run(out)
         read_us = (time.process_time() - t) / len(data.t) * 1e6
+        block = np.ascontiguousarray([np.concatenate(v) for v in samples])
+        blocks = compare_block_path(info, samples, block, args.block_rows, args.repeat, out)
     ref = best["McapRecorder"]
     print(f"{'recorder':34s} {'us/sample':>10s} {'x McapRecorder':>15s}")
     for name, us in best.items():
         print(f"{name:34s} {us:10.2f} {us / ref:15.2f}")
     print(f"McapRecorder file: {size / len(data.t):.0f} bytes/sample")
     print(f"read_run: {read_us:.2f} us/sample ({len(data.t)} samples, status {data.status})")
+    print_block_path(blocks, args.block_rows)
 
 
 if __name__ == "__main__":
