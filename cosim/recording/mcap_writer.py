@@ -1299,3 +1299,4 @@ class McapRecorder:
             out.close()
             self._out = None
             self._last_k = math.inf
+            self._unit_store, self._vals_store = {}, np.empty(0)  # the block path's scratch

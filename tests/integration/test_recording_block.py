@@ -173,6 +173,37 @@ def test_republished_messages_equal_protobufs_serialization(
     assert (tmp_path / "templates.mcap").read_bytes() == (tmp_path / "protobuf.mcap").read_bytes()
 
 
+@pytest.mark.parametrize("use_kernel", [False, True])
+def test_other_channel_sets_work_too(tmp_path: Path, use_kernel: bool) -> None:
+    from cosim.observer import Channel
+
+    base = synthetic_run_info(600)
+    odd = Channel("/extra/odd", ("tau_total[0]", "2nd", "a-b"))
+    info = dataclasses.replace(base, channels=(*base.channels[:3], odd))
+    widths = [len(ch.fields) for ch in info.channels]
+    rng = np.random.default_rng(5)
+    rows = rng.normal(size=(601, sum(widths)))
+    rows[:, 3:6] *= 0.5  # angles
+    splits = np.cumsum(widths)[:-1].tolist()
+    files = []
+    for per_sample in (True, False):
+        rec = McapRecorder(tmp_path / f"{per_sample}.mcap", chunk_size=30_000,
+                           flush_interval_s=NO_FLUSH)  # fmt: skip
+        rec.start(info)
+        rec._use_kernel = use_kernel
+        for k0 in range(0, 601, 97):
+            if per_sample:
+                for k in range(k0, min(k0 + 97, 601)):
+                    rec.sample(k, np.split(rows[k], splits))
+            else:
+                rec.sample_block(k0, rows[k0 : k0 + 97])
+        rec.finish("completed")
+        files.append((tmp_path / f"{per_sample}.mcap").read_bytes())
+    assert files[0] == files[1]
+    back = read_run(tmp_path / "False.mcap")
+    assert back.signals["/extra/odd"].tobytes() == np.ascontiguousarray(rows[:, -3:]).tobytes()
+
+
 def test_log_times_past_int64_go_per_sample(rows: np.ndarray, tmp_path: Path) -> None:
     info = _info(0.0, (1 << 63) - 10**9)  # log times cross 2**63 ns after 1 s
     plan = [("block", 0, 200)]
