@@ -107,15 +107,17 @@ _SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 #: Default zstd parameters of the chunks: zstd's level-3 strategy (dfast) with 4-byte
 #: matches and a 4 MiB window (level 3 uses 5-byte matches and 2 MiB). The shorter
 #: matches catch the leading bytes a double shares with the same field one frame
-#: earlier: ratio 2.36 against 2.19 for level 1 on a real run, at about 110 MB/s, a few
-#: times the data rate of a run, so the chunk writer thread keeps up. The optimal
-#: parsers (btopt and up, ratio 2.8) compress at 10-20 MB/s and would slow a run down
-#: about twofold. ``benchmarks/bench_recording.py --size`` prints the comparison.
+#: earlier: ratio 2.36 against 2.19 for level 1 on a real run. Hash tables of 2^16 and
+#: 2^14 entries (level 3: 2^17 and 2^16) stay in the CPU's cache: on a 600 s run's chunks
+#: 3.5 instead of 4.1 us per sample (zstd is the largest part of a compiled closed-loop
+#: step) for 0.9 % more bytes (492 against 487 B per sample). The optimal parsers (btopt
+#: and up, ratio 2.8) compress at 10-20 MB/s and would slow a run down about twofold.
+#: ``benchmarks/bench_recording.py --size`` prints the comparison.
 CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
     strategy=zstandard.STRATEGY_DFAST,
     window_log=22,
-    hash_log=17,
-    chain_log=16,
+    hash_log=16,
+    chain_log=14,
     search_log=1,
     min_match=4,
     target_length=0,

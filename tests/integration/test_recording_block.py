@@ -115,7 +115,8 @@ def test_kernel_compiled_and_interpreted_and_numpy_give_one_file(
 ) -> None:
     from controllers import jit
 
-    assert jit.is_compiled()  # the 3000-step run of the fixture compiled the kernels
+    jit.compile_kernels()  # the compiled kernel is one of the paths compared
+    assert jit.is_compiled()
     info = _info(127.9, 0, 400)
     plan = _plan(401, 7)
     events = _events(plan, 7)
