@@ -296,8 +296,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20_000)
     ap.add_argument("--paper", action="store_true", help="also time the 8 main paper runs")
+    ap.add_argument("--full-seconds", type=float, default=600.0,
+                    help="simulated time of the full-loop runs (a paper run is 1000-3000 s)")
     args = ap.parse_args()
     n = args.steps
+    n_full = int(round(args.full_seconds / 0.01))
     from controllers import jit
 
     jit.compile_kernels()  # steady-state figures; the start-up line measures a fresh process
@@ -314,8 +317,8 @@ def main() -> None:
             loop_mem = bench_master_loop(plant, n, lambda: [InMemoryRecorder()])
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
             rec_mem, rec_mcap, rec_block = bench_recorders(n, tmp)
-            loop_c, n_compiled = bench_compiled_loop(plant, min(n, 6000) * 0.01)
-            full = bench_full(plant, min(n, 6000) * 0.01, tmp)
+            loop_c, n_compiled = bench_compiled_loop(plant, args.full_seconds)
+            full = bench_full(plant, args.full_seconds, tmp)
         startup = bench_startup(tmp)
         us = 1e6
         print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
@@ -336,7 +339,9 @@ def main() -> None:
         print(f"recording: MCAP sample_block (same)   {rec_block * us:8.2f} us/step "
               f"(blocks of 1000 rows; x sample {rec_block / rec_mcap:.2f})")
         print(f"compiled loop alone (FMU, adaptive, reference, current, rows) "
-              f"{loop_c * us:6.2f} us/step ({n_compiled} of {min(n, 6000) + 1} samples compiled)")
+              f"{loop_c * us:6.2f} us/step ({n_compiled} of {n_full + 1} samples compiled)")
+        print(f"full loop, the paper's rectangle run with the adaptive controller, "
+              f"{args.full_seconds:g} s ({n_full} steps):")
         print(f"full loop adaptive + MCAP (+memory)   {full['mcap'] * us:8.2f} us/step "
               f"-> ratio to simulate_fmu {full['mcap'] / sim_slope:.2f} (target <= 1.0)")
         print(f"  chunks on the worker thread         {full['thread'] * us:8.2f} us/step")
