@@ -14,7 +14,7 @@ from cosim.errors import RecordingError
 from cosim.master import run_scenario
 from cosim.observer import Event, RunInfo
 from cosim.paper import make_scenario
-from cosim.recording import InMemoryRecorder, McapRecorder, mcap_writer, read_run
+from cosim.recording import InMemoryRecorder, McapRecorder, mcap_blocks, read_run
 from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
 
 N_FIELDS = sum(len(ch.fields) for ch in CHANNELS)
@@ -123,9 +123,9 @@ def test_kernel_compiled_and_interpreted_and_numpy_give_one_file(
     for name, use_kernel in (("numpy", False), ("compiled", True)):
         files[name] = _write(tmp_path / f"{name}.mcap", info, rows, plan, events,
                              per_sample=False, use_kernel=use_kernel, chunk_size=8000)  # fmt: skip
-    write, _ = mcap_writer._samples_kernel()
+    write, _ = mcap_blocks._samples_kernel()
     plain = write.py_func  # the kernel as plain Python, as before compile_kernels()
-    monkeypatch.setattr(mcap_writer, "_samples_kernel", lambda: (plain, False))
+    monkeypatch.setattr(mcap_blocks, "_samples_kernel", lambda: (plain, False))
     files["interpreted"] = _write(tmp_path / "interpreted.mcap", info, rows, plan, events,
                                   per_sample=False, use_kernel=True, chunk_size=8000)  # fmt: skip
     assert files["numpy"] == files["compiled"] == files["interpreted"]
