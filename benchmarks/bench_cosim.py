@@ -280,14 +280,23 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> dict[str, float]:
 
 
 def bench_startup(tmp: Path, repeat: int = 5) -> float:
-    """Median wall time of a whole `auv-cosim run` process for a 1 s run (imports, FMU, run)."""
+    """Median wall time of a whole `auv-cosim run` process for a 1 s run (imports, FMU, run).
+
+    Python keeps the compiled bytecode of the modules it imports (``__pycache__``; pip
+    writes it for an installed package at install time). An environment that sets
+    PYTHONDONTWRITEBYTECODE (some CI and sandbox images do) would recompile this source
+    tree's modules at every start, about 50 ms, which no installed copy pays: the variable
+    is dropped here, and a first run writes the cache.
+    """
     scenario = Path(__file__).resolve().parent.parent / "results/scenarios/triangle_adaptive.toml"
     cmd = [sys.executable, "-m", "cosim.cli", "run", str(scenario), "--duration", "1",
            "--out", str(tmp / "startup.mcap")]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)  # writes the cache
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
         times.append(time.perf_counter() - t)
     return float(np.median(times))
 

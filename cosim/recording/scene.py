@@ -219,7 +219,9 @@ def planned_path(path_ned: np.ndarray, max_poses: int = 1000) -> PosesInFrame:
     """
     p = np.asarray(path_ned, dtype=np.float64).reshape(-1, 3)
     if len(p) > max_poses:
-        p = p[np.unique(np.linspace(0, len(p) - 1, max_poses).round().astype(np.int64))]
+        idx = np.linspace(0, len(p) - 1, max_poses).round().astype(np.int64)  # sorted
+        # drop repeated indices (np.unique would do, but imports numpy.ma: 7 ms of start-up)
+        p = p[idx[np.concatenate(([True], idx[1:] != idx[:-1]))]]
     msg = PosesInFrame(frame_id=NED_FRAME)
     if len(p) == 0:
         return msg
