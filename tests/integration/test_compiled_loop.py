@@ -235,3 +235,109 @@ def test_plant_gives_its_step_functions():
         assert len(args) == 13
         err = plant.step_error(1.5, "terminateSimulation", 0)
         assert "asked to terminate" in str(err)
+
+
+class _PythonPlant:
+    """A plant with the master's PlantFMU interface whose FMI functions are Python callbacks.
+
+    The compiled loop calls them through their C pointers (ctypes thunks), the general loop
+    directly, so both meet the same plant. Decoupled double integrators (nu_dot = tau / 1000,
+    eta_dot = nu) are enough for the controller; ``warn_at`` makes the step into those
+    samples log a warning (as an FMU's logger callback does), ``fail_at`` makes doStep
+    return fmi2Error there.
+    """
+
+    fmi_version = "2.0"
+    STEP_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+
+    def __init__(self, warn_at=(), fail_at=None):
+        import ctypes
+
+        self.warn_at, self.fail_at = set(warn_at), fail_at
+        self.inputs = np.zeros(8)
+        self.outputs = np.zeros(18)
+        self.warnings: list[str] = []
+        self.warning_count = np.zeros(1, dtype=np.int64)
+        self._x = np.zeros(18)
+        size_t, c_int, c_double = ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+        values = ctypes.CFUNCTYPE(c_int, size_t, size_t, size_t, size_t)
+        do_step = ctypes.CFUNCTYPE(c_int, size_t, c_double, c_double, c_int)
+        self._c_set = values(lambda c, vr, n, buf: 0)  # the inputs buffer is shared
+        self._c_do = do_step(lambda c, t, h, flag: self._do_step(t, h))
+        self._c_get = values(lambda c, vr, n, buf: self._get())
+
+    def _do_step(self, t, h):
+        k = round((t + h) / h)
+        if k == self.fail_at:
+            return 3
+        x, tau = self._x, self.inputs[:6]
+        x[12:18] = tau / 1000.0
+        x[6:12] += h * x[12:18]
+        x[0:6] += h * x[6:12]
+        if k in self.warn_at:
+            self.warnings.append(f"sample {k} is a warning sample")
+            self.warning_count[0] += 1
+            return 1
+        return 0
+
+    def _get(self):
+        self.outputs[:] = self._x
+        return 0
+
+    def initialize(self, t0, eta0, nu0):
+        self._x[:] = 0.0
+        self._x[0:6], self._x[6:12] = eta0, nu0
+        self.inputs[:] = 0.0
+        self.warnings.clear()
+
+    def read(self):
+        self._get()
+        return self.outputs
+
+    def exchange_and_step(self, t, h):
+        self._c_set(0, 0, 8, 0)
+        status = self._c_do(0, t, h, 1)
+        if status > 1:
+            raise self.step_error(t, "fmi2DoStep", status)
+        self._c_get(0, 0, 18, 0)
+        return self.outputs
+
+    def compiled_step_args(self):
+        return (self._c_set, self._c_do, self._c_get, 0, 0, 8, 0, 0, 18, 0)
+
+    def step_error(self, t, function, status):
+        from cosim.errors import FMUError
+
+        return FMUError(f"step at t = {t:.6g} s: {function} returned {status}")
+
+
+@pytest.mark.parametrize("fail_at", [None, 1234])
+def test_fmu_warnings_and_errors_land_where_the_general_loop_puts_them(tmp_path, fail_at):
+    from cosim.master import Master
+    from cosim.recording import InMemoryRecorder, McapRecorder
+
+    scenario = make_scenario("triangle", "rounded", "pd", 30.0)
+    traj, cur = build_trajectory(scenario.trajectory), build_current(scenario.current)
+    eta0, nu0 = traj.start_state()
+    runs = {}
+    for compiled in (False, True):
+        plant = _PythonPlant(warn_at=(1, 500, 999, 1000, 1001, 2047), fail_at=fail_at)
+        memory = InMemoryRecorder()
+        out = tmp_path / f"{compiled}.mcap"
+        outcome = Master(plant, compiled=compiled).run(
+            controller=PDController(), trajectory=traj, current=cur, h=0.01, n_steps=3000,
+            eta0=eta0, nu0=nu0, recorders=[memory, McapRecorder(out)])
+        runs[compiled] = (outcome, memory.data(), _contents(out))
+    (g_out, g_data, g_file), (f_out, f_data, f_file) = runs[False], runs[True]
+    assert f_out.compiled_samples > 1000
+    assert (f_out.status, f_out.message, f_out.n_samples, f_out.n_steps) == (
+        g_out.status, g_out.message, g_out.n_samples, g_out.n_steps)
+    warned = [e.k for e in g_data.events if e.level == "warning"]
+    assert warned == [k for k in (1, 500, 999, 1000, 1001, 2047) if fail_at is None or k < fail_at]
+    assert [(e.k, e.level, e.message) for e in f_data.events] == [
+        (e.k, e.level, e.message) for e in g_data.events]
+    for topic, values in g_data.signals.items():
+        np.testing.assert_array_equal(f_data.signals[topic], values, err_msg=topic)
+    assert f_file == g_file
+    if fail_at is not None:
+        assert g_out.status == "failed" and "step at t = 12.33 s" in g_out.message
