@@ -18,6 +18,7 @@ paper runs <= 60 s.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -64,7 +65,7 @@ class NoCurrent:
         return 0.0, 0.0
 
 
-def bench_simulate_fmu(fmu: Path, n: int) -> float:
+def bench_simulate_fmu(fmu: Path, n: int, repeat: int = 3) -> tuple[float, float]:
     from fmpy import simulate_fmu
 
     def run(steps: int) -> float:
@@ -74,8 +75,8 @@ def bench_simulate_fmu(fmu: Path, n: int) -> float:
         return time.perf_counter() - t
 
     # slope between two lengths: the per-step cost without the fixed start-up
-    a = best_of(lambda: run(n // 5))
-    b = best_of(lambda: run(n))
+    a = best_of(lambda: run(n // 5), repeat)
+    b = best_of(lambda: run(n), repeat)
     return (b - a) / (n - n // 5), b / n
 
 
@@ -257,8 +258,15 @@ def bench_compiled_loop(plant: PlantFMU, seconds: float) -> tuple[float, int]:
     return best_of(run), compiled[0]
 
 
-def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> dict[str, float]:
-    """Full adaptive loop (the paper's run_scenario): compiled and general, MCAP and memory."""
+def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int,
+               rounds: int = 5) -> dict[str, float]:
+    """Full adaptive loop (the paper's run_scenario): compiled and general, MCAP and memory.
+
+    The variants and ``fmpy.simulate_fmu`` (key ``simulate_fmu``, its per-step slope) are
+    timed in turns, ``rounds`` times, and each keeps its best: a load change of the shared
+    machine then hits the loop and its yardstick alike. The general loop, 4x slower and
+    no target, gets two rounds.
+    """
     scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
     n = int(round(seconds / 0.01))
 
@@ -269,14 +277,22 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path) -> dict[str, float]:
                      plant=plant, compiled=compiled)
         return (time.perf_counter() - t) / n
 
-    return {
-        "mcap": best_of(lambda: run(tmp / "full.mcap")),
-        "memory": best_of(lambda: run(None)),
-        "thread": best_of(lambda: run(tmp / "thread.mcap", True)),
-        "inline": best_of(lambda: run(tmp / "inline.mcap", False)),
-        "general_mcap": best_of(lambda: run(tmp / "general.mcap", compiled=False)),
-        "general_memory": best_of(lambda: run(None, compiled=False)),
+    variants = {
+        "simulate_fmu": lambda: bench_simulate_fmu(fmu, n_sim, repeat=1)[0],
+        "mcap": lambda: run(tmp / "full.mcap"),
+        "memory": lambda: run(None),
+        "thread": lambda: run(tmp / "thread.mcap", True),
+        "inline": lambda: run(tmp / "inline.mcap", False),
+        "general_mcap": lambda: run(tmp / "general.mcap", compiled=False),
+        "general_memory": lambda: run(None, compiled=False),
     }
+    best = dict.fromkeys(variants, math.inf)
+    for r in range(rounds):
+        for name, fn in variants.items():
+            if name.startswith("general") and r >= 2:
+                continue
+            best[name] = min(best[name], fn())
+    return best
 
 
 def bench_startup(tmp: Path, repeat: int = 5) -> float:
@@ -327,7 +343,7 @@ def main() -> None:
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
             rec_mem, rec_mcap, rec_block = bench_recorders(n, tmp)
             loop_c, n_compiled = bench_compiled_loop(plant, args.full_seconds)
-            full = bench_full(plant, args.full_seconds, tmp)
+            full = bench_full(plant, args.full_seconds, tmp, fmu, n)
         startup = bench_startup(tmp)
         us = 1e6
         print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
@@ -351,8 +367,11 @@ def main() -> None:
               f"{loop_c * us:6.2f} us/step ({n_compiled} of {n_full + 1} samples compiled)")
         print(f"full loop, the paper's rectangle run with the adaptive controller, "
               f"{args.full_seconds:g} s ({n_full} steps):")
+        print(f"  timed in turns with fmpy.simulate_fmu {full['simulate_fmu'] * us:.2f} us/step, "
+              "best of 5 rounds each")
         print(f"full loop adaptive + MCAP (+memory)   {full['mcap'] * us:8.2f} us/step "
-              f"-> ratio to simulate_fmu {full['mcap'] / sim_slope:.2f} (target <= 1.0)")
+              f"-> ratio to simulate_fmu {full['mcap'] / full['simulate_fmu']:.2f} "
+              "(target <= 1.0)")
         print(f"  chunks on the worker thread         {full['thread'] * us:8.2f} us/step")
         default = "thread" if McapRecorder(tmp / "x").compress_in_thread else "inline"
         print(f"  chunks compressed inline            {full['inline'] * us:8.2f} us/step "
