@@ -29,7 +29,6 @@ Two norms of a row (the position error and |s|) are computed by the driver with
 
 from __future__ import annotations
 
-import ctypes
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -358,8 +357,3 @@ def compiled_loop_for(plant: Any, controller: Any, trajectory: Any, current: Any
     if not hasattr(plant, "compiled_step_args"):
         return None
     return CompiledLoop(plant, controller, trajectory, current, recorders, t0, h, n_steps)
-
-
-def function_pointer(address: int, restype: Any, *argtypes: Any) -> Any:
-    """Return a ctypes function of this C signature at ``address`` (for the kernel to call)."""
-    return ctypes.CFUNCTYPE(restype, *argtypes)(address)

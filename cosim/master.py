@@ -278,6 +278,18 @@ class Master:
             # a controller that writes its parts into the rows saves a dict per step
             write_parts = getattr(controller, "write_parts", None)
             diagnostics = controller.diagnostics
+
+            def stepped_into(k: int) -> None:
+                # after the step into sample k: the FMU's warnings as events, then progress
+                if fmu_warnings:
+                    for text in fmu_warnings:
+                        ev = Event(k, t0 + k * h, "warning", f"FMU: {text}")
+                        for rec in recorders:
+                            rec.event(ev)
+                    fmu_warnings.clear()
+                if progress is not None and k % progress_every == 0:
+                    progress(k, n_steps)
+
             # ordinary steps go to the compiled loop where it can run them (same samples)
             want_fast = self.compiled
 
@@ -318,13 +330,7 @@ class Master:
                                     else plant.STEP_FUNCTIONS[code - FMU_SET])
                         raise plant.step_error(t0 + kc * h, function, fmi_status)
                     if code in (WARNED, PAUSED):  # stepped into k, as the general loop does
-                        for text in fmu_warnings:
-                            ev = Event(k, t0 + k * h, "warning", f"FMU: {text}")
-                            for rec in recorders:
-                                rec.event(ev)
-                        fmu_warnings.clear()
-                        if progress is not None and k % progress_every == 0:
-                            progress(k, n_steps)
+                        stepped_into(k)
                         if not stop.is_set():
                             continue
                         # a stop request: sample k in Python, then the general loop stops
@@ -365,14 +371,7 @@ class Master:
                 step(t, h)
                 steps_done += 1
                 k += 1
-                if fmu_warnings:
-                    for text in fmu_warnings:
-                        ev = Event(k, t0 + k * h, "warning", f"FMU: {text}")
-                        for rec in recorders:
-                            rec.event(ev)
-                    fmu_warnings.clear()
-                if progress is not None and k % progress_every == 0:
-                    progress(k, n_steps)
+                stepped_into(k)
                 if want_fast and fast is None and jit.is_compiled():  # compiled by now
                     fast = compiled_loop()
                     want_fast = fast is not None

@@ -634,14 +634,10 @@ class PlantFMU3(PlantFMU):
             void_p, void_p, void_p, void_p,
         )
 
-        def raw(name: str, prototype: Any) -> Any:
-            address = ctypes.cast(self._fmu._functions[name], void_p).value
-            assert address is not None  # fmpy loaded it
-            return prototype(address)
-
-        self._c_get = raw("fmi3GetFloat64", values)
-        self._c_set = raw("fmi3SetFloat64", values)
-        self._c_do_step = raw("fmi3DoStep", do_step)
+        fns = self._fmu._functions
+        self._c_get = values(_function_address(fns["fmi3GetFloat64"]))
+        self._c_set = values(_function_address(fns["fmi3SetFloat64"]))
+        self._c_do_step = do_step(_function_address(fns["fmi3DoStep"]))
         self._out_addresses = tuple(
             ctypes.addressof(x)
             for x in (self._event, self._terminate, self._early, self._last_time)
