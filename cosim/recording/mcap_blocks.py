@@ -161,6 +161,34 @@ def _var_bytes(
     return out
 
 
+def _put_template(out, out64, p, words, tpl, size):
+    """Copy a template of ``size`` bytes to ``out[p:]``: its 8-byte words, then the tail."""
+    for w in range(size >> 3):
+        out64[p + 8 * w] = words[w]
+    for b in range(size & ~7, size):
+        out[p + b] = tpl[b]
+
+
+def _put_varint(ts, j, x):
+    """Write ``x`` as a protobuf varint at ``ts[j:]``; return the index after it."""
+    while x >= 0x80:
+        ts[j] = (x & 0x7F) | 0x80
+        x >>= 7
+        j += 1
+    ts[j] = x
+    return j + 1
+
+
+def _put_timestamp(out, out64, o, L, ts, ts64):
+    """Copy the ``L``-byte encoded timestamp ``ts`` to ``out[o:]`` (two overlapping words)."""
+    if L >= 8:
+        out64[o] = ts64[0]
+        out64[o + L - 8] = ts64[L - 8]
+    else:
+        for b in range(L):
+            out[o + b] = ts[b]
+
+
 def _write_samples(
     out, out64, ts, ts64, fpos, ts_len, has_tf, vals, tf_vals, seq, t, sec, nsec,
     frame_tpl, frame_words, frame_size, var_off, dbl_pos,
@@ -185,29 +213,14 @@ def _write_samples(
         p = fpos[i]
         L = ts_len[i]
         F = frame_size[L]
-        for w in range(F >> 3):
-            out64[p + 8 * w] = frame_words[L, w]
-        for b in range(F & ~7, F):
-            out[p + b] = frame_tpl[L, b]
+        _put_template(out, out64, p, frame_words[L], frame_tpl[L], F)
         # the encoded timestamp: field 1, its length, seconds and nanos as varints
         ts[0] = 0x0A
         ts[1] = L - 2
         ts[2] = 0x08
-        j = 3
-        x = sec[i]
-        while x >= 0x80:
-            ts[j] = (x & 0x7F) | 0x80
-            x >>= 7
-            j += 1
-        ts[j] = x
-        ts[j + 1] = 0x10
-        j += 2
-        x = nsec[i]
-        while x >= 0x80:
-            ts[j] = (x & 0x7F) | 0x80
-            x >>= 7
-            j += 1
-        ts[j] = x
+        j = _put_varint(ts, 3, sec[i])
+        ts[j] = 0x10
+        _put_varint(ts, j + 1, nsec[i])
         tt = t[i]
         head = seq[i] | (tt << np.uint64(32))  # sequence and the log time's low half
         for c in range(var_off.shape[1]):
@@ -215,32 +228,18 @@ def _write_samples(
             out64[o] = head
             out64[o + 4] = tt
             out64[o + 12] = tt
-            if L >= 8:  # the timestamp as two (overlapping) words
-                out64[o + 20] = ts64[0]
-                out64[o + 12 + L] = ts64[L - 8]
-            else:
-                for b in range(L):
-                    out[o + 20 + b] = ts[b]
+            _put_timestamp(out, out64, o + 20, L, ts, ts64)
         for d in range(dbl_pos.shape[1]):
             o = p + dbl_pos[L, d]
             out64[o] = vals[i, d]
         if has_tf[i]:
             p += F
-            T = tf_size[L]
-            for w in range(T >> 3):
-                out64[p + 8 * w] = tf_words[L, w]
-            for b in range(T & ~7, T):
-                out[p + b] = tf_tpl[L, b]
+            _put_template(out, out64, p, tf_words[L], tf_tpl[L], tf_size[L])
             for c in range(tf_var_off.shape[1]):  # times and timestamp (sequence 0)
                 o = p + tf_var_off[L, c]
                 out64[o] = tt
                 out64[o + 8] = tt
-                if L >= 8:
-                    out64[o + 16] = ts64[0]
-                    out64[o + 8 + L] = ts64[L - 8]
-                else:
-                    for b in range(L):
-                        out[o + 16 + b] = ts[b]
+                _put_timestamp(out, out64, o + 16, L, ts, ts64)
             for d in range(tf_pos.shape[1]):
                 o = p + tf_pos[L, d]
                 out64[o] = tf_vals[k, d]
@@ -258,10 +257,13 @@ def _samples_kernel() -> tuple[Any, bool]:
     ``compile_kernels()`` replaces :func:`_write_samples` in this module, an earlier
     one makes ``kernel`` return the compiled dispatcher at once.
     """
-    global _kernel_registered, _write_samples
+    global _kernel_registered, _write_samples, _put_template, _put_varint, _put_timestamp
     from controllers import jit
 
-    if not _kernel_registered:
+    if not _kernel_registered:  # the helpers first: a compiled kernel resolves them
+        _put_template = jit.kernel(_put_template)
+        _put_varint = jit.kernel(_put_varint)
+        _put_timestamp = jit.kernel(_put_timestamp)
         _write_samples = jit.kernel(_write_samples)
         _kernel_registered = True
     return _write_samples, jit.is_compiled()
