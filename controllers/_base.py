@@ -1,4 +1,4 @@
-"""Shared machinery of the two controllers: tracking references, step checks, diagnostics."""
+"""Shared machinery of the two controllers: tracking references, step checks, parts, kernels."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers import _kernels as K
+from controllers import protocol as R
 from controllers.errors import MeasurementError
 from controllers.kinematics import THETA_LIMIT, J, J_dot, J_inv
 
@@ -97,10 +98,13 @@ def tracking_front_numpy(
     return K.OK
 
 
-#: Where the fields of the /auv/control row (tau, tau_pd, f_hat, alpha) sit in ``_out``.
-_CTRL_ROW_INDEX = np.r_[
-    K.TAU : K.TAU + 6, K.TAU_PD : K.TAU_PD + 6, K.F_HAT : K.F_HAT + 6, K.ALPHA : K.ALPHA + 6
-]
+#: For each field of the control row (:data:`controllers.protocol.CONTROL_FIELDS`), where its
+#: value sits in a controller's ``_out`` buffer.
+_OUT_OF_PART = {"tau": K.TAU, "tau_pd": K.TAU_PD, "f_hat": K.F_HAT, "alpha": K.ALPHA}
+_CTRL_ROW_INDEX = np.array(
+    [_OUT_OF_PART[f.rsplit("_", 1)[0]] + R.DOF_NAMES.index(f.rsplit("_", 1)[1])
+     for f in R.CONTROL_FIELDS]
+)
 
 
 class TrackingController:
@@ -112,12 +116,50 @@ class TrackingController:
         self._out = np.zeros(K.OUT_LEN)
         self._t_prev: float | None = None
         self._b_norm = 0.0
+        #: the step state the loop step kernel keeps (K.KS_* slots), see kernel_args
+        self._kstate = np.zeros(K.KSTATE_LEN)
 
     def reset(self) -> None:
         """Forget the previous step time (the next step has dt = 0)."""
         self._t_prev = None
         self._out[:] = 0.0
         self._b_norm = 0.0
+        self._kstate[:] = 0.0
+
+    # -- the compiled loop's interface (controllers/README.md, "The kernel protocol") -------
+    def _step_state(self, n_proj: int, rules_added: int) -> NDArray[np.float64]:
+        """Write the step state the kernel starts from into ``_kstate`` and return it."""
+        ks = self._kstate
+        ks[K.KS_HAS_PREV] = 0.0 if self._t_prev is None else 1.0
+        ks[K.KS_T_PREV] = 0.0 if self._t_prev is None else self._t_prev
+        ks[K.KS_B_NORM] = self._b_norm
+        ks[K.KS_N_PROJ] = n_proj
+        ks[K.KS_RULES_ADDED] = rules_added
+        return ks
+
+    def _kernel_ready(self, cls: Any) -> bool:
+        """Whether the loop step kernel may stand for :meth:`step` of this object.
+
+        It may when the numba backend is chosen and ``step`` is ``cls``'s own: a subclass
+        that changes ``step`` runs in the general loop unless it gives its own kernel.
+        """
+        numba_backend: bool = getattr(self, "_numba", False)
+        return numba_backend and getattr(type(self), "step", None) is cls.step
+
+    def sync_from_kernel(self) -> None:
+        """Take over the step state the loop step kernel left (its last ordinary step).
+
+        The compiled loop calls it after every call of the kernel; the next :meth:`step`
+        (in Python) then continues from that step, as if every step had run here.
+        """
+        ks = self._kstate
+        if ks[K.KS_HAS_PREV] != 0.0:
+            self._t_prev = float(ks[K.KS_T_PREV])
+        self._b_norm = float(ks[K.KS_B_NORM])
+        self._take_counts(int(ks[K.KS_N_PROJ]), int(ks[K.KS_RULES_ADDED]))
+
+    def _take_counts(self, n_proj: int, rules_added: int) -> None:
+        """Keep the step's projection and rule counts (the adaptive controller has them)."""
 
     def _dt(self, t: Any) -> tuple[float, float]:
         """Return (t, dt) after checking that t is finite and increases."""
@@ -171,13 +213,14 @@ class TrackingController:
         self, ctrl: NDArray[np.float64], fnn: NDArray[np.float64],
         n_rules: int, rules_added: int, n_proj: int,
     ) -> tuple[float, int]:
+        # the numpy twin of the kernel _kernels.write_rows (see its docstring)
         o = self._out
         o.take(_CTRL_ROW_INDEX, out=ctrl)
-        fnn[0] = n_rules
-        fnn[1] = self._b_norm
-        fnn[2:8] = o[K.W_NORMS : K.W_NORMS + 6]
-        fnn[8] = rules_added
-        fnn[9] = n_proj
+        fnn[R.N_RULES] = n_rules
+        fnn[R.B_NORM] = self._b_norm
+        fnn[R.W_NORMS : R.W_NORMS + 6] = o[K.W_NORMS : K.W_NORMS + 6]
+        fnn[R.RULES_ADDED] = rules_added
+        fnn[R.PROJECTION_ACTIVE] = n_proj
         return math.hypot(*o[K.S : K.S + 6].tolist()), rules_added
 
     def _diag_common(self, n_rules: int, rules_added: int, n_proj: int) -> dict[str, Any]:

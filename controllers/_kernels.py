@@ -16,6 +16,18 @@ The adaptive controller's buffer continues with x_bar at ``out[X_BAR:]``.
 
 Status codes returned by the kernels: 0 ok, 1 a rule should be added (nothing updated yet),
 2 a non-finite input, 3 |theta| beyond the kinematic limit.
+
+The compiled loop of the co-simulation master calls a controller's *loop step* kernel
+(:func:`pd_loop_step`, :func:`adaptive_loop_step`; the protocol is in
+``controllers/README.md``) once per ordinary step::
+
+    status = loop_step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot, args, ctrl_row, fnn_row, s)
+
+``args`` is what the controller's ``kernel_args()`` gave; on an ordinary step (status OK)
+the kernel fills the control and learning rows (:mod:`controllers.protocol`) and ``s`` and
+updates its step state ``kstate`` (the KS_* slots); any other status changes nothing the
+controller keeps, and the master runs that step in Python. A loop step kernel runs compiled
+only (it calls the entry kernels, whose interpreted calls are timed).
 """
 
 from __future__ import annotations
@@ -24,11 +36,12 @@ import math
 
 import numpy as np
 
+from controllers import protocol as R
 from controllers.jit import entry_kernel, kernel
 
 OUT_LEN = 54
 S, B, TAU_PD, ALPHA, F_HAT, TAU, W_NORMS, NU_R, NU_R_DOT = (0, 6, 12, 18, 24, 30, 36, 42, 48)
-OK, GROW, NONFINITE, SINGULAR = 0, 1, 2, 3
+OK, GROW, NONFINITE, SINGULAR = R.STEP_OK, 1, 2, 3
 COS_THETA_MIN = 1e-6
 INPUT_BODY, INPUT_ETA = 0, 1
 ROBUST_BOUNDARY, ROBUST_TANH = 0, 1
@@ -37,6 +50,11 @@ X_BAR = OUT_LEN
 #: Offsets in the packed parameter vector P of :func:`adaptive_step`.
 P_LAM, P_KD, P_MK, P_RHO, P_DELTA, P_KE, P_KMD2, P_SCALE = 0, 6, 42, 48, 49, 50, 51, 52
 FLAG_TANH, FLAG_ETA, FLAG_GROW = 1, 2, 4
+#: Slots of a controller's step state ``kstate`` that the loop step kernels keep: a previous
+#: step exists (1.0) or not (0.0), its time [s], its ||b||, its outputs projected and rules
+#: added (the controller reads them back with ``sync_from_kernel``).
+KS_HAS_PREV, KS_T_PREV, KS_B_NORM, KS_N_PROJ, KS_RULES_ADDED = 0, 1, 2, 3, 4
+KSTATE_LEN = 5
 
 
 @kernel
@@ -373,3 +391,63 @@ def pd_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
         nb += out[B + i] * out[B + i]
         out[TAU + i] = out[TAU_PD + i]
     return OK, math.sqrt(nb)
+
+
+@kernel
+def write_rows(out, n_rules, kstate, ctrl, fnn, s):
+    """Fill the control and learning rows and ``s`` from ``out`` and the step state.
+
+    The kernel twin of ``TrackingController.write_parts`` (numpy, the general loop); the
+    compiled loop's recordings equal the general loop's byte for byte
+    (tests/integration/test_compiled_loop.py), which guards the pair.
+    """
+    for c in range(6):
+        ctrl[R.TAU + c] = out[TAU + c]
+        ctrl[R.TAU_PD + c] = out[TAU_PD + c]
+        ctrl[R.F_HAT + c] = out[F_HAT + c]
+        ctrl[R.ALPHA + c] = out[ALPHA + c]
+        fnn[R.W_NORMS + c] = out[W_NORMS + c]
+        s[c] = out[S + c]
+    fnn[R.N_RULES] = n_rules
+    fnn[R.B_NORM] = kstate[KS_B_NORM]
+    fnn[R.RULES_ADDED] = kstate[KS_RULES_ADDED]
+    fnn[R.PROJECTION_ACTIVE] = kstate[KS_N_PROJ]
+
+
+@kernel
+def pd_loop_step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot, args, ctrl, fnn, s):
+    """Run one PD step for the compiled loop (module docstring); args = (lam, Kd, out, kstate)."""
+    lam, Kd, out, ks = args
+    status, nb = pd_step(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out)
+    if status != OK:
+        return status
+    ks[KS_HAS_PREV] = 1.0
+    ks[KS_T_PREV] = t
+    ks[KS_B_NORM] = nb
+    write_rows(out, 0, ks, ctrl, fnn, s)
+    return OK
+
+
+@kernel
+def adaptive_loop_step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot, args, ctrl, fnn, s):
+    """Run one adaptive step for the compiled loop (the module docstring).
+
+    ``args`` = (P, C, inv_sig2, W, psi, out, n_rules, flags, gamma_w, kstate), the arguments
+    of :func:`adaptive_step` with the weight law's gain formed here from the step state. A
+    step that would add a rule returns GROW untouched: the controller adds it in Python.
+    """
+    P, C, inv_sig2, W, psi, out, n, flags, gamma_w, ks = args
+    dt = t - ks[KS_T_PREV] if ks[KS_HAS_PREV] != 0.0 else 0.0
+    status, nb, n_proj = adaptive_step(
+        eta, nu, eta_d, eta_d_dot, eta_d_ddot, P, C, inv_sig2, W, psi, out, n, flags,
+        gamma_w * dt,
+    )
+    if status != OK:
+        return status
+    ks[KS_HAS_PREV] = 1.0
+    ks[KS_T_PREV] = t
+    ks[KS_B_NORM] = nb
+    ks[KS_N_PROJ] = n_proj
+    ks[KS_RULES_ADDED] = 0.0
+    write_rows(out, n, ks, ctrl, fnn, s)
+    return OK

@@ -33,6 +33,7 @@ max_rules and the distance criterion.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -398,3 +399,22 @@ class AdaptiveFNNController(TrackingController):
             ``|s|`` [m/s | rad/s] and ``rules_added``.
         """
         return self._write_common(ctrl, fnn, self.fnn.n_rules, self._rules_added, self._n_proj)
+
+    def kernel_args(self) -> tuple[Callable[..., int], tuple[Any, ...]] | None:
+        """Return the loop step kernel and its arguments (controllers/README.md), or None.
+
+        None with the numpy backend, or for a subclass that changes :meth:`step`. The
+        arguments hold the network's storage as it is now; a step that would add a rule is
+        left to :meth:`step`.
+        """
+        if not self._kernel_ready(AdaptiveFNNController):
+            return None
+        fnn, cfg = self.fnn, self.config
+        grow = K.FLAG_GROW if cfg.gamma_w > 0.0 and fnn._n < cfg.max_rules else 0
+        state = self._step_state(self._n_proj, self._rules_added)
+        return K.adaptive_loop_step, (self._P, fnn._C, fnn._inv_sig2, fnn._W, fnn._psi,
+                                      self._out, fnn._n, self._flags | grow, cfg.gamma_w, state)
+
+    def _take_counts(self, n_proj: int, rules_added: int) -> None:
+        self._n_proj = n_proj
+        self._rules_added = rules_added

@@ -64,11 +64,15 @@ Without an importable numba the ``auto`` policy stays interpreted (same results,
 from __future__ import annotations
 
 import functools
+import hashlib
+import inspect
 import operator
 import os
 import threading
 import time
+import types
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 from controllers.errors import ConfigError
@@ -77,6 +81,7 @@ __all__ = [
     "AUTO_BUDGET_S",
     "ENV_VAR",
     "MODES",
+    "bind",
     "compile_kernels",
     "entry_kernel",
     "interpreted_seconds",
@@ -272,3 +277,63 @@ def is_compiled() -> bool:
 def interpreted_seconds() -> float:
     """Return the time the entry kernels have run interpreted in this process [s]."""
     return _spent
+
+
+#: The compiled copies :func:`bind` made in this process, by template and bound kernels.
+_BOUND: dict[tuple[Any, ...], Any] = {}
+
+
+def _kernel_tag(dispatcher: Any) -> str:
+    """Return a cache name for a compiled kernel: its module, name and a source digest."""
+    fn = dispatcher.py_func
+    try:
+        source = Path(inspect.getsourcefile(fn) or "").read_bytes()
+    except (OSError, TypeError):  # no source file (defined interactively)
+        source = fn.__code__.co_code
+    digest = hashlib.sha256(source).hexdigest()[:10]
+    name = f"{fn.__module__}.{fn.__qualname__}"
+    return "".join(c if c.isalnum() else "_" for c in name) + "_" + digest
+
+
+def bind(template: Callable[..., Any], **kernels: Any) -> Any:
+    """Return a compiled copy of ``template`` in which the global names ``kernels`` are bound.
+
+    ``template`` is a plain function in numba's nopython subset that calls kernels it does
+    not define (``controller_step(...)``); each keyword names one and gives its compiled
+    dispatcher (a kernel of :func:`kernel`, or any ``numba.njit`` function). The copy is
+    compiled like every kernel (``numba.njit(cache=True)``), once per process and
+    combination.
+
+    Why a copy: numba can pass a compiled function as an argument, but it specializes on
+    the function object's identity, which its on-disk cache cannot key, so that
+    specialization compiles again in every process (seconds); a first-class function type
+    instead costs 20-50 us per call to unbox the argument (measured with numba 0.68). The
+    copy's name carries each bound kernel's module, name and a digest of its source file,
+    so it has its own cache entry, and a changed kernel gets a new one.
+
+    Raises
+    ------
+    RuntimeError
+        If the kernels are not compiled (:func:`compile_kernels`).
+    TypeError
+        If a bound kernel is not a compiled numba function.
+    """
+    if not _compiled:
+        raise RuntimeError("bind needs the compiled kernels (compile_kernels())")
+    for name, k in kernels.items():
+        if not hasattr(k, "py_func"):
+            raise TypeError(f"{name}: a compiled numba function is needed, got {k!r}")
+    key = (template, *sorted(kernels.items(), key=lambda item: item[0]))
+    with _lock:
+        bound = _BOUND.get(key)
+        if bound is None:
+            namespace = dict(template.__globals__)
+            namespace.update(kernels)
+            copy = types.FunctionType(template.__code__, namespace, template.__name__,
+                                      template.__defaults__, template.__closure__)
+            tags = "__".join(_kernel_tag(kernels[n]) for n in sorted(kernels))
+            copy.__qualname__ = f"{template.__qualname__}__{tags}"
+            copy.__module__ = template.__module__
+            copy.__doc__ = template.__doc__
+            bound = _BOUND[key] = _njit(copy)
+    return bound

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -150,3 +151,12 @@ class PDController(TrackingController):
     ) -> tuple[float, int]:
         """Write the last step's parts into the master's rows (see the adaptive controller's)."""
         return self._write_common(ctrl, fnn, 0, 0, 0)
+
+    def kernel_args(self) -> tuple[Callable[..., int], tuple[Any, ...]] | None:
+        """Return the loop step kernel and its arguments (controllers/README.md), or None.
+
+        None with the numpy backend, or for a subclass that changes :meth:`step`.
+        """
+        if not self._kernel_ready(PDController):
+            return None
+        return K.pd_loop_step, (self._lam, self._K_d_flat, self._out, self._step_state(0, 0))
