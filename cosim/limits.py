@@ -54,7 +54,8 @@ def check_run_size(
     duration, h : float
         Simulated time and communication step [s], both finite and > 0.
     channels : sequence of Channel, optional
-        The recorded channels (default: the master's :data:`cosim.master.CHANNELS`).
+        The recorded channels (default: those of a run of the bundled plant,
+        :func:`cosim.channels.bundled_channels`).
 
     Raises
     ------
@@ -65,9 +66,9 @@ def check_run_size(
     from cosim.recording.memory import MAX_MEMORY_BYTES, memory_bytes
 
     if channels is None:
-        from cosim.master import CHANNELS
+        from cosim.channels import bundled_channels
 
-        channels = CHANNELS
+        channels = bundled_channels()
     steps = duration / h  # a float: inf or 1e300 must not reach int()
     where = f"{duration:.6g} s at h = {h:.6g} s"
     if not math.isfinite(steps) or steps > MAX_STEPS:

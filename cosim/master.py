@@ -3,6 +3,8 @@
 :class:`Master` runs one closed loop at a time on a :class:`cosim.plant_fmu.PlantFMU` (the
 importer: one FMU instance behind preallocated buffers), feeding the recorders (the
 observers of :mod:`cosim.observer`); :func:`run_scenario` builds a scenario's parts and runs it.
+What the master needs of a controller is :class:`Controller` (:mod:`controllers.protocol`,
+with the compiled loop's optional kernel protocol).
 """
 
 from __future__ import annotations
@@ -18,7 +20,16 @@ from typing import Any, Protocol
 import numpy as np
 
 from controllers import jit
-from cosim.channels import CHANNELS, StepRows
+from controllers.protocol import Controller
+from cosim.channels import (
+    IN_CURRENT_DIRECTION,
+    IN_CURRENT_SPEED,
+    IN_TAU,
+    OUT_ETA,
+    OUT_NU,
+    StepRows,
+    channels_for,
+)
 from cosim.compiled_loop import (
     BLOCK_END,
     DONE,
@@ -36,7 +47,6 @@ from cosim.observer import Event, Recorder, RunInfo
 from cosim.plant_fmu import PlantFMU
 
 __all__ = [
-    "CHANNELS",
     "DEFAULT_EPOCH_NS",
     "Controller",
     "Current",
@@ -50,33 +60,6 @@ __all__ = [
 
 #: Fixed epoch of MCAP log times: 2000-01-01T00:00:00Z in ns (simulation time is added).
 DEFAULT_EPOCH_NS = 946_684_800 * 1_000_000_000
-
-class Controller(Protocol):
-    """What the master needs of a controller (see ``controllers/``).
-
-    A controller may also have ``write_parts(ctrl_row, fnn_row) -> (|s|, rules_added)``
-    (the built-in ones do): the master then has it write the parts of the step into
-    the /auv/control and /controller/fnn rows instead of calling :meth:`diagnostics`
-    (:attr:`cosim.channels.StepRows.pack_parts`; the same rows bit for bit).
-    """
-
-    def reset(self) -> None:
-        """Forget everything learnt; back to the initial configuration."""
-
-    def step(
-        self,
-        t: float,
-        eta: np.ndarray,
-        nu: np.ndarray,
-        eta_d: np.ndarray,
-        eta_d_dot: np.ndarray,
-        eta_d_ddot: np.ndarray,
-    ) -> np.ndarray:
-        """Return tau (6,) [N, N, N, N·m, N·m, N·m] for the measurement and reference."""
-
-    def diagnostics(self) -> dict[str, Any]:
-        """Return the parts of the last step (tau_pd, f_hat, alpha, s, b_norm, n_rules, ...)."""
-
 
 class Trajectory(Protocol):
     """What the master needs of a reference trajectory (see :mod:`cosim.trajectories`)."""
@@ -235,27 +218,29 @@ class Master:
         plant = self.plant
         # a long run compiles the kernels at its first steps, a short one stays interpreted
         jit.prepare(n_steps + 1)
+        # the state channel records every output the plant reads (its model description's)
+        channels = channels_for(plant.output_names)
         info = RunInfo(
             name=name,
             t0=float(t0),
             dt=float(h),
             n_steps=int(n_steps),
             epoch_ns=int(epoch_ns),
-            channels=CHANNELS,
+            channels=channels,
             metadata=dict(metadata or {}),
             attachments=dict(attachments or {}),
             path_ned=np.zeros((0, 3)) if path_ned is None else np.asarray(path_ned, float),
         )
-        # the state row is the FMU's output buffer itself (eta, nu, nu_dot: no copy)
-        step_rows = StepRows(plant.outputs)
+        # the state row is the FMU's output buffer itself (eta, nu, its other outputs: no copy)
+        step_rows = StepRows(plant.outputs, channels)
         rows, pack, ctrl_tau = step_rows.rows, step_rows.pack, step_rows.tau
         pack_parts = step_rows.pack_parts
         state = rows[0]
         ref3 = step_rows.ref3  # trajectory.evaluate fills the reference row in place
-        eta, nu = state[0:6], state[6:12]
+        eta, nu = state[OUT_ETA : OUT_ETA + 6], state[OUT_NU : OUT_NU + 6]
         eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
         inputs = plant.inputs
-        tau_in = inputs[0:6]
+        tau_in = inputs[IN_TAU : IN_TAU + 6]
         isfinite = math.isfinite
         sample_fns = [rec.sample for rec in recorders]
         controller.reset()
@@ -295,7 +280,7 @@ class Master:
 
             def compiled_loop() -> CompiledLoop | None:
                 return compiled_loop_for(plant, controller, trajectory, current, recorders,
-                                         t0, h, n_steps)
+                                         channels, t0, h, n_steps)
 
             fast = compiled_loop() if want_fast else None
             pending = False  # the compiled loop owes the step from sample k - 1
@@ -354,8 +339,8 @@ class Master:
                     sample(k, rows)
                 n_samples += 1
                 if added:
-                    n_rules = int(rows[4][0])  # /controller/fnn n_rules
-                    ev = Event(k, t, "info", f"{int(added)} rule(s) added: {n_rules} rules")
+                    ev = Event(k, t, "info",
+                               f"{int(added)} rule(s) added: {step_rows.n_rules} rules")
                     for rec in recorders:
                         rec.event(ev)
                 if k == n_steps:
@@ -366,8 +351,8 @@ class Master:
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
                     break
                 tau_in[:] = ctrl_tau
-                inputs[6] = speed
-                inputs[7] = direction
+                inputs[IN_CURRENT_SPEED] = speed
+                inputs[IN_CURRENT_DIRECTION] = direction
                 step(t, h)
                 steps_done += 1
                 k += 1

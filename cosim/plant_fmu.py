@@ -26,31 +26,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cosim.channels import DOF_NAMES, ETA_NAMES, NU_NAMES
+from cosim.channels import INPUT_NAMES, MEASURED_OUTPUTS, START_NAMES, output_signals
 from cosim.errors import FMUError
+from cosim.model_description import fmi_version_of
 
-__all__ = [
-    "INPUT_NAMES",
-    "OUTPUT_NAMES",
-    "START_NAMES",
-    "PlantFMU",
-    "PlantFMU2",
-    "PlantFMU3",
-    "fmi_version_of",
-]
-
-# The FMU's variable names are built from the component names of the recorded signals.
-
-#: Output variables read every step, in this order: eta (6), nu (6), nu_dot (6).
-OUTPUT_NAMES = (
-    tuple(f"eta.{n}" for n in ETA_NAMES)
-    + tuple(f"nu.{n}" for n in NU_NAMES)
-    + tuple(f"nu_dot.{n}" for n in NU_NAMES)
-)
-#: Input variables written every step, in this order: tau (6), current speed, direction.
-INPUT_NAMES = tuple(f"tau.{n}" for n in DOF_NAMES) + ("current.speed", "current.direction")
-#: Initial-state parameters, in the order (eta0, nu0).
-START_NAMES = tuple(f"eta0.{n}" for n in ETA_NAMES) + tuple(f"nu0.{n}" for n in NU_NAMES)
+__all__ = ["PlantFMU", "PlantFMU2", "PlantFMU3", "fmi_version_of"]
 
 
 @dataclass
@@ -59,26 +39,6 @@ class _FMIState:
     initialized: bool = False  # between exitInitializationMode and terminate
     broken: bool = False  # an error status was returned: only reset/free are allowed
     log: deque[str] = field(default_factory=lambda: deque(maxlen=50))
-
-
-def fmi_version_of(path: str | Path) -> str:
-    """Return the ``fmiVersion`` attribute of the FMU file's modelDescription.xml ("2.0", "3.0").
-
-    Raises
-    ------
-    FMUError
-        If the file is no readable FMU archive.
-    """
-    import xml.etree.ElementTree as ET
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
-            for _, elem in ET.iterparse(f, events=("start",)):
-                return str(elem.get("fmiVersion", ""))
-    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError) as exc:
-        raise FMUError(f"cannot read {path}: {exc}") from exc
-    raise FMUError(f"cannot read {path}: empty modelDescription.xml")
 
 
 class PlantFMU:
@@ -163,19 +123,27 @@ class PlantFMU:
         #: SHA-256 of the .fmu file (recorded, so a replay can tell a different build)
         self.sha256 = ""
         self.model_description_xml = b""
-        self._n_out = len(OUTPUT_NAMES)
+        #: the outputs read at every step, by this toolchain's signal name (mapped names
+        #: translated): :data:`cosim.channels.MEASURED_OUTPUTS` first, then every other
+        #: output of the model description (known once the FMU is open)
+        self.output_names: tuple[str, ...] = ()
         self._n_in = len(INPUT_NAMES)
         self._n_start = len(START_NAMES)
-        self._vr_out = (ctypes.c_uint * self._n_out)()
         self._vr_in = (ctypes.c_uint * self._n_in)()
         self._vr_start = (ctypes.c_uint * self._n_start)()
-        self._buf_out = (ctypes.c_double * self._n_out)()
         self._buf_in = (ctypes.c_double * self._n_in)()
         self._buf_start = (ctypes.c_double * self._n_start)()
+        self._allocate_outputs(0)
         #: numpy views sharing memory with the ctypes buffers (no copies on the step path)
-        self.outputs = np.ctypeslib.as_array(self._buf_out)
         self.inputs = np.ctypeslib.as_array(self._buf_in)
         self._start = np.ctypeslib.as_array(self._buf_start)
+
+    def _allocate_outputs(self, n: int) -> None:
+        self._n_out = n
+        self._vr_out = (ctypes.c_uint * n)()
+        self._buf_out = (ctypes.c_double * n)()
+        #: the output buffer (a numpy view of the ctypes one), in :attr:`output_names` order
+        self.outputs = np.ctypeslib.as_array(self._buf_out) if n else np.zeros(0)
 
     # -- context manager ------------------------------------------------------------------
     def __enter__(self) -> PlantFMU:
@@ -238,13 +206,16 @@ class PlantFMU:
         by_name = {v.name: v for v in md.modelVariables}
         vrs = {n: v.valueReference for n, v in by_name.items()}
         fmi_name = self.variables.get
-        missing = [n for n in OUTPUT_NAMES + INPUT_NAMES + START_NAMES
+        missing = [n for n in MEASURED_OUTPUTS + INPUT_NAMES + START_NAMES
                    if fmi_name(n, n) not in vrs]
         if missing:
             raise FMUError(f"{self.path} lacks the variables {', '.join(missing)} (plant.md §3); "
                            "map foreign names with `variables`")
+        # every output the model description declares is read (and recorded)
+        self.output_names = output_signals(md.modelVariables, self.variables)
+        self._allocate_outputs(len(self.output_names))
         for buf, names in (
-            (self._vr_out, OUTPUT_NAMES),
+            (self._vr_out, self.output_names),
             (self._vr_in, INPUT_NAMES),
             (self._vr_start, START_NAMES),
         ):
@@ -321,7 +292,7 @@ class PlantFMU:
         raise NotImplementedError
 
     def read(self) -> np.ndarray:
-        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        """Read the outputs into :attr:`outputs` (n_outputs,) and return it (a shared view)."""
         raise NotImplementedError
 
     def exchange_and_step(self, t: float, h: float) -> np.ndarray:
@@ -536,7 +507,7 @@ class PlantFMU2(PlantFMU):
         fmu.exitInitializationMode()
 
     def read(self) -> np.ndarray:
-        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        """Read the outputs into :attr:`outputs` (n_outputs,) and return it (a shared view)."""
         status = self._c_get(self._fmu.component, self._vr_out, self._n_out, self._buf_out)
         if status > 1:
             raise self._to_fmu_error("reading the outputs", "fmi2GetReal", status)
@@ -670,7 +641,7 @@ class PlantFMU3(PlantFMU):
         fmu.exitInitializationMode()
 
     def read(self) -> np.ndarray:
-        """Read eta, nu, nu_dot into :attr:`outputs` (18,) and return it (a shared view)."""
+        """Read the outputs into :attr:`outputs` (n_outputs,) and return it (a shared view)."""
         n = self._n_out
         status = self._c_get(self._fmu.component, self._a_vr_out, n, self._a_buf_out, n)
         if status > 1:

@@ -64,7 +64,6 @@ Geometry keys of each trajectory kind, with their defaults (generated from
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import re
 import tomllib
@@ -75,7 +74,9 @@ from typing import Any
 
 import numpy as np
 
+from cosim.channels import INPUT_NAMES, MEASURED_OUTPUTS, START_NAMES, bundled_outputs
 from cosim.errors import ScenarioError
+from cosim.model_description import INTEGER_TYPES, REAL_TYPES, fmu_variables
 from cosim.trajectories import KNOT, PAPER_SPEED, TRAJECTORY_KINDS, geometry_keys
 
 __all__ = [
@@ -298,36 +299,11 @@ class StartSpec:
 # -- the plant: FMU, parameters, variable names (checked against modelDescription.xml) ------
 
 
-@functools.lru_cache(maxsize=16)
-def _describe(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
-    """Return the FMU's model variables by name (cached per file version)."""
-    from fmpy import read_model_description
-
-    try:
-        md = read_model_description(path)
-    except Exception as exc:  # fmpy raises bare Exception for bad archives
-        raise _err("plant.fmu",
-                   f"cannot read {Path(path).name}: {' '.join(str(exc).split())}") from None
-    return {v.name: v for v in md.modelVariables}
-
-
-def fmu_variables(path: str | Path) -> dict[str, Any]:
-    """Return the model variables (fmpy objects) of the FMU at ``path`` by name."""
-    st = Path(path).stat()
-    return _describe(str(path), st.st_mtime_ns, st.st_size)
-
-
 def _did_you_mean(name: str, names: Any) -> str:
     import difflib
 
     close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
     return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-#: fmpy's type names of real and integer variables in FMI 2.0 and FMI 3.0 model descriptions
-_REAL_TYPES = ("Real", "Float64", "Float32")
-_INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
-                  "Int64", "UInt64")
 
 
 def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> Any:
@@ -338,9 +314,9 @@ def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> An
         if not isinstance(value, bool):
             raise _err(key, f"expected true or false (a Boolean parameter), got {value!r}")
         return value
-    if var.type in _INTEGER_TYPES:
+    if var.type in INTEGER_TYPES:
         v: float = _int(key, value, lo=-(2**31))
-    elif var.type in _REAL_TYPES:
+    elif var.type in REAL_TYPES:
         v = _real(key, value)
     else:
         raise _err(key, f"{name!r} in {file} is a {var.type} parameter; only Real, Integer "
@@ -355,11 +331,9 @@ def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> An
 
 
 def _signal_causality(signal: str) -> str | None:
-    from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, START_NAMES
-
     if signal in INPUT_NAMES:
         return "input"
-    if signal in OUTPUT_NAMES:
+    if signal in bundled_outputs():
         return "output"
     return "parameter" if signal in START_NAMES else None
 
@@ -418,16 +392,16 @@ class PlantSpec:
                 params = [n for n, v in variables.items() if v.causality == "parameter"]
                 raise _err(key, f"no parameter {name!r} in {file}{_did_you_mean(name, params)}")
             _check_parameter(key, name, value, var, file)
-        from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES, START_NAMES
-
-        signals = OUTPUT_NAMES + INPUT_NAMES + START_NAMES
+        # the signals a plant must have (its other outputs are recorded as they are named)
+        signals = MEASURED_OUTPUTS + INPUT_NAMES + START_NAMES
+        known = bundled_outputs() + INPUT_NAMES + START_NAMES
         for signal, target in self.variables.items():
             key = f"plant.variables.{signal}"
             if _signal_causality(signal) is None:
-                raise _err(key, f"not a signal of this toolchain{_did_you_mean(signal, signals)}"
+                raise _err(key, f"not a signal of this toolchain{_did_you_mean(signal, known)}"
                                 " (fmu_src/VARIABLES.md lists them)")
             _str(key, target)
-        for signal in signals:
+        for signal in signals + tuple(n for n in self.variables if n not in signals):
             name = self.variables.get(signal, signal)
             key = f"plant.variables.{signal}"
             var = variables.get(name)
@@ -438,7 +412,7 @@ class PlantSpec:
                                     f"{_did_you_mean(name, variables)}")
                 raise _err(key, f"{file} has no variable {signal!r}: map it to the FMU's name "
                                 "in [plant.variables]")
-            if var.causality != want or var.type not in _REAL_TYPES:
+            if var.causality != want or var.type not in REAL_TYPES:
                 raise _err(key, f"{name!r} in {file} is a {var.type} {var.causality}; "
                                 f"{signal} needs a Real {want}")
 
@@ -602,7 +576,7 @@ def vehicle_mass_matrix(fmu: str | Path | None = None,
 
     variables = fmu_variables(fmu if fmu is not None else fmu_path())
     p = {n: float(v.start) for n, v in variables.items()
-         if v.start is not None and v.type in _REAL_TYPES}
+         if v.start is not None and v.type in REAL_TYPES}
     p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
     needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
                                                  for j in range(1, 4)]

@@ -69,7 +69,8 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import CosimError, ScenarioError
-from cosim.scenario import Scenario, fmu_variables, scenario_from_dict
+from cosim.model_description import fmu_variables
+from cosim.scenario import Scenario, scenario_from_dict
 
 __all__ = [
     "METRIC_COLUMNS",

@@ -1,7 +1,7 @@
 """Replay verification: re-drive the FMU open loop with a recording's tau and current.
 
 The plant is deterministic, so feeding it the recorded inputs from the recorded initial
-state must reproduce the recorded motion (eta, nu, nu_dot of ``/auv/state``) to rounding:
+state must reproduce the recorded motion (every ``/auv/state`` field) to rounding:
 :data:`TOLERANCE` is 1e-9 (absolute, SI units), and exact equality is expected.
 """
 
@@ -12,15 +12,26 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.channels import CONTROL_TOPIC, CURRENT_TOPIC, STATE_TOPIC
+from controllers import protocol as R
+from cosim.channels import (
+    CONTROL_TOPIC,
+    CURRENT_TOPIC,
+    ETA_NAMES,
+    IN_CURRENT_DIRECTION,
+    IN_CURRENT_SPEED,
+    IN_TAU,
+    NU_NAMES,
+    STATE_TOPIC,
+    channels_for,
+)
 from cosim.errors import RecordingError
-from cosim.master import PlantFMU
 from cosim.observer import RunData
+from cosim.plant_fmu import PlantFMU
 
 __all__ = ["TOLERANCE", "Verification", "verify_run"]
 
 TOLERANCE = 1e-9
-_TAU = tuple(f"tau_{n}" for n in ("X", "Y", "Z", "K", "M", "N"))
+_TAU = R.CONTROL_FIELDS[R.TAU : R.TAU + 6]
 
 
 @dataclass(frozen=True)
@@ -81,6 +92,8 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
         tau = np.column_stack([data.column(CONTROL_TOPIC, n) for n in _TAU])
         speed = data.column(CURRENT_TOPIC, "speed")
         direction = data.column(CURRENT_TOPIC, "direction")
+        eta0 = np.array([data.column(STATE_TOPIC, n)[0] for n in ETA_NAMES])
+        nu0 = np.array([data.column(STATE_TOPIC, n)[0] for n in NU_NAMES])
     except KeyError as exc:
         raise RecordingError(f"cannot verify: the recording lacks {exc}") from None
     try:
@@ -103,7 +116,10 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
         version = data.metadata.get("fmu", {}).get("fmi_version", "2.0")
         fmu = fmu_path(version if version in FMU_FILES else "2.0")
     with PlantFMU(fmu, parameters=parameters, variables=variables) as plant:
-        plant.initialize(t0, state[0, 0:6], state[0, 6:12])
+        if channels_for(plant.output_names)[0].fields != tuple(fields):
+            raise RecordingError(f"cannot verify: the outputs of {plant.path.name} are not the "
+                                 f"recorded {STATE_TOPIC} fields")
+        plant.initialize(t0, eta0, nu0)
         y = plant.read()
         dev = np.abs(y - state[0])
         j = int(np.argmax(dev))
@@ -114,9 +130,9 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
                 raise RecordingError(
                     f"cannot verify: samples {int(k[i])} and {int(k[i + 1])} are not consecutive"
                 )
-            inputs[0:6] = tau[i]
-            inputs[6] = speed[i]
-            inputs[7] = direction[i]
+            inputs[IN_TAU : IN_TAU + 6] = tau[i]
+            inputs[IN_CURRENT_SPEED] = speed[i]
+            inputs[IN_CURRENT_DIRECTION] = direction[i]
             y = plant.exchange_and_step(t0 + int(k[i]) * h, h)
             steps += 1
             dev = np.abs(y - state[i + 1])

@@ -25,6 +25,7 @@ from controllers import jit
 from controllers.adaptive import AdaptiveFNNController
 from controllers.pd import PDController
 from cosim import fmu_path
+from cosim.channels import MEASURED_OUTPUTS, NU_NAMES
 from cosim.master import run_scenario
 from cosim.paper import make_scenario
 from cosim.plant_fmu import PlantFMU
@@ -198,14 +199,52 @@ def test_nonfinite_tau_ends_both_runs_alike(tmp_path):
     assert "non-finite tau" in general.message
 
 
-def test_user_controller_runs_in_the_general_loop(tmp_path):
-    class Zero(PDController):  # a subclass: its step may differ, so no kernel
+def test_a_subclass_that_changes_step_runs_in_the_general_loop(tmp_path):
+    class Halved(PDController):  # its step differs from the kernel's: no kernel
+        def step(self, *args):
+            return 0.5 * super().step(*args)
+
+    class Same(PDController):  # inherits step, so the kernel still stands for it
         pass
 
     scenario = make_scenario("triangle", "rounded", "pd", 5.0)
-    res = run_scenario(scenario, controller=Zero())
-    assert res.status == "completed"
-    assert res.compiled_samples == 0
+    halved = run_scenario(scenario, controller=Halved())
+    assert halved.status == "completed" and halved.compiled_samples == 0
+    assert Halved().kernel_args() is None
+    _, fast = _both(tmp_path, scenario, controller=Same)
+    assert fast.compiled_samples > 400
+
+
+def test_a_third_controller_joins_the_compiled_loop_through_the_protocol(tmp_path):
+    # saturated_pd.py is written to controllers.protocol alone; nothing in cosim/ names it
+    from saturated_pd import SaturatedPD
+
+    from controllers.protocol import KernelController
+
+    assert isinstance(SaturatedPD(), KernelController)
+    # starting 20 m beside the path: the sway force saturates until the vehicle is back
+    scenario = dataclasses.replace(make_scenario("rectangle", "rounded", "pd", 120.0),
+                                   start=StartSpec(eta0=(50.0, 20.0, 10.0, 0.0, 0.0, 0.0)))
+    general, fast = _both(tmp_path, scenario, controller=SaturatedPD)
+    assert general.status == "completed"
+    assert fast.compiled_samples == 12001  # every sample in the kernel
+    tau_y = fast.data.column("/auv/control", "tau_Y")
+    assert np.max(np.abs(tau_y)) == 1500.0  # the saturation acts
+    error = fast.data.column("/auv/error", "position_error")
+    assert error[0] == 20.0 and error[-1] < 2.0  # and the vehicle comes back to the path
+
+
+def test_a_refused_input_of_the_third_controller_goes_to_python(tmp_path, monkeypatch):
+    from saturated_pd import SaturatedPD
+
+    import cosim.scenario as scenario_module
+
+    original = scenario_module.build_trajectory
+    monkeypatch.setattr(scenario_module, "build_trajectory",
+                        lambda spec: _BadReferenceAfter(original(spec), 3.21))
+    general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 10.0),
+                          controller=SaturatedPD)
+    assert general.status == "failed" and "finite" in general.message
 
 
 def test_block_evaluators_equal_scalar_ones():
@@ -249,6 +288,7 @@ class _PythonPlant:
 
     fmi_version = "2.0"
     STEP_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+    output_names = MEASURED_OUTPUTS + tuple(f"nu_dot.{n}" for n in NU_NAMES)
 
     def __init__(self, warn_at=(), fail_at=None):
         import ctypes

@@ -143,7 +143,7 @@ def test_runs_users_want_still_pass(tmp_path: Path) -> None:
 def test_recorder_and_fnn_refuse_huge_allocations_themselves() -> None:
     from controllers import FNN
     from controllers.errors import ConfigError
-    from cosim.master import CHANNELS
+    from cosim.channels import CHANNELS
     from cosim.observer import RunInfo
 
     info = RunInfo(name="x", t0=0.0, dt=1e-9, n_steps=10**12, epoch_ns=0, channels=CHANNELS,

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cosim.channels import CHANNELS
 from cosim.errors import FMUError
-from cosim.master import CHANNELS, Master, PlantFMU, run_scenario
+from cosim.master import Master, PlantFMU, run_scenario
 from cosim.observer import STATE_TOPIC
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder

@@ -311,7 +311,7 @@ values = [4000.0, 7000.0]
     with ThreadPoolExecutor(max_workers=4) as pool:
         together = list(pool.map(run_task, tasks + tasks))
     for a, b in zip(alone + alone, together, strict=True):
-        assert b["status"] == "completed"
+        assert b["status"] == "completed", b["message"]
         for topic in a["data"].signals:
             assert np.array_equal(a["data"].signals[topic], b["data"].signals[topic]), topic
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from cosim import ScenarioError
+from cosim.channels import INPUT_NAMES, bundled_outputs
 from cosim.master import run_scenario
-from cosim.plant_fmu import INPUT_NAMES, OUTPUT_NAMES
 from cosim.recording import read_run
 from cosim.scenario import load_scenario, scenario_from_dict, scenario_to_toml
 from cosim.verify import verify_run
@@ -40,7 +40,7 @@ def renamed_fmu(request, tmp_path_factory, fmu_file: Path) -> tuple[Path, dict[s
     fmu_file = fmu_path(request.param)
     d = tmp_path_factory.mktemp("renamed")
     exe = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
-    names = {n: "port_" + n.replace(".", "_") for n in INPUT_NAMES + OUTPUT_NAMES}
+    names = {n: "port_" + n.replace(".", "_") for n in INPUT_NAMES + bundled_outputs()}
     table = d / "names.csv"
     with table.open("w", newline="") as f:
         w = csv.writer(f, delimiter=";", lineterminator="\n")
