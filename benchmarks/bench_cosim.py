@@ -30,11 +30,11 @@ import numpy as np
 
 from cosim import fmu_path
 from cosim.channels import CHANNELS, REFERENCE_TOPIC, STATE_TOPIC
-from cosim.master import Master, PlantFMU, run_scenario
+from cosim.master import Master, PlantFMU
 from cosim.observer import RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder
-from cosim.scenario import build_controller, build_current, build_trajectory
+from cosim.run import build_controller, build_current, build_trajectory, run_scenario
 
 
 def best_of(fn, repeat: int = 3) -> float:

@@ -221,8 +221,8 @@ def size_report(duration: float) -> None:
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
-    from cosim.master import run_scenario
     from cosim.recording.mcap_writer import CHUNK_COMPRESSION
+    from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
     scenario = load_scenario(Path(__file__).parents[1] / "results/scenarios/triangle_adaptive.toml")

@@ -1,4 +1,4 @@
-"""``auv-cosim``: the command line, a thin layer over :mod:`cosim.master` and friends.
+"""``auv-cosim``: the command line, a thin layer over :mod:`cosim.run` and friends.
 
 Exit status: 0 success; 1 a run failed (FMU error) or a verification missed its
 tolerance; 2 a user error (bad or missing scenario or recording file, unknown key, wrong
@@ -327,13 +327,13 @@ def _summary(data: RunData, metrics: Metrics) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
     if args.duration is not None:
-        from cosim.scenario import _real
+        from cosim.checks import real
 
-        _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+        real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
     if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
@@ -388,9 +388,7 @@ class _Announcing:
 
 def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
     """Warn when --duration runs past the end of the reference path."""
-    from cosim.scenario import build_trajectory
-
-    path_s = float(build_trajectory(scenario.trajectory).duration)
+    path_s = float(scenario.trajectory.build().duration)
     if duration > path_s:
         print(f"{PROG}: warning: --duration {duration:g} s is past the end of the path "
               f"({path_s:g} s); the reference holds its end point from there", file=sys.stderr)
@@ -430,7 +428,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from cosim.recording.size import estimated_bytes
-    from cosim.study import load_study, run_study, samples_of
+    from cosim.study import load_study, run_study
 
     if args.workers is not None and args.workers < 1:
         raise _UserError(f"--workers: must be >= 1, got {args.workers}")
@@ -438,7 +436,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     print(f"study {study.name}: {len(study.runs)} runs -> {out_dir}", file=sys.stderr, flush=True)
     if args.record == "all":
-        n = sum(samples_of(r.scenario) for r in study.runs)
+        n = sum(r.scenario.n_samples for r in study.runs)
         _check_space(out_dir, estimated_bytes(n), "sweep", "use --record failed or none")
     bar = _RunsProgress(study.name)
     try:

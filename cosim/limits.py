@@ -1,6 +1,6 @@
 """What one run may cost: bounds checked before anything is allocated.
 
-A scenario is refused at load time (and again by :func:`cosim.master.run_scenario` when a
+A scenario is refused at load time (and again by :func:`cosim.run.run_scenario` when a
 ``duration`` override changes the length) if its run would exceed a bound, with a one-line
 :class:`~cosim.errors.ScenarioError` that gives the estimate and the limit. The bounds and
 why they sit where they do:

@@ -2,9 +2,9 @@
 
 :class:`Master` runs one closed loop at a time on a :class:`cosim.plant_fmu.PlantFMU` (the
 importer: one FMU instance behind preallocated buffers), feeding the recorders (the
-observers of :mod:`cosim.observer`); :func:`run_scenario` builds a scenario's parts and runs it.
-What the master needs of a controller is :class:`Controller` (:mod:`controllers.protocol`,
-with the compiled loop's optional kernel protocol).
+observers of :mod:`cosim.observer`); :func:`cosim.run.run_scenario` builds a scenario's parts
+and runs it here. What the master needs of a controller is :class:`Controller`
+(:mod:`controllers.protocol`, with the compiled loop's optional kernel protocol).
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -42,7 +41,7 @@ from cosim.compiled_loop import (
     compiled_loop_for,
 )
 from cosim.errors import FMUError
-from cosim.limits import MAX_STEPS, check_run_size
+from cosim.limits import MAX_STEPS
 from cosim.observer import Event, Recorder, RunInfo
 from cosim.plant_fmu import PlantFMU
 
@@ -53,9 +52,7 @@ __all__ = [
     "Master",
     "PlantFMU",
     "RunOutcome",
-    "RunResult",
     "Trajectory",
-    "run_scenario",
 ]
 
 #: Fixed epoch of MCAP log times: 2000-01-01T00:00:00Z in ns (simulation time is added).
@@ -390,197 +387,3 @@ def _nonfinite_message(t: float, tau: np.ndarray) -> str:
 
 class _ControllerError(Exception):
     """The controller refused its inputs or produced a non-finite tau (ends the run)."""
-
-
-@dataclass
-class RunResult:
-    """What :func:`run_scenario` returns.
-
-    Attributes
-    ----------
-    data : RunData
-        Every sample of the run (from the in-memory recorder).
-    metrics : Metrics
-        Table 1 statistics of the position error (see :mod:`cosim.analysis`).
-    status, message : str
-        How the run ended ("completed", "interrupted", "failed") and why.
-    path : Path or None
-        The MCAP recording, if one was written.
-    compiled_samples : int
-        Samples the compiled loop produced (see :class:`RunOutcome`).
-    """
-
-    data: Any
-    metrics: Any
-    status: str
-    message: str
-    path: Path | None = None
-    compiled_samples: int = 0
-
-
-def run_metadata(scenario: Any, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
-    """Return the metadata records of a run: scenario, run timing, versions, FMU."""
-    import json
-    import platform
-
-    import fmpy
-
-    import cosim
-
-    spec = getattr(scenario, "plant", None)
-    return {
-        "scenario": {"name": scenario.name, "toml": toml_text},
-        "run": {
-            "t0": repr(0.0),
-            "dt": repr(float(scenario.h)),
-            "n_steps": str(n_steps),
-            "seed": str(scenario.seed),
-            "controller": scenario.controller.kind,
-            "trajectory": scenario.trajectory.kind,
-            "corners": scenario.trajectory.corners,
-        },
-        "versions": {
-            "auv-cosim": cosim.__version__,
-            "fmpy": fmpy.__version__,
-            "numpy": np.__version__,
-            "python": platform.python_version(),
-        },
-        "fmu": {
-            "guid": plant.guid,
-            "file": plant.path.name,
-            "sha256": plant.sha256,
-            "fmi_version": plant.fmi_version,
-        },
-        # the plant settings replay --verify re-drives with (the scenario's [plant] table)
-        "plant": {
-            "fmu": "" if spec is None or spec.fmu is None else str(spec.fmu),
-            "parameters": json.dumps(plant.parameters, sort_keys=True),
-            "variables": json.dumps(plant.variables, sort_keys=True),
-        },
-    }
-
-
-def run_scenario(
-    scenario: Any,
-    out: str | Path | None = None,
-    recorders: Sequence[Recorder] = (),
-    *,
-    plant: PlantFMU | None = None,
-    fmu: str | Path | None = None,
-    duration: float | None = None,
-    stop: threading.Event | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    controller: Controller | None = None,
-    record_every: int = 1,
-    compiled: bool = True,
-) -> RunResult:
-    """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The validated scenario.
-    out : str or Path, optional
-        Write an MCAP recording there (default: ``scenario.output``, or none).
-    recorders : sequence of Recorder
-        Extra observers (an in-memory recorder is always attached).
-    plant : PlantFMU, optional
-        An open plant to reuse (reset between runs); default: a fresh one of the scenario's
-        ``[plant]`` (FMU, parameters, variable names), closed afterwards.
-    fmu : str or Path, optional
-        The plant FMU file of a fresh plant (FMI 2.0 or 3.0), or ``"2.0"`` / ``"3.0"`` for
-        the installed one of that version (:func:`cosim.fmu_path`); default the scenario's
-        ``plant.fmu`` (the FMI 2.0 one when absent). The ``[plant]`` parameters and variable
-        names apply to it too. Not allowed together with ``plant``.
-    duration : float, optional
-        Override of the scenario's duration [s].
-    stop : threading.Event, optional
-        Set it (e.g. from a signal handler) to end the run cleanly as "interrupted".
-    progress : callable(k, n_steps), optional
-        Progress callback (e.g. the CLI's progress bar).
-    controller : Controller, optional
-        Use this controller instead of the scenario's (tests, benchmarks).
-    record_every : int, optional
-        Write every ``record_every``-th sample to the MCAP file (default: all).
-    compiled : bool, optional
-        Let the compiled loop run the ordinary steps where it can (default); False runs
-        every step in the general loop (the same samples, slower).
-
-    Returns
-    -------
-    RunResult
-    """
-    from cosim import FMU_FILES, fmu_path
-    from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
-    from cosim.recording import InMemoryRecorder
-    from cosim.scenario import (
-        build_controller,
-        build_current,
-        build_trajectory,
-        scenario_to_toml,
-    )
-
-    if fmu is not None and plant is not None:
-        raise ValueError("run_scenario: give either plant or fmu, not both")
-    fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
-    traj = build_trajectory(scenario.trajectory)
-    current = build_current(scenario.current)
-    ctrl = controller if controller is not None else build_controller(scenario.controller)
-    T = duration if duration is not None else scenario.duration
-    if T is None:
-        T = float(traj.duration)
-    n_steps = check_run_size("duration", float(T), float(scenario.h))
-    eta0, nu0 = traj.start_state()
-    if scenario.start.eta0 is not None:
-        eta0 = np.asarray(scenario.start.eta0, float)
-    if scenario.start.nu0 is not None:
-        nu0 = np.asarray(scenario.start.nu0, float)
-    out_path = Path(out) if out is not None else (
-        Path(scenario.output) if scenario.output else None
-    )
-    memory = InMemoryRecorder()
-    toml_text = scenario_to_toml(scenario)
-    with contextlib.ExitStack() as stack:
-        if plant is None:
-            spec = scenario.plant
-            plant = stack.enter_context(PlantFMU(fmu_file if fmu_file is not None else spec.path,
-                                                 parameters=spec.parameters,
-                                                 variables=spec.variables))
-        recs: list[Recorder] = [memory, *recorders]
-        if out_path is not None:
-            from cosim.recording import McapRecorder
-
-            out_path.parent.mkdir(parents=True, exist_ok=True)
-            recs.append(McapRecorder(out_path, every=record_every))
-        master = Master(plant, stop, compiled=compiled)
-        outcome = master.run(
-            controller=ctrl,
-            trajectory=traj,
-            current=current,
-            h=scenario.h,
-            n_steps=n_steps,
-            eta0=eta0,
-            nu0=nu0,
-            recorders=recs,
-            name=scenario.name,
-            metadata=run_metadata(scenario, plant, n_steps, toml_text),
-            attachments={
-                "scenario.toml": toml_text.encode("utf-8"),
-                "modelDescription.xml": plant.model_description_xml,
-            },
-            path_ned=traj.path_points(max(2000, traj.segment_times.size)),  # >= 1 per segment
-            progress=progress,
-        )
-    data = memory.data()
-    if data.t.size:
-        metrics = compute_metrics(data)
-    else:  # the FMU refused to initialize: no sample, no statistics
-        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
-    return RunResult(
-        data=data,
-        metrics=metrics,
-        status=outcome.status,
-        message=outcome.message,
-        path=out_path,
-        compiled_samples=outcome.compiled_samples,
-    )

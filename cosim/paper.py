@@ -50,8 +50,6 @@ __all__ = [
     "run_paper",
 ]
 
-TRAJECTORIES = ("triangle", "rectangle", "comb", "3d")
-
 #: The paper's Table 1 [m]: trajectory -> {(controller, stat): value}.
 PAPER_TABLE1: dict[str, dict[tuple[str, str], float]] = {
     traj: {
@@ -66,6 +64,8 @@ PAPER_TABLE1: dict[str, dict[tuple[str, str], float]] = {
         "3d": (17.63, 4.87, 36.32, 15.71, 0.53, 0.05),
     }.items()
 }
+#: The paper's four paths, in the order of its Table 1.
+TRAJECTORIES = tuple(PAPER_TABLE1)
 
 #: Path sizes [m] of the paper runs (the paper does not give its own; controller.md §6).
 GEOMETRY: dict[str, dict[str, float]] = {
@@ -124,7 +124,7 @@ def make_scenario(trajectory: str, corners: str, controller: str,
         f"{trajectory}_{corners}_{controller}")
     return Scenario(
         name=name,
-        trajectory=TrajectorySpec(kind=trajectory, corners=corners, radius=50.0,
+        trajectory=TrajectorySpec(kind=trajectory, corners=corners,  # 50 m arcs: the default
                                   geometry=dict(GEOMETRY[trajectory])),
         current=CurrentSpec(model="paper"),
         controller=ControllerSpec(kind=kind, options=dict(options)),
@@ -394,17 +394,7 @@ def paper_tasks(out_dir: Path, *, quick: bool = False, main_only: bool = False,
 
 def recorded_samples(tasks: list[Any]) -> int:
     """Return the samples the tasks will record (for the disk-space estimate)."""
-    from cosim.scenario import build_trajectory
-
-    n = 0
-    for t in tasks:
-        if t.out is None or t.record == "none":
-            continue
-        s = t.scenario
-        duration = s.duration if s.duration is not None else build_trajectory(
-            s.trajectory).duration
-        n += int(round(duration / s.h)) + 1
-    return n
+    return sum(t.scenario.n_samples for t in tasks if t.out is not None and t.record != "none")
 
 
 def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: bool = False,

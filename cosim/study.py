@@ -70,7 +70,7 @@ import numpy as np
 
 from cosim.errors import CosimError, ScenarioError
 from cosim.model_description import fmu_variables
-from cosim.scenario import Scenario, scenario_from_dict
+from cosim.scenario import Scenario, scenario_from_dict, toml_text
 
 __all__ = [
     "METRIC_COLUMNS",
@@ -86,7 +86,6 @@ __all__ = [
     "run_many",
     "run_study",
     "run_task",
-    "samples_of",
 ]
 
 RECORD_CHOICES = ("none", "failed", "all")
@@ -309,8 +308,6 @@ def _random(table: Any) -> tuple[int, int, list[tuple[str, str, float, float]]]:
 
 
 def _canonical(scenario: Scenario) -> str:
-    from cosim.scenario import _toml_table
-
     d = scenario.to_dict()
     plant = d.setdefault("plant", {})
     plant["fmu"] = "sha256:" + _file_sha256(scenario.plant.path)
@@ -318,9 +315,7 @@ def _canonical(scenario: Scenario) -> str:
         start = {n: v.start for n, v in fmu_variables(scenario.plant.path).items()}
         plant["parameters"] = {k: v for k, v in plant["parameters"].items()
                                if not _same_value(v, start.get(k))}
-    lines: list[str] = []
-    _toml_table("", d, lines)
-    return "\n".join(lines) + "\n"
+    return toml_text(d)
 
 
 def _same_value(value: Any, start: Any) -> bool:
@@ -473,16 +468,6 @@ def _list_of_tables(key: str, top: Mapping[str, Any]) -> list[Any]:
     return v
 
 
-def samples_of(scenario: Scenario) -> int:
-    """Return the samples a run of ``scenario`` records (duration / h + 1)."""
-    from cosim.scenario import build_trajectory
-
-    duration = scenario.duration
-    if duration is None:
-        duration = float(build_trajectory(scenario.trajectory).duration)
-    return int(round(duration / scenario.h)) + 1
-
-
 # -- one run (the worker side) -------------------------------------------------------------
 
 
@@ -562,7 +547,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     ``metrics`` dict and ``data`` (decimated, if asked for). A run the FMU or the controller
     ends is a "failed" row with the message, never an exception.
     """
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
 
     _test_kill_hook()
     t_wall = time.perf_counter()

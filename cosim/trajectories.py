@@ -51,6 +51,7 @@ from cosim.errors import ScenarioError
 
 __all__ = [
     "CORNER_KINDS",
+    "CORNER_RADIUS",
     "KNOT",
     "MAX_EXTENT_M",
     "MAX_WAYPOINTS",
@@ -69,7 +70,10 @@ __all__ = [
 PAPER_SPEED = 4.0 * KNOT
 
 TRAJECTORY_KINDS = ("triangle", "rectangle", "comb", "3d")
-CORNER_KINDS = ("sharp", "rounded")
+#: Corner handling, the default first.
+CORNER_KINDS = ("rounded", "sharp")
+#: Default radius of the corner arcs [m] (the paper runs' 50 m arcs, controller.md §6).
+CORNER_RADIUS = 50.0
 
 #: Largest length of a path's geometry [m] (10 000 km: a quarter of the Earth's meridian; a
 #: flat NED frame means nothing beyond that, and the reference times stay far from overflow).
@@ -117,8 +121,8 @@ def _check_count(name: str, value: Any, minimum: int = 1) -> int:
 class _Common:
     """Fields shared by every path configuration (validated in ``__post_init__``)."""
 
-    corners: str = "rounded"
-    radius: float = 50.0
+    corners: str = CORNER_KINDS[0]
+    radius: float = CORNER_RADIUS
     speed: float = PAPER_SPEED
     depth: float = 10.0
 
@@ -909,8 +913,8 @@ def geometry_keys(kind: str) -> dict[str, Any]:
 def make_trajectory(
     kind: str,
     *,
-    corners: str = "rounded",
-    radius: float = 50.0,
+    corners: str = CORNER_KINDS[0],
+    radius: float = CORNER_RADIUS,
     speed: float = PAPER_SPEED,
     laps: int | None = None,
     depth: float = 10.0,

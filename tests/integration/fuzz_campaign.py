@@ -450,8 +450,8 @@ def recording_campaign(n: int, seed: int, originals: list[Path], workdir: Path,
 
 def make_recordings(workdir: Path) -> list[Path]:
     """Record a 30 s adaptive run twice: 256 kB chunks (~8) and 64 kB chunks (~30)."""
-    from cosim.master import run_scenario
     from cosim.recording import McapRecorder
+    from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
     big, small = workdir / "chunks_256k.mcap", workdir / "chunks_64k.mcap"

@@ -218,9 +218,9 @@ def test_duration_past_the_end_of_the_path_warns(fmu_file: Path, tmp_path: Path)
         'name = "short"\n[trajectory]\nkind = "triangle"\nradius = 5.0\n'
         "[trajectory.geometry]\nside = 30.0\n[controller]\nkind = \"pd\"\n"
     )
-    from cosim.scenario import build_trajectory, load_scenario
+    from cosim.scenario import load_scenario
 
-    path_s = build_trajectory(load_scenario(scen).trajectory).duration
+    path_s = load_scenario(scen).trajectory.build().duration
     r = cli("run", str(scen), "--duration", f"{path_s + 1:.3f}")
     assert r.returncode == 0, r.stderr
     assert f"warning: --duration {path_s + 1:.3f} s is past the end of the path" in r.stderr

@@ -26,10 +26,10 @@ from controllers.adaptive import AdaptiveFNNController
 from controllers.pd import PDController
 from cosim import fmu_path
 from cosim.channels import MEASURED_OUTPUTS, NU_NAMES
-from cosim.master import run_scenario
 from cosim.paper import make_scenario
 from cosim.plant_fmu import PlantFMU
-from cosim.scenario import StartSpec, build_current, build_trajectory
+from cosim.run import build_current, build_trajectory, run_scenario
+from cosim.scenario import StartSpec
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -149,10 +149,10 @@ class _BadReferenceAfter:
 
 
 def test_refused_input_ends_both_runs_alike(tmp_path, monkeypatch):
-    import cosim.scenario as scenario_module
+    import cosim.run as run_module
 
-    original = scenario_module.build_trajectory
-    monkeypatch.setattr(scenario_module, "build_trajectory",
+    original = run_module.build_trajectory
+    monkeypatch.setattr(run_module, "build_trajectory",
                         lambda spec: _BadReferenceAfter(original(spec), 12.345))
     general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 30.0))
     assert general.status == "failed"
@@ -177,10 +177,10 @@ class _NaNCurrentAfter:
 
 @pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
 def test_failing_fmu_step_ends_both_runs_alike(tmp_path, monkeypatch, fmi_version):
-    import cosim.scenario as scenario_module
+    import cosim.run as run_module
 
-    original = scenario_module.build_current
-    monkeypatch.setattr(scenario_module, "build_current",
+    original = run_module.build_current
+    monkeypatch.setattr(run_module, "build_current",
                         lambda spec: _NaNCurrentAfter(original(spec), 7.5))
     general, _ = _both(tmp_path, make_scenario("rectangle", "rounded", "adaptive", 20.0),
                        fmu=fmi_version)
@@ -237,10 +237,10 @@ def test_a_third_controller_joins_the_compiled_loop_through_the_protocol(tmp_pat
 def test_a_refused_input_of_the_third_controller_goes_to_python(tmp_path, monkeypatch):
     from saturated_pd import SaturatedPD
 
-    import cosim.scenario as scenario_module
+    import cosim.run as run_module
 
-    original = scenario_module.build_trajectory
-    monkeypatch.setattr(scenario_module, "build_trajectory",
+    original = run_module.build_trajectory
+    monkeypatch.setattr(run_module, "build_trajectory",
                         lambda spec: _BadReferenceAfter(original(spec), 3.21))
     general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 10.0),
                           controller=SaturatedPD)

@@ -174,7 +174,7 @@ class _Diverging:
 
 
 def test_non_finite_tau_message_is_one_line() -> None:
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
 
     scenario = load_scenario_text(TRIANGLE)
     result = run_scenario(scenario, duration=0.05, controller=_Diverging())
@@ -279,7 +279,7 @@ def test_altered_metadata_is_refused(
 def test_a_file_without_the_digest_is_still_read_and_its_scenario_checked(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
 
     add = McapFile.add_metadata
 

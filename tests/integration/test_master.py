@@ -10,11 +10,11 @@ import pytest
 
 from cosim.channels import CHANNELS
 from cosim.errors import FMUError
-from cosim.master import Master, PlantFMU, run_scenario
+from cosim.master import Master, PlantFMU
 from cosim.observer import STATE_TOPIC
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder
-from cosim.scenario import build_controller
+from cosim.run import build_controller, run_scenario
 
 
 def short(trajectory: str = "triangle", controller: str = "pd", seconds: float = 20.0):

@@ -19,9 +19,9 @@ import pytest
 
 from cosim import fmu_path
 from cosim.channels import STATE_TOPIC, bundled_outputs
-from cosim.master import run_scenario
 from cosim.plant_fmu import PlantFMU
 from cosim.recording import read_run
+from cosim.run import run_scenario
 from cosim.scenario import scenario_from_dict
 from cosim.verify import verify_run
 

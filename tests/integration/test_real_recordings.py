@@ -15,10 +15,9 @@ import numpy as np
 import pytest
 from mcap_checks import read_with_node, read_with_python_mcap
 
-from cosim.master import run_scenario
 from cosim.paper import make_scenario
 from cosim.recording import read_run
-from cosim.scenario import build_controller
+from cosim.run import build_controller, run_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -11,11 +11,11 @@ from mcap_checks import read_with_python_mcap
 
 from cosim.channels import CHANNELS
 from cosim.errors import RecordingError
-from cosim.master import run_scenario
 from cosim.observer import Event, RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder, mcap_blocks, read_run
 from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
+from cosim.run import run_scenario
 
 N_FIELDS = sum(len(ch.fields) for ch in CHANNELS)
 SPLITS = np.cumsum([len(ch.fields) for ch in CHANNELS])[:-1].tolist()

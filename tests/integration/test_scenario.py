@@ -9,6 +9,7 @@ import pytest
 
 from cosim.errors import ScenarioError
 from cosim.paper import paper_scenarios
+from cosim.plant_spec import stability_limit
 from cosim.scenario import (
     ControllerSpec,
     Scenario,
@@ -16,7 +17,6 @@ from cosim.scenario import (
     load_scenario,
     scenario_from_dict,
     scenario_to_toml,
-    stability_limit,
 )
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
@@ -161,3 +161,39 @@ def test_the_documented_toml_layout_loads(fmu_file: Path, tmp_path: Path) -> Non
     assert s.trajectory.geometry == {"side": 600.0}
     assert s.current.params["direction_deg"] == 50.0
     assert s.start.nu0 == (2.0578, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_loaded_scenario_that_runs_once_builds_each_part_once(tmp_path: Path,
+                                                                monkeypatch) -> None:
+    import pickle
+    from collections import Counter
+
+    import cosim.scenario as sc
+    from cosim.run import run_scenario
+
+    built: Counter[str] = Counter()
+
+    def counting(part, make):
+        def counted(*args, **kwargs):
+            built[part] += 1
+            return make(*args, **kwargs)
+        return counted
+
+    monkeypatch.setattr(sc, "make_trajectory", counting("trajectory", sc.make_trajectory))
+    monkeypatch.setattr(sc, "make_current", counting("current", sc.make_current))
+    classes = sc._controller_classes
+    monkeypatch.setattr(sc, "_controller_classes",
+                        lambda: {k: counting("controller", c) for k, c in classes().items()})
+    scenario = load_scenario(write(tmp_path, BASE.replace("duration = 10.0", "duration = 2.0")))
+    assert built == {"trajectory": 1, "current": 1, "controller": 1}  # the checks built them
+    first = run_scenario(scenario)
+    assert built == {"trajectory": 1, "current": 1, "controller": 1}  # and the run used them
+    second = run_scenario(scenario)  # a second run: a new controller, the same path and current
+    assert built == {"trajectory": 1, "current": 1, "controller": 2}
+    assert (first.data.signals["/auv/state"] == second.data.signals["/auv/state"]).all()
+    # a scenario shipped to a worker (pickled) brings its path and current, not a controller
+    shipped = pickle.loads(pickle.dumps(scenario))
+    assert shipped == scenario and shipped.n_steps == scenario.n_steps == 200
+    third = run_scenario(shipped)
+    assert built == {"trajectory": 1, "current": 1, "controller": 3}
+    assert (third.data.signals["/auv/state"] == first.data.signals["/auv/state"]).all()

@@ -14,8 +14,8 @@ import pytest
 
 from cosim import ScenarioError
 from cosim.channels import INPUT_NAMES, bundled_outputs
-from cosim.master import run_scenario
 from cosim.recording import read_run
+from cosim.run import run_scenario
 from cosim.scenario import load_scenario, scenario_from_dict, scenario_to_toml
 from cosim.verify import verify_run
 

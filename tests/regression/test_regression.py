@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-from cosim.master import PlantFMU, run_scenario
 from cosim.paper import (
     CONTROLLERS,
     PAPER_TABLE1,
@@ -16,6 +15,8 @@ from cosim.paper import (
     TRAJECTORIES,
     regression_scenarios,
 )
+from cosim.plant_fmu import PlantFMU
+from cosim.run import run_scenario
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
 

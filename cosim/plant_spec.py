@@ -1,0 +1,202 @@
+"""The ``[plant]`` table of a scenario, checked against the FMU; the vehicle's bound on h.
+
+:class:`PlantSpec` names the plant FMU, sets its parameters by FMI name and maps this
+toolchain's signals to a foreign FMU's names; every name is checked against the FMU's
+modelDescription.xml (existence, causality, variability, type, min/max; a signal the FMU
+lacks must be mapped). :func:`stability_limit` is the discrete-time bound
+h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2 with this vehicle's mass matrix
+(``docs/design/controller.md`` §5).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.channels import (
+    INPUT_NAMES,
+    MEASURED_OUTPUTS,
+    START_NAMES,
+    bundled_outputs,
+    output_signals,
+)
+from cosim.checks import error, integer, real, string
+from cosim.errors import FMUError, ScenarioError
+from cosim.model_description import INTEGER_TYPES, REAL_TYPES, fmu_variables
+
+__all__ = ["PlantSpec", "did_you_mean", "stability_limit", "vehicle_mass_matrix"]
+
+
+def did_you_mean(name: str, names: Any) -> str:
+    """Return `` (did you mean 'x'?)`` for the closest of ``names``, or ""."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> Any:
+    if var.causality != "parameter" or var.variability not in ("fixed", "tunable"):
+        raise error(key, f"{name!r} in {file} is a {var.variability} {var.causality}, "
+                        "not a fixed or tunable parameter")
+    if var.type == "Boolean":
+        if not isinstance(value, bool):
+            raise error(key, f"expected true or false (a Boolean parameter), got {value!r}")
+        return value
+    if var.type in INTEGER_TYPES:
+        v: float = integer(key, value, lo=-(2**31))
+    elif var.type in REAL_TYPES:
+        v = real(key, value)
+    else:
+        raise error(key, f"{name!r} in {file} is a {var.type} parameter; only Real, Integer "
+                        "and Boolean parameters can be set")
+    lo = float(var.min) if getattr(var, "min", None) is not None else None
+    hi = float(var.max) if getattr(var, "max", None) is not None else None
+    if lo is not None and v < lo:
+        raise error(key, f"must be >= {lo:g} (min of {name!r} in {file}), got {v:g}")
+    if hi is not None and v > hi:
+        raise error(key, f"must be <= {hi:g} (max of {name!r} in {file}), got {v:g}")
+    return value
+
+
+def _signal_causality(signal: str) -> str | None:
+    if signal in INPUT_NAMES:
+        return "input"
+    if signal in bundled_outputs():
+        return "output"
+    return "parameter" if signal in START_NAMES else None
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The plant FMU and its settings (the ``[plant]`` table).
+
+    Attributes
+    ----------
+    fmu : str or None
+        Path of the ``.fmu`` (absolute once loaded from a file); None: :func:`cosim.fmu_path`.
+    parameters : dict
+        FMI parameter name -> value, set before every initialization.
+    variables : dict
+        This toolchain's signal (``tau.X``, ``eta.x``, ``eta0.x``, ...) -> the FMU's variable
+        name, for a plant FMU whose names differ; unmapped signals keep their names.
+    """
+
+    fmu: str | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    variables: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        """The FMU file."""
+        from cosim import fmu_path
+
+        return Path(self.fmu) if self.fmu is not None else fmu_path()
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The outputs a run of this plant reads and records (``channels.output_signals``)."""
+        return output_signals(fmu_variables(self.path).values(), self.variables)
+
+    @property
+    def is_default(self) -> bool:
+        """Whether this is the bundled FMU with its start values and names."""
+        return self.fmu is None and not self.parameters and not self.variables
+
+    def __post_init__(self) -> None:
+        if self.fmu is not None:
+            string("plant.fmu", self.fmu)
+            if not Path(self.fmu).is_file():
+                raise error("plant.fmu", f"file {self.fmu!r} not found")
+        for key in ("parameters", "variables"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise error(f"plant.{key}", "expected a table")
+        try:
+            path = self.path
+        except FMUError as exc:
+            raise error("plant.fmu", str(exc)) from None
+        variables = fmu_variables(path)
+        file = path.name
+        for name, value in self.parameters.items():
+            key = f"plant.parameters.{name}"
+            var = variables.get(name)
+            if var is None:
+                params = [n for n, v in variables.items() if v.causality == "parameter"]
+                raise error(key, f"no parameter {name!r} in {file}{did_you_mean(name, params)}")
+            _check_parameter(key, name, value, var, file)
+        # the signals a plant must have (its other outputs are recorded as they are named)
+        signals = MEASURED_OUTPUTS + INPUT_NAMES + START_NAMES
+        known = bundled_outputs() + INPUT_NAMES + START_NAMES
+        for signal, target in self.variables.items():
+            key = f"plant.variables.{signal}"
+            if _signal_causality(signal) is None:
+                raise error(key, f"not a signal of this toolchain{did_you_mean(signal, known)}"
+                                " (fmu_src/VARIABLES.md lists them)")
+            string(key, target)
+        for signal in signals + tuple(n for n in self.variables if n not in signals):
+            name = self.variables.get(signal, signal)
+            key = f"plant.variables.{signal}"
+            var = variables.get(name)
+            want = _signal_causality(signal)
+            if var is None:
+                if signal in self.variables:
+                    raise error(key, f"no variable {name!r} in {file}"
+                                    f"{did_you_mean(name, variables)}")
+                raise error(key, f"{file} has no variable {signal!r}: map it to the FMU's name "
+                                "in [plant.variables]")
+            if var.causality != want or var.type not in REAL_TYPES:
+                raise error(key, f"{name!r} in {file} is a {var.type} {var.causality}; "
+                                f"{signal} needs a Real {want}")
+
+
+# -- the discrete-time stability bound (controller.md §5) --------------------------------
+
+
+def vehicle_mass_matrix(fmu: str | Path | None = None,
+                        parameters: Mapping[str, Any] | None = None) -> np.ndarray:
+    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle.
+
+    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
+    by ``parameters`` (a scenario's ``[plant.parameters]``): m, r_g, I_o and M_A.
+    """
+    from cosim import fmu_path
+
+    variables = fmu_variables(fmu if fmu is not None else fmu_path())
+    p = {n: float(v.start) for n, v in variables.items()
+         if v.start is not None and v.type in REAL_TYPES}
+    p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
+    needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
+                                                 for j in range(1, 4)]
+    needed += [f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7)]
+    lacking = [n for n in needed if n not in p]
+    if lacking:
+        raise ScenarioError(f"plant.fmu: the stability bound on h needs the Real parameters "
+                            f"{', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}, "
+                            "which the FMU lacks")
+    m = p["m"]
+    r_g = np.array([p["r_g.x"], p["r_g.y"], p["r_g.z"]])
+    I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
+    M_A = np.array([[p[f"M_A[{i},{j}]"] for j in range(1, 7)] for i in range(1, 7)])
+    S = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
+    M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
+    return M_RB + M_A
+
+
+def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, float]:
+    """Return (h_max [s], λ_max [1/s]) of the bound h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2.
+
+    The controller holds tau over a step; on the default vehicle λ_max ≈ 79 1/s (roll,
+    (3e5 + ρ/δ) / M_44) so h < 25 ms for the adaptive controller (controller.md §5). The PD
+    controller has no boundary-layer gain ρ/δ. M comes from the FMU
+    (:func:`vehicle_mass_matrix`, with ``plant``'s parameters), the bound from the
+    controller of ``spec`` (a :class:`cosim.scenario.ControllerSpec`: its ``max_step``).
+    """
+    plant = plant if plant is not None else PlantSpec()
+    M = vehicle_mass_matrix(plant.path, plant.parameters)
+    h_max = float(spec.max_step(M))
+    return h_max, (2.0 / h_max if h_max > 0.0 else math.inf)

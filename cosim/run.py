@@ -1,0 +1,241 @@
+"""Run one scenario: build its parts, open its plant, run the master, return arrays and metrics.
+
+:func:`run_scenario` is the single-run entry point every command, study and test uses
+(``cosim.study.run_task`` runs it on a Dask worker). It takes the trajectory, the current
+and the controller from the scenario's specs (:func:`build_trajectory`,
+:func:`build_current`, :func:`build_controller`: each was built once, when the spec was
+checked, see :mod:`cosim.scenario`), opens the ``[plant]`` FMU, records in memory and
+optionally to MCAP, and runs :class:`cosim.master.Master`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.protocol import Controller
+from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
+from cosim.channels import channels_for
+from cosim.current import CurrentModel
+from cosim.limits import check_run_size
+from cosim.master import Master
+from cosim.observer import RunData
+from cosim.plant_fmu import PlantFMU
+from cosim.scenario import ControllerSpec, CurrentSpec, Scenario, TrajectorySpec, scenario_to_toml
+from cosim.trajectories import Trajectory
+
+__all__ = [
+    "RunResult",
+    "build_controller",
+    "build_current",
+    "build_trajectory",
+    "run_metadata",
+    "run_scenario",
+]
+
+
+def build_trajectory(spec: TrajectorySpec) -> Trajectory:
+    """Return the run's reference trajectory of ``spec`` (the one its check built)."""
+    return spec.build()
+
+
+def build_current(spec: CurrentSpec) -> CurrentModel:
+    """Return the run's current model of ``spec`` (the one its check built)."""
+    return spec.build()
+
+
+def build_controller(spec: ControllerSpec) -> Controller:
+    """Return a controller of ``spec`` for one run (the first: the one its check built)."""
+    return spec.build()
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_scenario` returns.
+
+    Attributes
+    ----------
+    data : RunData
+        Every sample of the run (from the in-memory recorder).
+    metrics : Metrics
+        Table 1 statistics of the position error (see :mod:`cosim.analysis`).
+    status, message : str
+        How the run ended ("completed", "interrupted", "failed") and why.
+    path : Path or None
+        The MCAP recording, if one was written.
+    compiled_samples : int
+        Samples the compiled loop produced (see :class:`cosim.master.RunOutcome`).
+    """
+
+    data: RunData
+    metrics: Metrics
+    status: str
+    message: str
+    path: Path | None = None
+    compiled_samples: int = 0
+
+
+def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
+    """Return the metadata records of a run: scenario, run timing, versions, FMU, plant."""
+    import json
+    import platform
+
+    import fmpy
+
+    import cosim
+
+    spec = scenario.plant
+    return {
+        "scenario": {"name": scenario.name, "toml": toml_text},
+        "run": {
+            "t0": repr(0.0),
+            "dt": repr(float(scenario.h)),
+            "n_steps": str(n_steps),
+            "seed": str(scenario.seed),
+            "controller": scenario.controller.kind,
+            "trajectory": scenario.trajectory.kind,
+            "corners": scenario.trajectory.corners,
+        },
+        "versions": {
+            "auv-cosim": cosim.__version__,
+            "fmpy": fmpy.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+        "fmu": {
+            "guid": plant.guid,
+            "file": plant.path.name,
+            "sha256": plant.sha256,
+            "fmi_version": plant.fmi_version,
+        },
+        # the plant settings replay --verify re-drives with (the scenario's [plant] table)
+        "plant": {
+            "fmu": "" if spec.fmu is None else str(spec.fmu),
+            "parameters": json.dumps(plant.parameters, sort_keys=True),
+            "variables": json.dumps(plant.variables, sort_keys=True),
+        },
+    }
+
+
+def run_scenario(
+    scenario: Scenario,
+    out: str | Path | None = None,
+    recorders: Sequence[Any] = (),
+    *,
+    plant: PlantFMU | None = None,
+    fmu: str | Path | None = None,
+    duration: float | None = None,
+    stop: threading.Event | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    controller: Controller | None = None,
+    record_every: int = 1,
+    compiled: bool = True,
+) -> RunResult:
+    """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    out : str or Path, optional
+        Write an MCAP recording there (default: ``scenario.output``, or none).
+    recorders : sequence of Recorder
+        Extra observers (an in-memory recorder is always attached).
+    plant : PlantFMU, optional
+        An open plant to reuse (reset between runs); default: a fresh one of the scenario's
+        ``[plant]`` (FMU, parameters, variable names), closed afterwards.
+    fmu : str or Path, optional
+        The plant FMU file of a fresh plant (FMI 2.0 or 3.0), or ``"2.0"`` / ``"3.0"`` for
+        the installed one of that version (:func:`cosim.fmu_path`); default the scenario's
+        ``plant.fmu`` (the FMI 2.0 one when absent). The ``[plant]`` parameters and variable
+        names apply to it too. Not allowed together with ``plant``.
+    duration : float, optional
+        Override of the scenario's duration [s] (checked against :mod:`cosim.limits`).
+    stop : threading.Event, optional
+        Set it (e.g. from a signal handler) to end the run cleanly as "interrupted".
+    progress : callable(k, n_steps), optional
+        Progress callback (e.g. the CLI's progress bar).
+    controller : Controller, optional
+        Use this controller instead of the scenario's (tests, benchmarks).
+    record_every : int, optional
+        Write every ``record_every``-th sample to the MCAP file (default: all).
+    compiled : bool, optional
+        Let the compiled loop run the ordinary steps where it can (default); False runs
+        every step in the general loop (the same samples, slower).
+
+    Returns
+    -------
+    RunResult
+    """
+    from cosim import FMU_FILES, fmu_path
+    from cosim.recording import InMemoryRecorder
+
+    if fmu is not None and plant is not None:
+        raise ValueError("run_scenario: give either plant or fmu, not both")
+    fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
+    traj = build_trajectory(scenario.trajectory)
+    current = build_current(scenario.current)
+    ctrl = controller if controller is not None else build_controller(scenario.controller)
+    eta0, nu0 = traj.start_state()
+    if scenario.start.eta0 is not None:
+        eta0 = np.asarray(scenario.start.eta0, float)
+    if scenario.start.nu0 is not None:
+        nu0 = np.asarray(scenario.start.nu0, float)
+    out_path = Path(out) if out is not None else (
+        Path(scenario.output) if scenario.output else None
+    )
+    memory = InMemoryRecorder()
+    toml_text = scenario_to_toml(scenario)
+    with contextlib.ExitStack() as stack:
+        if plant is None:
+            spec = scenario.plant
+            plant = stack.enter_context(PlantFMU(fmu_file if fmu_file is not None else spec.path,
+                                                 parameters=spec.parameters,
+                                                 variables=spec.variables))
+        n_steps = scenario.n_steps if duration is None else check_run_size(
+            "duration", float(duration), float(scenario.h), channels_for(plant.output_names))
+        recs: list[Any] = [memory, *recorders]
+        if out_path is not None:
+            from cosim.recording import McapRecorder
+
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            recs.append(McapRecorder(out_path, every=record_every))
+        master = Master(plant, stop, compiled=compiled)
+        outcome = master.run(
+            controller=ctrl,
+            trajectory=traj,
+            current=current,
+            h=scenario.h,
+            n_steps=n_steps,
+            eta0=eta0,
+            nu0=nu0,
+            recorders=recs,
+            name=scenario.name,
+            metadata=run_metadata(scenario, plant, n_steps, toml_text),
+            attachments={
+                "scenario.toml": toml_text.encode("utf-8"),
+                "modelDescription.xml": plant.model_description_xml,
+            },
+            path_ned=traj.path_points(max(2000, traj.segment_times.size)),  # >= 1 per segment
+            progress=progress,
+        )
+    data = memory.data()
+    if data.t.size:
+        metrics = compute_metrics(data)
+    else:  # the FMU refused to initialize: no sample, no statistics
+        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
+    return RunResult(
+        data=data,
+        metrics=metrics,
+        status=outcome.status,
+        message=outcome.message,
+        path=out_path,
+        compiled_samples=outcome.compiled_samples,
+    )
