@@ -78,6 +78,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import tomli_w
 
 from cosim.channels import channels_for
 from cosim.checks import (
@@ -532,45 +533,17 @@ def load_scenario(path: str | Path, *, duration: float | None = None) -> Scenari
 # -- writing -----------------------------------------------------------------------------
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple | np.ndarray):
-        return "[" + ", ".join(_toml_value(x) for x in list(v)) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _toml_key(k: str) -> str:
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _toml_value(k)
-
-
-def _toml_table(prefix: str, table: Mapping[str, Any], lines: list[str]) -> None:
-    subtables = []
-    for k, v in table.items():
-        if isinstance(v, Mapping):
-            subtables.append((k, v))
-        else:
-            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
-    for k, v in subtables:
-        if not v:
-            continue
-        name = f"{prefix}.{k}" if prefix else k
-        lines.append("")
-        lines.append(f"[{name}]")
-        _toml_table(name, v, lines)
-
-
 def toml_text(data: Mapping[str, Any]) -> str:
-    """Return plain scenario data (:meth:`Scenario.to_dict`) as TOML text."""
-    lines: list[str] = []
-    _toml_table("", data, lines)
-    return "\n".join(lines) + "\n"
+    """Return plain scenario data (:meth:`Scenario.to_dict`) as TOML text (tomli-w).
+
+    Tables left empty are left out (``[plant.parameters]`` of a plant without any).
+    """
+
+    def without_empty(d: Mapping[str, Any]) -> dict[str, Any]:
+        return {k: (without_empty(v) if isinstance(v, Mapping) else v) for k, v in d.items()
+                if not (isinstance(v, Mapping) and not v)}
+
+    return tomli_w.dumps(without_empty(data))
 
 
 def scenario_to_toml(scenario: Scenario) -> str:

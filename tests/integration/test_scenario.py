@@ -67,6 +67,30 @@ def test_toml_round_trip_and_defaults(fmu_file: Path, tmp_path: Path) -> None:
     assert minimal.controller.kind == "adaptive"
 
 
+@pytest.mark.parametrize("name", ["two\nlines", "cr\rlf", 'a "quote" and a \\ backslash',
+                                  "tab\tbell\x07del\x7f", "ünïcødé ψ"])
+def test_any_name_is_written_as_toml_that_reads_back(tmp_path: Path, name: str) -> None:
+    # the hand-written writer put a newline raw into a basic string, which tomllib refuses
+    import tomllib
+
+    s = load_scenario(write(tmp_path, BASE)).replace(name=name)
+    text = scenario_to_toml(s)
+    assert tomllib.loads(text)["name"] == name
+    assert load_scenario(write(tmp_path, text)) == s
+
+
+def test_lists_and_quoted_keys_round_trip(fmu_file: Path, tmp_path: Path) -> None:
+    K_d = [[2e4 if i == j else 1.0 for j in range(6)] for i in range(6)]
+    s = scenario_from_dict({
+        "name": "lists", "duration": 5.0, "trajectory": {"kind": "comb"},
+        "start": {"eta0": [50.0, 0.0, 10.0, 0.0, 0.0, 0.0]},
+        "controller": {"kind": "pd", "options": {"K_d": K_d, "lam": [0.1] * 6}},
+        "plant": {"parameters": {"I_o[3,3]": 14000.0, "r_g.x": 0.05}},
+    })
+    again = load_scenario(write(tmp_path, scenario_to_toml(s)))
+    assert again == s and again.controller.options["K_d"] == K_d
+
+
 def test_python_objects_are_validated_on_construction(fmu_file: Path) -> None:
     ok = Scenario(name="x", trajectory=TrajectorySpec(kind="rectangle"))
     assert ok.replace(h=0.005).h == 0.005
