@@ -66,6 +66,19 @@ def _all_finite(a):
 
 
 @kernel
+def growth_criteria(e_sq, d_min_sq, k_e, k_md_sq):
+    """Return the two criteria of structure learning (controller.md §4): (error, distance).
+
+    The error criterion is ||e|| > k_e, the distance criterion min_j ||x_bar - c_j|| > k_md,
+    both compared squared (``e_sq`` = ||e||^2, ``d_min_sq`` the squared distance to the
+    nearest centre, ``k_md_sq`` = k_md^2). A rule is added where both hold (and the rule
+    cap allows); the adaptive controller's kernel and numpy path and the supervised
+    :meth:`controllers.fnn.FNN.learn` all decide with this one function.
+    """
+    return e_sq > k_e * k_e, d_min_sq > k_md_sq
+
+
+@kernel
 def tracking_front(eta, nu, eta_d, eta_d_dot, eta_d_ddot, lam, Kd, out):
     """Kinematics, s, eta_r_dot, nu_r, nu_r_dot, b and tau_PD (controller.md sections 1-2).
 
@@ -363,7 +376,8 @@ def adaptive_step(
         for i in range(6):
             e = out[TAU_PD + i] + out[ALPHA + i]
             ee += e * e
-        if ee > P[P_KE] * P[P_KE] and dmin2 > P[P_KMD2]:
+        big_error, far = growth_criteria(ee, dmin2, P[P_KE], P[P_KMD2])
+        if big_error and far:
             return GROW, nb, 0
     return OK, nb, adaptive_finish(P, C, inv_sig2, W, psi, out, n, gain, False)
 

@@ -284,7 +284,7 @@ class AdaptiveFNNController(TrackingController):
         cfg = self.config
         fnn = self.fnn
         gain = cfg.gamma_w * dt
-        can_grow = cfg.gamma_w > 0.0 and fnn._n < cfg.max_rules
+        can_grow = self._can_grow()
         out = self._out
         if self._numba:
             n = fnn._n
@@ -342,11 +342,12 @@ class AdaptiveFNNController(TrackingController):
         self._nu = arrays[1]
         x_bar = self._features_numpy(arrays[0])
         self._xbar[:] = x_bar
-        psi, d_min = fnn.firing(x_bar)
+        psi, d_min_sq = fnn.firing_sq(x_bar)
         f_hat = psi @ fnn._W[: fnn._n] if fnn._n else np.zeros(6)
         e = out[K.TAU_PD : K.TAU_PD + 6] + alpha  # feedback-error learning: e = tau - f_hat
         added = 0
-        if can_grow and np.linalg.norm(e) > cfg.k_e and d_min > cfg.k_md:
+        if can_grow and all(K.growth_criteria(float(e @ e), d_min_sq, cfg.k_e,
+                                              cfg.k_md * cfg.k_md)):
             fnn.add_rule(x_bar, f_hat)
             psi, _ = fnn.firing(x_bar)
             f_hat = psi @ fnn._W[: fnn._n]
@@ -410,10 +411,14 @@ class AdaptiveFNNController(TrackingController):
         if not self._kernel_ready(AdaptiveFNNController):
             return None
         fnn, cfg = self.fnn, self.config
-        grow = K.FLAG_GROW if cfg.gamma_w > 0.0 and fnn._n < cfg.max_rules else 0
+        grow = K.FLAG_GROW if self._can_grow() else 0
         state = self._step_state(self._n_proj, self._rules_added)
         return K.adaptive_loop_step, (self._P, fnn._C, fnn._inv_sig2, fnn._W, fnn._psi,
                                       self._out, fnn._n, self._flags | grow, cfg.gamma_w, state)
+
+    def _can_grow(self) -> bool:
+        """Whether a step may add a rule: learning on (gamma_w > 0) and below max_rules."""
+        return self.config.gamma_w > 0.0 and self.fnn._n < self.config.max_rules
 
     def _take_counts(self, n_proj: int, rules_added: int) -> None:
         self._n_proj = n_proj

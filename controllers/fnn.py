@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers import _kernels as K
 from controllers import _validate as v
 from controllers.errors import ConfigError, MeasurementError
 
@@ -370,6 +371,11 @@ class FNN:
         d_min : float
             min_j ||x_bar - c_j|| (inf without rules).
         """
+        psi, d_min_sq = self.firing_sq(x_bar)
+        return psi, math.sqrt(d_min_sq)
+
+    def firing_sq(self, x_bar: ArrayLike) -> tuple[NDArray[np.float64], float]:
+        """:meth:`firing` with the squared distance min_j ||x_bar - c_j||^2 (inf without rules)."""
         n = self._n
         if n == 0:
             return np.zeros(0), math.inf
@@ -379,7 +385,7 @@ class FNN:
         z -= z.max()
         psi = np.exp(z)
         psi /= psi.sum()
-        return psi, float(np.sqrt(dd.sum(axis=1).min()))
+        return psi, float(dd.sum(axis=1).min())
 
     def _psi_batch(self, X_bar: NDArray[np.float64]) -> NDArray[np.float64]:
         n = self._n
@@ -546,7 +552,7 @@ class FNN:
         cfg = self.config
         k_e, k_md = self.thresholds()
         x_bar = self.scale(x_arr)
-        psi, d_min = self.firing(x_bar)
+        psi, d_min_sq = self.firing_sq(x_bar)
         y = psi @ self._W[: self._n] if self._n else np.zeros(self.n_outputs)
         e = t_arr - y
         # window of recent samples (ring buffer)
@@ -555,13 +561,13 @@ class FNN:
         self._win_pos = (self._win_pos + 1) % cfg.window
         self._win_len = min(self._win_len + 1, cfg.window)
         added = False
-        big_error = float(np.linalg.norm(e)) > k_e
-        if big_error and d_min > k_md and self._n < cfg.max_rules:
+        big_error, far = K.growth_criteria(float(e @ e), d_min_sq, k_e, k_md * k_md)
+        if big_error and far and self._n < cfg.max_rules:
             self.add_rule(x_bar, t_arr, self._new_rule_widths(x_bar))
             self._resolve_weights()
             added = True
         elif self._n:
-            if big_error and cfg.width_reduction and d_min <= k_md:
+            if big_error and cfg.width_reduction and not far:
                 self._reduce_widths(x_bar, psi)
                 psi, _ = self.firing(x_bar)
             e_now = t_arr - psi @ self._W[: self._n]
