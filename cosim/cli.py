@@ -69,6 +69,9 @@ def _version() -> str:
 
 
 def _build_parser() -> argparse.ArgumentParser:
+    from cosim.paper import RECORD_CHOICES as PAPER_RECORD
+    from cosim.study import RECORD_CHOICES as SWEEP_RECORD
+
     p = argparse.ArgumentParser(
         prog=PROG,
         description="Co-simulate the AUV6DOF plant FMU with the paper's controllers, record to "
@@ -109,7 +112,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
                     help="only the 8 main runs (rounded corners, pd and adaptive)")
-    pp.add_argument("--record", choices=("all", "main", "none"), default="all",
+    pp.add_argument("--record", choices=PAPER_RECORD, default="all",
                     help="recordings to write: all runs, main (the main and sharp-corner "
                     "tables' runs) or none (default: all)")
     pp.set_defaults(func=_cmd_paper)
@@ -128,7 +131,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="worker processes of a local Dask cluster (default: CPU count)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="submit to a running Dask scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--record", choices=("none", "failed", "all"), default="failed",
+    sw.add_argument("--record", choices=SWEEP_RECORD, default="failed",
                     help="recordings to keep under DIR/runs (default: failed)")
     sw.set_defaults(func=_cmd_sweep)
 

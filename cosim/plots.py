@@ -1,20 +1,23 @@
-"""Figures (matplotlib, Agg backend, PNG): one run, and the paper's Figs. 2–5 plus rule counts.
+"""Figures (matplotlib, Agg backend, PNG): a run, the paper's Figs. 2–5, rules, a study's RMS.
 
-Every function takes :class:`cosim.observer.RunData` (a live run, a decimated copy, or a
-recording read back), so figures come out the same from any of them.
+The run figures take :class:`cosim.observer.RunData` (a live run, a decimated copy, or a
+recording read back), so they come out the same from any of them; a study's figure takes
+its result rows.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from cosim.channels import CONTROL_TOPIC, ERROR_TOPIC, FNN_TOPIC, REFERENCE_TOPIC, STATE_TOPIC
 from cosim.observer import RunData
 
-__all__ = ["plot_paper_figure", "plot_rules", "plot_run"]
+__all__ = ["plot_paper_figure", "plot_rules", "plot_run", "plot_study"]
 
 _LABELS = {"pd": "PD", "adaptive": "adaptive (FNN)", "adaptive_no_learning": "adaptive, γ_w = 0",
            "adaptive_tuned": "adaptive, γ_w = 1e4"}
@@ -158,3 +161,50 @@ def plot_rules(runs: Mapping[str, RunData], png: Path) -> None:
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=110)
     plt.close(fig)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def plot_study(study: Any, rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
+    """Plot a study's RMS error against each numeric swept column; False if there is none.
+
+    ``study`` is a :class:`cosim.study.Study` (its ``name``, ``columns``, ``vary_base``).
+
+    One panel per numeric column (``draw`` excepted), one line per combination of the text
+    columns (e.g. the controller). A ``[[vary]]`` column is plotted over the runs whose
+    other ``[[vary]]`` columns are at their base value (a one-at-a-time curve through the
+    base point); other numeric columns are scattered over every run.
+    """
+    ok = [r for r in rows if r["status"] == "completed" and _is_number(r["rms_m"])]
+    numeric = [c for c in study.columns if c != "draw" and ok
+               and all(_is_number(r.get(c)) for r in ok)]
+    if not numeric:
+        return False
+    text_cols = [c for c in study.columns if c not in numeric and c != "draw"]
+    groups = sorted({tuple(str(r.get(c)) for c in text_cols) for r in ok})
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(numeric), figsize=(4.2 * len(numeric), 3.6), squeeze=False)
+    for ax, col in zip(axes[0], numeric, strict=True):
+        for g in groups:
+            sel = [r for r in ok if tuple(str(r.get(c)) for c in text_cols) == g]
+            label = ", ".join(g) if g else "runs"
+            if col in study.vary_base:
+                sel = [r for r in sel if all(r.get(c) == b for c, b in study.vary_base.items()
+                                             if c != col)]
+                sel.sort(key=lambda r: r[col])
+                ax.plot([r[col] for r in sel], [r["rms_m"] for r in sel], "o-", label=label)
+            else:
+                ax.plot([r[col] for r in sel], [r["rms_m"] for r in sel], "o", ms=3,
+                        label=label)
+        ax.set_xlabel(col)
+        ax.set_ylabel("RMS position error [m]")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"study {study.name}: RMS error ‖p_d − p‖ per run")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

@@ -15,11 +15,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim import cli, study
+from cosim import cli
 from cosim.analysis import compute_metrics
 from cosim.recording import read_run
 from cosim.scenario import scenario_to_toml
 from cosim.study import RunTask, load_study, run_id_of, run_many, run_study, run_task
+from cosim.study import runs as study_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -188,8 +189,8 @@ values = [4000.0, 7000.0]
         assert int(row["final_rules"]) == m.final_rules
         assert next(x for x in table if x["run_id"] == run.run_id)["rms_m"] == m.rms_m
     # the plant parameter reached the FMU: the two masses give different runs
-    rms = {(x["controller.kind"], x["plant.parameters.m"]): x["rms_m"] for x in rows}
-    assert rms[("pd", "4000.0")] != rms[("pd", "7000.0")]
+    rms = {(x["controller.kind"], float(x["plant.parameters.m"])): x["rms_m"] for x in rows}
+    assert rms[("pd", 4000.0)] != rms[("pd", 7000.0)]
 
 
 def _ignore_sigint() -> None:
@@ -246,12 +247,12 @@ key = "plant.parameters.m"
 values = [4000.0, 5000.0, 6000.0]
 """)
     marker = tmp_path / "killed"
-    monkeypatch.setenv(study._TEST_KILL_ONCE_ENV, str(marker))
+    monkeypatch.setenv(study_runs._TEST_KILL_ONCE_ENV, str(marker))
     s = load_study(path)
     rows = run_study(s, tmp_path / "out", workers=2, record="none", log=lambda m: None)
     assert marker.exists()  # a worker process did die mid-task
     assert len(rows) == 3 and all(r["status"] == "completed" for r in rows), rows
-    monkeypatch.delenv(study._TEST_KILL_ONCE_ENV)
+    monkeypatch.delenv(study_runs._TEST_KILL_ONCE_ENV)
     serial = {r["run_id"]: r for r in run_many([RunTask(x.run_id, x.scenario) for x in s.runs])}
     for r in rows:
         assert r["rms_m"] == serial[r["run_id"]]["rms_m"]
@@ -268,10 +269,10 @@ values = [13.58, 500.0]
     rc = cli.main(["sweep", str(path), "--out-dir", str(tmp_path / "out"), "--workers", "1"])
     assert rc == 0
     assert "2 runs: 1 completed, 1 failed" in capsys.readouterr().out
-    rows = {x["plant.parameters.I_o[1,2]"]: x for x in read_csv(tmp_path / "out" /
-                                                                  "results.csv")}
-    assert rows["13.58"]["status"] == "completed"
-    bad = rows["500.0"]
+    rows = {float(x["plant.parameters.I_o[1,2]"]): x for x in read_csv(tmp_path / "out" /
+                                                                         "results.csv")}
+    assert rows[13.58]["status"] == "completed"
+    bad = rows[500.0]
     assert bad["status"] == "failed" and "I_o[1,2]" in bad["message"]
     # --record failed (the default) keeps the failed run's recording only
     kept = list((tmp_path / "out" / "runs").iterdir())
