@@ -17,10 +17,9 @@ import os
 import signal
 import sys
 import threading
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from cosim.errors import (
     CosimError,
@@ -218,36 +217,36 @@ def _stop_on_signals(stop: threading.Event, caught: list[int]) -> Iterator[None]
             signal.signal(s, h)
 
 
-class _ProgressBar:
-    """A progress callback drawing one line on stderr; :meth:`close` ends that line."""
+class _StepsBar:
+    """A run's progress callback ``(k, n_steps)``: a tqdm bar on stderr; :meth:`close` ends it."""
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.t_start = time.monotonic()
-        self.open_line = False
+        self._bar: Any = None
 
     def __call__(self, k: int, n: int) -> None:
-        frac = k / n if n else 1.0
-        width = 30
-        bar = "#" * int(frac * width)
-        el = time.monotonic() - self.t_start
-        sys.stderr.write(f"\r{self.label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
-        self.open_line = k < n
-        if not self.open_line:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        from tqdm import tqdm
+
+        if self._bar is None:  # drawn once the run's length is known
+            self._bar = tqdm(desc=self.label, total=n, unit="step", unit_scale=True,
+                             disable=None, file=sys.stderr)
+        self._bar.update(k - self._bar.n)
+        if k >= n:
+            self.close()
 
     def close(self) -> None:
-        """End the bar's line (a run stopped early leaves it open)."""
-        if self.open_line:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-            self.open_line = False
+        """End the bar's line (a run stopped early leaves it open); a second call does nothing."""
+        if self._bar is not None:
+            self._bar.close()
 
 
-def _progress_bar(label: str) -> _ProgressBar | None:
-    """Return a progress bar on stderr, or None when stderr is not a terminal."""
-    return _ProgressBar(label) if sys.stderr.isatty() else None
+def _progress_bar(label: str) -> _StepsBar | None:
+    """Return a progress bar on stderr, or None when stderr is not a terminal.
+
+    None (tqdm's ``disable=None`` rule, decided before a bar exists) lets the master run
+    without a progress callback at all.
+    """
+    return _StepsBar(label) if sys.stderr.isatty() else None
 
 
 def _num(x: float, digits: int = 4) -> str:
@@ -256,47 +255,34 @@ def _num(x: float, digits: int = 4) -> str:
 
 
 class _RunsProgress:
-    """Progress of many runs on stderr (runs done / total, failed, ETA) when it is a terminal.
+    """Progress of many runs ``(done, total, failed)``: a tqdm bar on stderr when it is a terminal.
 
-    :meth:`log` prints a line above the bar (or plainly when stderr is not a terminal).
+    :meth:`log` prints a line above the bar (or plainly when stderr is not a terminal). A
+    resumed study starts the bar at the runs already done, so the rate and the time left
+    count the runs of this command only.
     """
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.tty = sys.stderr.isatty()
-        self.t_start = time.monotonic()
-        self.first: int | None = None
-        self.line = ""
+        self._bar: Any = None
 
     def __call__(self, done: int, total: int, failed: int) -> None:
-        if self.first is None:
-            self.first = done
-        if not self.tty:
-            return
-        width = 30
-        frac = done / total if total else 1.0
-        el = time.monotonic() - self.t_start
-        new = done - self.first
-        eta = f"ETA {_hms(el / new * (total - done))}" if new and done < total else (
-            f"{_hms(el)}" if done >= total else "ETA ?")
-        self.line = (f"\r{self.label} [{'#' * int(frac * width):<{width}}] {done}/{total} runs, "
-                     f"{failed} failed, {eta}")
-        sys.stderr.write(self.line + ("\n" if done >= total else ""))
-        sys.stderr.flush()
+        from tqdm import tqdm
+
+        if self._bar is None:
+            self._bar = tqdm(desc=self.label, total=total, initial=done, unit="run",
+                             disable=None, file=sys.stderr)
+        bar = self._bar
+        bar.set_postfix_str(f"{failed} failed", refresh=False)
+        bar.update(done - bar.n)
         if done >= total:
-            self.line = ""
+            bar.close()
 
     def log(self, msg: str) -> None:
-        if self.tty and self.line:
-            sys.stderr.write("\r\033[K" + msg + "\n" + self.line)
-        else:
-            sys.stderr.write(msg + "\n")
-        sys.stderr.flush()
+        """Print ``msg`` on stderr above the bar."""
+        from tqdm import tqdm
 
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+        tqdm.write(msg, file=sys.stderr)
 
 
 def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:

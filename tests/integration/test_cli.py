@@ -171,10 +171,12 @@ def test_progress_bar_only_on_a_terminal(monkeypatch, capsys) -> None:
     assert cli_mod._progress_bar("x") is None
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     bar = cli_mod._progress_bar("run")
+    assert bar is not None
     bar(500, 1000)
     bar(1000, 1000)
     err = capsys.readouterr().err
-    assert "run [" in err and " 50.0%" in err and "100.0%" in err and err.endswith("\n")
+    assert "run:" in err and "100%" in err and "1.00k/1.00k" in err  # tqdm draws <= 10 Hz
+    assert err.endswith("\n") and err.count("\n") == 1
 
 
 def test_progress_bar_line_is_ended_when_a_run_stops_early(monkeypatch, capsys) -> None:
@@ -182,11 +184,32 @@ def test_progress_bar_line_is_ended_when_a_run_stops_early(monkeypatch, capsys) 
 
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     bar = cli_mod._progress_bar("run")
+    assert bar is not None
     bar(500, 1000)  # interrupted here: the summary must not start on this line
     bar.close()
     bar.close()
     err = capsys.readouterr().err
-    assert " 50.0%" in err and err.endswith(" s\n") and err.count("\n") == 1
+    assert " 50%" in err and err.endswith("\n") and err.count("\n") == 1
+
+
+def test_runs_progress_logs_above_the_bar_and_counts_this_commands_runs(monkeypatch,
+                                                                        capsys) -> None:
+    from cosim import cli as cli_mod
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    plain = cli_mod._RunsProgress("study")
+    plain(0, 3, 0)
+    plain.log("Dask: 2 workers")
+    plain(3, 3, 1)
+    assert capsys.readouterr().err == "Dask: 2 workers\n"  # no bar off a terminal
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    bar = cli_mod._RunsProgress("study")
+    bar(2, 5, 0)  # resumed: 2 runs were in the table
+    bar.log("a line")
+    bar(4, 5, 1)
+    bar(5, 5, 1)
+    err = capsys.readouterr().err
+    assert "a line\n" in err and "5/5" in err and "1 failed" in err and err.endswith("\n")
 
 
 def test_full_disk_ends_the_run_with_exit_1(fmu_file: Path, tmp_path: Path) -> None:
