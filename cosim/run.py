@@ -16,7 +16,6 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -26,7 +25,7 @@ from cosim.channels import channels_for
 from cosim.current import CurrentModel
 from cosim.limits import check_run_size
 from cosim.master import Master
-from cosim.observer import RunData
+from cosim.observer import Recorder, RunData
 from cosim.plant_fmu import PlantFMU
 from cosim.scenario import ControllerSpec, CurrentSpec, Scenario, TrajectorySpec, scenario_to_toml
 from cosim.trajectories import Trajectory
@@ -127,7 +126,7 @@ def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: s
 def run_scenario(
     scenario: Scenario,
     out: str | Path | None = None,
-    recorders: Sequence[Any] = (),
+    recorders: Sequence[Recorder] = (),
     *,
     plant: PlantFMU | None = None,
     fmu: str | Path | None = None,
@@ -201,7 +200,7 @@ def run_scenario(
                                                  variables=spec.variables))
         n_steps = scenario.n_steps if duration is None else check_run_size(
             "duration", float(duration), float(scenario.h), channels_for(plant.output_names))
-        recs: list[Any] = [memory, *recorders]
+        recs: list[Recorder] = [memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder
 

@@ -381,3 +381,20 @@ def test_fmu_warnings_and_errors_land_where_the_general_loop_puts_them(tmp_path,
     assert f_file == g_file
     if fail_at is not None:
         assert g_out.status == "failed" and "step at t = 12.33 s" in g_out.message
+
+
+def test_the_loop_template_is_compiled_once_per_controller_kernel():
+    from saturated_pd import saturated_pd_loop_step
+
+    from controllers import _kernels as K
+    from cosim import compiled_loop as cl
+
+    pd = jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=K.pd_loop_step)
+    assert jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=K.pd_loop_step) is pd
+    other = jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=saturated_pd_loop_step)
+    assert other is not pd
+    # each copy is named after its kernels (and their sources), so numba caches each apart
+    assert "controllers__kernels_pd_loop_step" in pd.py_func.__qualname__
+    assert "saturated_pd_saturated_pd_loop_step" in other.py_func.__qualname__
+    with pytest.raises(TypeError, match="controller_step: a compiled numba function"):
+        jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=lambda *a: 0)
