@@ -75,11 +75,13 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import tomli_w
 
+from controllers import AdaptiveFNNController, PDController
+from controllers.protocol import Controller
 from cosim.channels import channels_for
 from cosim.checks import (
     MAX_OPTION_DEPTH,
@@ -106,10 +108,8 @@ from cosim.trajectories import (
     make_trajectory,
 )
 
-if TYPE_CHECKING:
-    from controllers.protocol import Controller
-
 __all__ = [
+    "CONTROLLER_CLASSES",
     "CONTROLLER_KINDS",
     "KNOT",
     "MAX_SCENARIO_BYTES",
@@ -137,15 +137,12 @@ _TRAJ_KEYS = ("kind", "corners", "radius", "speed", "laps", "geometry")
 MAX_SCENARIO_BYTES = 1 << 20
 
 
-def _controller_classes() -> dict[str, type]:
-    """Return the controller class of each kind (imported when first built)."""
-    from controllers import AdaptiveFNNController, PDController
-
-    return {"pd": PDController, "adaptive": AdaptiveFNNController}
-
-
-#: The controller kinds a scenario may name (the keys of :func:`_controller_classes`).
-CONTROLLER_KINDS = ("pd", "adaptive")
+#: The controller class of each kind a scenario may name (its ``[controller] kind``).
+CONTROLLER_CLASSES: dict[str, type[Controller]] = {
+    "pd": PDController,
+    "adaptive": AdaptiveFNNController,
+}
+CONTROLLER_KINDS = tuple(CONTROLLER_CLASSES)
 
 
 @dataclass(frozen=True)
@@ -273,7 +270,7 @@ class ControllerSpec:
         object.__setattr__(self, "_spare", [self._make()])
 
     def _make(self) -> Controller:
-        cls = _controller_classes()[self.kind]
+        cls = CONTROLLER_CLASSES[self.kind]
         try:
             opts: dict[str, Any] = {k: (np.asarray(v, float) if isinstance(v, list) else v)
                                     for k, v in self.options.items()}

@@ -205,9 +205,8 @@ def test_a_loaded_scenario_that_runs_once_builds_each_part_once(tmp_path: Path,
 
     monkeypatch.setattr(sc, "make_trajectory", counting("trajectory", sc.make_trajectory))
     monkeypatch.setattr(sc, "make_current", counting("current", sc.make_current))
-    classes = sc._controller_classes
-    monkeypatch.setattr(sc, "_controller_classes",
-                        lambda: {k: counting("controller", c) for k, c in classes().items()})
+    monkeypatch.setattr(sc, "CONTROLLER_CLASSES", {k: counting("controller", c)
+                                                   for k, c in sc.CONTROLLER_CLASSES.items()})
     scenario = load_scenario(write(tmp_path, BASE.replace("duration = 10.0", "duration = 2.0")))
     assert built == {"trajectory": 1, "current": 1, "controller": 1}  # the checks built them
     first = run_scenario(scenario)
