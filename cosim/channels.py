@@ -148,6 +148,12 @@ _ERROR = Channel(ERROR_TOPIC, tuple(f"e_{n}" for n in ETA_NAMES) + ("position_er
 _FNN = Channel(FNN_TOPIC, FNN_FIELDS)
 _CURRENT = Channel(CURRENT_TOPIC, ("speed", "direction", "v_north", "v_east"))
 
+#: Where eta_d, eta_d_dot and eta_d_ddot start in the reference row (six each; the layout
+#: of a trajectory's ``evaluate(t, out)`` (3, 6) and ``evaluate_block`` (m, 18) rows too).
+R_ETA_D, R_ETA_D_DOT, R_ETA_D_DDOT = (_REFERENCE.fields.index(n)
+                                      for n in ("x_d", "x_d_dot", "x_d_ddot"))
+N_REFERENCE = len(_REFERENCE.fields)
+assert (R_ETA_D, R_ETA_D_DOT, R_ETA_D_DDOT, N_REFERENCE) == (0, 6, 12, 18)  # (3, 6) flattened
 #: Where the fields of the error row sit in it (``E_ETA``: the first of six).
 E_ETA, E_POSITION, E_S_NORM = (_ERROR.fields.index(n)
                                for n in ("e_x", "position_error", "s_norm"))
@@ -296,6 +302,8 @@ class StepRows:
     ----------
     rows : list of ndarray
         One row per channel, in the order of ``channels``.
+    state : ndarray
+        The state row (``rows[0]``, the plant's output buffer).
     ref3 : (3, 6) ndarray
         View of the reference row as [eta_d, eta_d_dot, eta_d_ddot].
     tau : (6,) ndarray
@@ -321,6 +329,8 @@ class StepRows:
             raise ValueError("StepRows needs the channels of channels_for the plant's outputs")
         self.rows = [state] + [np.zeros(len(ch.fields)) for ch in channels[1:]]
         _, ref, ctrl, err, fnn, cur = self.rows
+        #: the state row: the plant's output buffer
+        self.state = state
         self._fnn = fnn
         self.ref3 = ref.reshape(3, 6)
         eta = state[OUT_ETA : OUT_ETA + 6]

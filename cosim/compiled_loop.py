@@ -63,8 +63,12 @@ from cosim.channels import (
     IN_CURRENT_DIRECTION,
     IN_CURRENT_SPEED,
     IN_TAU,
+    N_REFERENCE,
     OUT_ETA,
     OUT_NU,
+    R_ETA_D,
+    R_ETA_D_DDOT,
+    R_ETA_D_DOT,
     RowLayout,
 )
 from cosim.observer import Channel
@@ -133,11 +137,11 @@ def _write_row(row, cols, state, ref, speed, direction):
     for c in range(state.shape[0]):
         row[c0 + c] = state[c]
     c0 = cols[COL_REFERENCE]
-    for c in range(18):
+    for c in range(N_REFERENCE):
         row[c0 + c] = ref[c]
     c0 = cols[COL_ERROR]
     for c in range(6):
-        row[c0 + c] = ref[c] - state[OUT_ETA + c]  # eta_d - eta
+        row[c0 + c] = ref[R_ETA_D + c] - state[OUT_ETA + c]  # eta_d - eta
     row[cols[COL_SPEED]] = speed
     row[cols[COL_DIRECTION]] = direction
     row[cols[COL_V_NORTH]] = speed * math.cos(direction)
@@ -201,7 +205,8 @@ def _run(fmu, inputs, state, warn, k, pending, k_last, step_after_last, n_steps,
         ref = ref_block[i]
         row = rows[i]
         st = controller_step(
-            t0 + k * h, eta, nu, ref[0:6], ref[6:12], ref[12:18], ctrl_args,
+            t0 + k * h, eta, nu, ref[R_ETA_D : R_ETA_D + 6], ref[R_ETA_D_DOT : R_ETA_D_DOT + 6],
+            ref[R_ETA_D_DDOT : R_ETA_D_DDOT + 6], ctrl_args,
             row[ctrl0:ctrl1], row[fnn0:fnn1], s_rows[i],
         )
         if st != R.STEP_OK:
@@ -245,7 +250,7 @@ class CompiledLoop:
         self._s_norm = layout.column(ERROR_TOPIC, "s_norm")
         m = self.max_block
         self._times = np.empty(m)
-        self._ref = np.empty((m, 18))
+        self._ref = np.empty((m, N_REFERENCE))
         self._cur = np.empty((m, 2))
         self._rows = np.zeros((m, layout.n_fields))
         self._s = np.zeros((m, 6))

@@ -232,7 +232,7 @@ class Master:
         step_rows = StepRows(plant.outputs, channels)
         rows, pack, ctrl_tau = step_rows.rows, step_rows.pack, step_rows.tau
         pack_parts = step_rows.pack_parts
-        state = rows[0]
+        state = step_rows.state
         ref3 = step_rows.ref3  # trajectory.evaluate fills the reference row in place
         eta, nu = state[OUT_ETA : OUT_ETA + 6], state[OUT_NU : OUT_NU + 6]
         eta_d, eta_d_dot, eta_d_ddot = ref3[0], ref3[1], ref3[2]
