@@ -67,10 +67,34 @@ def _version() -> str:
     return cosim.__version__
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    from cosim.paper import RECORD_CHOICES as PAPER_RECORD
-    from cosim.study import RECORD_CHOICES as SWEEP_RECORD
+class _ChoicesOf(Sequence[str]):
+    """An option's choices, read from the module that defines them when argparse needs them.
 
+    argparse checks a given value and prints the choices in help and errors only (a
+    ``metavar`` keeps it from listing them when the option is declared), so
+    ``auv-cosim --version`` and ``run`` never import ``cosim.paper`` or ``cosim.study`` for
+    them (they pull in the scenario layer and numpy: --version took 0.35 s, not 0.1 s).
+    """
+
+    def __init__(self, module: str, name: str) -> None:
+        self.module, self.name = module, name
+
+    def _choices(self) -> tuple[str, ...]:
+        import importlib
+
+        return tuple(getattr(importlib.import_module(self.module), self.name))
+
+    def __getitem__(self, i: Any) -> Any:
+        return self._choices()[i]
+
+    def __len__(self) -> int:
+        return len(self._choices())
+
+    def __str__(self) -> str:
+        return ", ".join(self._choices())
+
+
+def _build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=PROG,
         description="Co-simulate the AUV6DOF plant FMU with the paper's controllers, record to "
@@ -111,9 +135,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
                     help="only the 8 main runs (rounded corners, pd and adaptive)")
-    pp.add_argument("--record", choices=PAPER_RECORD, default="all",
-                    help="recordings to write: all runs, main (the main and sharp-corner "
-                    "tables' runs) or none (default: all)")
+    pp.add_argument("--record", choices=_ChoicesOf("cosim.paper", "RECORD_CHOICES"),
+                    metavar="WHICH", default="all",
+                    help="recordings to write, one of %(choices)s: all runs, main (the main "
+                    "and sharp-corner tables' runs) or none (default: %(default)s)")
     pp.set_defaults(func=_cmd_paper)
 
     sw = sub.add_parser(
@@ -130,8 +155,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="worker processes of a local Dask cluster (default: CPU count)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="submit to a running Dask scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--record", choices=SWEEP_RECORD, default="failed",
-                    help="recordings to keep under DIR/runs (default: failed)")
+    sw.add_argument("--record", choices=_ChoicesOf("cosim.study", "RECORD_CHOICES"),
+                    metavar="WHICH", default="failed",
+                    help="recordings to keep under DIR/runs, one of %(choices)s "
+                    "(default: %(default)s)")
     sw.set_defaults(func=_cmd_sweep)
 
     rp = sub.add_parser(
