@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <initializer_list>
 
 #include "../fmicore/format.hpp"
 #include "../fmicore/limits.hpp"
@@ -82,16 +83,13 @@ auv::Parameters parameters_of(const PlantState& s) {
 
 bool validate(const PlantState& s, std::string& error) {
     const std::string prefix = "invalid parameter: ";
-    for (unsigned k = vr::eta0; k < vr::n_real; ++k)
-        if (!std::isfinite(s.real[k])) {
-            error = prefix + name_of(k) + " = " + g17(s.real[k]) + " is not finite";
-            return false;
-        }
-    for (unsigned k = vr::tau; k < vr::eta; ++k)
-        if (!std::isfinite(s.real[k])) {
-            error = "input " + name_of(k) + " = " + g17(s.real[k]) + " is not finite";
-            return false;
-        }
+    for (const fmicore::Causality c : {fmicore::Causality::parameter, fmicore::Causality::input})
+        for (const fmicore::Variable& v : table().variables)
+            if (v.type == fmicore::Type::Float64 && v.causality == c && !std::isfinite(s.real[v.vr])) {
+                error = (c == fmicore::Causality::input ? std::string("input ") : prefix) + v.name + " = " +
+                        g17(s.real[v.vr]) + " is not finite";
+                return false;
+            }
     if (!(s.real[vr::m] > 0.0)) {
         error = prefix + "m = " + g17(s.real[vr::m]) + " kg must be > 0";
         return false;
@@ -105,11 +103,12 @@ bool validate(const PlantState& s, std::string& error) {
         error = prefix + error;
         return false;
     }
-    for (unsigned k = vr::D_0; k < vr::h_max; ++k)
-        if (!(s.real[k] >= 0.0)) {
-            error = prefix + name_of(k) + " = " + g17(s.real[k]) + " must be >= 0 (D must be passive)";
-            return false;
-        }
+    for (const unsigned block : {vr::D_0, vr::D_U, vr::D_Q})
+        for (unsigned k = block; k < block + 6; ++k)
+            if (!(s.real[k] >= 0.0)) {
+                error = prefix + name_of(k) + " = " + g17(s.real[k]) + " must be >= 0 (D must be passive)";
+                return false;
+            }
     if (!(s.real[vr::h_max] >= fmicore::kMinSubstep && s.real[vr::h_max] <= fmicore::kMaxSubstep)) {
         error = prefix + "h_max = " + g17(s.real[vr::h_max]) + " s lies outside the sub-step limits [" +
                 fmicore::fmt_g(fmicore::kMinSubstep) + ", " + fmicore::fmt_g(fmicore::kMaxSubstep) + "] s";
@@ -255,8 +254,8 @@ bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::stri
         error = "munk has an invalid value";
         return false;
     }
-    for (unsigned k = 0; k < vr::n_real; ++k)
-        if (!std::isfinite(s.real[k]) && (initialized || k < vr::eta || k >= vr::eta0)) {
+    for (unsigned k = 0; k < vr::n_real; ++k)  // outputs are not finite-checked before initialization
+        if (!std::isfinite(s.real[k]) && (initialized || table().variables[k].causality != fmicore::Causality::output)) {
             error = name_of(k) + " is not finite";
             return false;
         }

@@ -30,10 +30,12 @@ public:
 
     Variable& add(unsigned vr, const std::string& name, Type type, Causality c, Variability v, Initial i,
                   const std::string& unit, const std::string& description, double start = 0.0) {
-        // the table must list the references in order: Real vr == index, then the Boolean
+        // the variables come in the order of the layout (variables.hpp): value reference == index
         if (vr != info_.variables.size())
-            throw std::logic_error("variable table out of order at " + name + ": vr " + std::to_string(vr) +
-                                   " at index " + std::to_string(info_.variables.size()));
+            throw std::logic_error("variable table out of order at " + name + ": the layout gives it vr " +
+                                   std::to_string(vr) + ", the table has it at index " +
+                                   std::to_string(info_.variables.size()) +
+                                   " (add it in build() where its block sits in variables.hpp)");
         Variable var;
         var.vr = vr;
         var.name = name;
@@ -168,7 +170,9 @@ ModelInfo build() {
     b.param(vr::h_max, "h_max", "s", "largest RK4 sub-step (> 0); a step h takes ceil(h/h_max) sub-steps", p.h_max);
     b.add(vr::munk, "munk", Type::Boolean, Causality::parameter, Variability::fixed, Initial::exact, "",
           "keep the Munk moment pairs of C_A (false: zeroed as in MSS remus100.m)", p.munk ? 1.0 : 0.0);
-    if (info.variables.size() != vr::n_real + 1) throw std::logic_error("variable table incomplete");
+    if (info.variables.size() != vr::n_variables)
+        throw std::logic_error("variable table incomplete: " + std::to_string(info.variables.size()) + " of the " +
+                               std::to_string(vr::n_variables) + " variables of the layout (variables.hpp)");
     return info;
 }
 

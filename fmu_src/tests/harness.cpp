@@ -71,9 +71,16 @@ Api api;
 std::string guid;
 fmi2CallbackFunctions callbacks = {logger, nullptr, nullptr, nullptr, nullptr};
 
-// value references (from VARIABLES.md / the variable table)
-constexpr fmi2ValueReference TAU = 0, CUR_SPEED = 6, CUR_DIR = 7, ETA = 8, NU = 14, NU_DOT = 20, ETA0 = 26,
-                             NU0 = 32, M = 38, I_O = 47, M_A = 56, D_0 = 92, H_MAX = 110, MUNK = 111;
+// value references, read from modelDescription.xml in main(); a block's entries follow its first
+harness::ValueReferences V;
+fmi2ValueReference TAU, CUR_SPEED, ETA, NU, NU_DOT, ETA0, NU0, M, W, I_O, M_A, D_0, H_MAX, MUNK;
+
+void load_value_references(const char* xml) {
+    V.load(xml);
+    TAU = V("tau.X"), CUR_SPEED = V("current.speed"), ETA = V("eta.x");
+    NU = V("nu.u"), NU_DOT = V("nu_dot.u"), ETA0 = V("eta0.x"), NU0 = V("nu0.u"), M = V("m"), W = V("W");
+    I_O = V("I_o[1,1]"), M_A = V("M_A[1,1]"), D_0 = V("D_0[1]"), H_MAX = V("h_max"), MUNK = V("munk");
+}
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
@@ -91,7 +98,7 @@ fmi2Component ready(double start = 0.0, bool stop = false, double stop_time = 0.
 
 std::vector<double> outputs(fmi2Component c) {
     std::vector<fmi2ValueReference> vr;
-    for (unsigned k = ETA; k < ETA0; ++k) vr.push_back(k);
+    for (const char* name : harness::kOutputNames) vr.push_back(V(name));
     std::vector<double> y(vr.size());
     CHECK(api.GetReal(c, vr.data(), vr.size(), y.data()) == fmi2OK, "GetReal outputs");
     return y;
@@ -104,7 +111,8 @@ double get1(fmi2Component c, fmi2ValueReference vr) {
 }
 
 void set_inputs(fmi2Component c, int k) {
-    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    fmi2ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const double v[8] = {300.0 + 50.0 * std::sin(0.1 * k), 100.0 * std::cos(0.07 * k), -50.0, 20.0, 300.0,
                          1500.0 * std::sin(0.05 * k), 0.3, 0.9 + 0.001 * k};
     api.SetReal(c, vr, 8, v);
@@ -275,7 +283,7 @@ void expect_exit_error(fmi2ValueReference vr, double value, const std::string& m
 
 void test_parameter_validation() {
     expect_exit_error(M, -1.0, "m = -1");
-    expect_exit_error(M + 1, -5.0, "W = -5");
+    expect_exit_error(W, -5.0, "W = -5");
     expect_exit_error(I_O + 1, 99.0, "I_o[1,2] = 99 and I_o[2,1] = 13.58");
     expect_exit_error(M_A + 5, 1.0, "M_A[1,6]");
     expect_exit_error(M_A, -1e5, "positive definite");
@@ -501,7 +509,8 @@ int run_schedule(const char* in_path, const char* out_path) {
         std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
         return 1;
     }
-    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    fmi2ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const int rc = harness::run_schedule(
         in_path, out_path,
         [&](double t, double h, const double* inputs) {
@@ -521,6 +530,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     guid = harness::read_attribute(argv[2], "guid");
+    load_value_references(argv[2]);
     api.lib = open_library(argv[1]);
     if (!api.lib || guid.empty()) {
         std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], load_error().c_str(), argv[2]);

@@ -1,5 +1,5 @@
 // What the native harnesses share: the check counter and macro, substring tests, reading one
-// attribute of modelDescription.xml, the test-table runner and the --schedule agreement run.
+// attribute and the value references of modelDescription.xml, the test-table runner and the --schedule agreement run.
 #pragma once
 
 #include <cstdint>
@@ -40,6 +40,58 @@ inline std::string read_attribute(const char* xml_path, const std::string& name)
     const std::size_t e = x.find('"', p + key.size());
     return x.substr(p + key.size(), e - p - key.size());
 }
+
+/// Value references by variable name, read from the modelDescription.xml the harness is given
+/// (both versions write `name="..." valueReference="..."` on one element), so the harnesses take
+/// the numbering from the table instead of repeating it.
+class ValueReferences {
+public:
+    void load(const char* xml_path) {
+        std::ifstream f(xml_path);
+        std::stringstream ss;
+        ss << f.rdbuf();
+        const std::string x = ss.str();
+        const std::string name_key = " name=\"", vr_key = "\" valueReference=\"";
+        for (std::size_t p = x.find(name_key); p != std::string::npos; p = x.find(name_key, p + 1)) {
+            const std::size_t a = p + name_key.size(), e = x.find('"', a);
+            if (e == std::string::npos || x.compare(e, vr_key.size(), vr_key) != 0) continue;
+            const std::size_t open = x.rfind('<', p);
+            Entry entry;
+            entry.tag = x.substr(open + 1, p - open - 1);
+            entry.name = x.substr(a, e - a);
+            entry.vr = static_cast<std::uint32_t>(std::strtoul(x.c_str() + e + vr_key.size(), nullptr, 10));
+            entries_.push_back(entry);
+        }
+    }
+    /// The value reference of `name`; a name the XML lacks ends the harness (exit 2).
+    std::uint32_t operator()(const std::string& name) const {
+        for (const Entry& e : entries_)
+            if (e.name == name) return e.vr;
+        std::fprintf(stderr, "modelDescription.xml has no variable %s\n", name.c_str());
+        std::exit(2);
+    }
+    /// The value references of the elements with that tag, in XML order (FMI 3.0: "Float64", ...).
+    std::vector<std::uint32_t> of_tag(const std::string& tag) const {
+        std::vector<std::uint32_t> out;
+        for (const Entry& e : entries_)
+            if (e.tag == tag) out.push_back(e.vr);
+        return out;
+    }
+
+private:
+    struct Entry {
+        std::string tag, name;
+        std::uint32_t vr = 0;
+    };
+    std::vector<Entry> entries_;
+};
+
+/// The eight inputs in the order of the --schedule lines, and the 18 outputs.
+inline const char* const kInputNames[8] = {"tau.X", "tau.Y", "tau.Z", "tau.K", "tau.M", "tau.N",
+                                           "current.speed", "current.direction"};
+inline const char* const kOutputNames[18] = {"eta.x", "eta.y", "eta.z", "eta.phi", "eta.theta", "eta.psi",
+                                             "nu.u", "nu.v", "nu.w", "nu.p", "nu.q", "nu.r",
+                                             "nu_dot.u", "nu_dot.v", "nu_dot.w", "nu_dot.p", "nu_dot.q", "nu_dot.r"};
 
 struct Test {
     const char* name;

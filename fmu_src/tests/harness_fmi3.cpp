@@ -56,9 +56,15 @@ struct Api {
 Api api;
 std::string token;
 
-// value references (VARIABLES.md)
-constexpr fmi3ValueReference kTauX = 0, kEtaX = 8, kNuU = 14, kNuDotU = 20, kM = 38, kHMax = 110, kMunk = 111,
-                             kTime = 112;
+// value references, read from modelDescription.xml in main()
+harness::ValueReferences V;
+fmi3ValueReference kTauX, kEtaX, kNuU, kNuDotU, kM, kHMax, kMunk, kTime;
+
+void load_value_references(const char* xml) {
+    V.load(xml);
+    kTauX = V("tau.X"), kEtaX = V("eta.x"), kNuU = V("nu.u"), kNuDotU = V("nu_dot.u"), kM = V("m");
+    kHMax = V("h_max"), kMunk = V("munk"), kTime = V("time");
+}
 
 fmi3Instance make(const char* name = "h", const char* tok = nullptr) {
     return api.InstantiateCoSimulation(name, tok ? tok : token.c_str(), nullptr, false, false, false, false, nullptr,
@@ -79,12 +85,11 @@ double get1(fmi3Instance c, fmi3ValueReference vr) {
     return v;
 }
 
+// every Float64 variable of the XML, the independent time included
 std::vector<double> all_reals(fmi3Instance c) {
-    std::vector<fmi3ValueReference> vr(111);
-    for (unsigned i = 0; i < vr.size(); ++i) vr[i] = i;
+    const std::vector<fmi3ValueReference> vr = V.of_tag("Float64");
     std::vector<double> v(vr.size());
     api.GetFloat64(c, vr.data(), vr.size(), v.data(), v.size());
-    v.push_back(get1(c, kTime));
     return v;
 }
 
@@ -327,7 +332,8 @@ int run_schedule(const char* in_path, const char* out_path) {
         std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
         return 1;
     }
-    const fmi3ValueReference vr[8] = {kTauX, kTauX + 1, kTauX + 2, kTauX + 3, kTauX + 4, kTauX + 5, 6, 7};
+    fmi3ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const int rc = harness::run_schedule(
         in_path, out_path,
         [&](double t, double h, const double* inputs) {
@@ -335,7 +341,7 @@ int run_schedule(const char* in_path, const char* out_path) {
         },
         [&]() {
             std::vector<fmi3ValueReference> out_vr;
-            for (unsigned k = kEtaX; k < kEtaX + 18; ++k) out_vr.push_back(k);
+            for (const char* name : harness::kOutputNames) out_vr.push_back(V(name));
             std::vector<double> y(out_vr.size());
             api.GetFloat64(c, out_vr.data(), out_vr.size(), y.data(), y.size());
             return y;
@@ -354,6 +360,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     token = harness::read_attribute(argv[2], "instantiationToken");
+    load_value_references(argv[2]);
     api.lib = harness::open_library(argv[1]);
     if (!api.lib || token.empty()) {
         std::fprintf(stderr, "cannot load %s (%s) or read the token of %s\n", argv[1],
