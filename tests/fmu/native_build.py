@@ -88,8 +88,8 @@ def cmake() -> str:
     return exe
 
 
-def configure(build: Path, *options: str) -> None:
-    args = [cmake(), "-S", str(SOURCE), "-B", str(build), f"-DPython3_EXECUTABLE={sys.executable}"]
+def configure(build: Path, *options: str, source: Path = SOURCE) -> None:
+    args = [cmake(), "-S", str(source), "-B", str(build), f"-DPython3_EXECUTABLE={sys.executable}"]
     cmeel = subprocess.run([sys.executable, "-m", "cmeel", "cmake"], capture_output=True, text=True)
     if cmeel.returncode == 0 and cmeel.stdout.strip():
         args.append(f"-DCMAKE_PREFIX_PATH={cmeel.stdout.strip()}")
