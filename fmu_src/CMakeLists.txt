@@ -175,14 +175,12 @@ if(AUV_LIBRARY_ONLY)
   return()
 endif()
 
-# build-time tools: modelDescription.xml of either version (and the Markdown variable table),
-# documentation/index.html of either version
+# build-time tool: modelDescription.xml of either version (and the Markdown variable table);
+# documentation/index.html is written by tools/documentation.py (cmake/fmu_archive.cmake)
 add_library(fmi3cs_info STATIC fmi3cs/model_info.cpp)
 target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
 add_executable(auv6dof_model_description tools/model_description.cpp)
 target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi2cs_info fmi3cs_info auv_options)
-add_executable(auv6dof_documentation tools/documentation.cpp tools/markdown_html.cpp)
-target_link_libraries(auv6dof_documentation PRIVATE auv6dof_table auv_options)
 
 # ---- the Windows binaries: a nested build of this same tree with the MinGW-w64 toolchain ---------
 set(_win64_dll "")
@@ -256,15 +254,20 @@ if(_win64_dll)
   list(APPEND _depends2 auv6dof_win64 "${_win64_dll}")
   list(APPEND _depends3 auv6dof_win64 "${_win64_dll3}")
 endif()
+# documentation/index.html: the README's top and its model sections (not build, tests, architecture)
+set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour")
+set(_doc_links "VARIABLES.md=#variable-table")
 auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
   SOURCES ${AUV_FMU_SOURCES}
   FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
   BINARIES ${_binaries2}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} DOC_LINKS ${_doc_links}
   DEPENDS ${_depends2})
 auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
   SOURCES ${AUV_FMI3_SOURCES}
   FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
   BINARIES ${_binaries3}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} "FMI 3.0 twin" DOC_LINKS ${_doc_links}
   DEPENDS ${_depends3})
 
 if(SKBUILD)

@@ -6,18 +6,43 @@
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
 #     BINARIES <platform>|<file>|<target>...         one per binaries/<platform>/ that was built
+#     README <file.md>  DOC_SECTIONS <title>...      the README and its "## " sections on the page
+#     DOC_LINKS <target>=<href>...                   what a README link to a repository file
+#                                                    stands for on the page (e.g. VARIABLES.md=#variable-table)
+#     DOCUMENTS <path>|<file>|<title>...             more files for documentation/<path>, linked
+#                                                    from the page (e.g. platforms.html|<file>|Platforms)
 #     DEPENDS <targets or files>...)
 #
 # What goes in: modelDescription.xml (auv6dof_model_description; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
 # the FMI headers, the Eigen headers they include with Eigen's licence, buildDescription.xml),
-# documentation/index.html (auv6dof_documentation) and documentation/licenses/license.txt.
+# documentation/index.html (tools/documentation.py: markdown-it-py renders the README's top and
+# DOC_SECTIONS, the variable table comes from the modelDescription.xml just written),
+# documentation/licenses/license.txt and the DOCUMENTS.
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
 # Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for both FMUs).
 
+# The documentation page needs a Python with markdown-it-py (the build requirement of
+# pyproject.toml): refuse to configure without one, saying how to get it.
+function(auv_require_markdown_renderer)
+  if(NOT Python3_Interpreter_FOUND)
+    message(FATAL_ERROR "The FMUs' documentation/index.html needs Python 3 with markdown-it-py, and no Python "
+                        "interpreter was found: install python3, or pass -DPython3_EXECUTABLE=<python>")
+  endif()
+  execute_process(COMMAND "${Python3_EXECUTABLE}" -c "import markdown_it"
+                  RESULT_VARIABLE _rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT _rc EQUAL 0)
+    message(FATAL_ERROR "The FMUs' documentation/index.html is rendered by markdown-it-py, which "
+                        "${Python3_EXECUTABLE} lacks: ${Python3_EXECUTABLE} -m pip install markdown-it-py "
+                        "(or pass -DPython3_EXECUTABLE=<a python that has it>)")
+  endif()
+endfunction()
+
 function(auv_fmu_archive target)
-  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX" "SOURCES;FMI_HEADERS;BINARIES;DEPENDS")
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX;README"
+                        "SOURCES;FMI_HEADERS;BINARIES;DOC_SECTIONS;DOC_LINKS;DOCUMENTS;DEPENDS")
+  auv_require_markdown_renderer()
   set(_bin "${CMAKE_CURRENT_BINARY_DIR}")
   set(_src "${CMAKE_CURRENT_SOURCE_DIR}")
   if(A_FMI_VERSION STREQUAL "3.0")
@@ -75,7 +100,24 @@ Files that carry a different notice in their header (BSD) are licensed as that n
 
 sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Association, 2-Clause BSD licence (see their headers).
 " @ONLY)
-  string(APPEND _manifest "documentation/licenses/license.txt|${_licenses}\n")
+  set(_documents "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
+  set(_doc_args "")
+  set(_doc_files "")
+  foreach(_entry IN LISTS _documents)
+    string(REPLACE "|" ";" _parts "${_entry}")
+    list(GET _parts 0 _path)
+    list(GET _parts 1 _file)
+    list(GET _parts 2 _title)
+    string(APPEND _manifest "documentation/${_path}|${_file}\n")
+    list(APPEND _doc_args --document "${_path}=${_title}")
+    list(APPEND _doc_files "${_file}")
+  endforeach()
+  foreach(_section IN LISTS A_DOC_SECTIONS)
+    list(APPEND _doc_args --section "${_section}")
+  endforeach()
+  foreach(_link IN LISTS A_DOC_LINKS)
+    list(APPEND _doc_args --link "${_link}")
+  endforeach()
   set(_xml "${_bin}/modelDescription${A_SUFFIX}.xml")
   set(_html "${_bin}/index${A_SUFFIX}.html")
   add_custom_command(
@@ -86,8 +128,8 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     VERBATIM)
   add_custom_command(
     OUTPUT "${_html}"
-    COMMAND auv6dof_documentation ${_flag} "${_src}/README.md" "${_html}"
-    DEPENDS auv6dof_documentation "${_src}/README.md"
+    COMMAND "${Python3_EXECUTABLE}" "${_src}/tools/documentation.py" "${_xml}" "${A_README}" "${_html}" ${_doc_args}
+    DEPENDS "${_xml}" "${A_README}" "${_src}/tools/documentation.py"
     COMMENT "Writing documentation/index.html of ${_name}"
     VERBATIM)
   string(APPEND _manifest "modelDescription.xml|${_xml}\n")
@@ -119,7 +161,7 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     OUTPUT "${A_OUTPUT}"
     COMMAND "${CMAKE_COMMAND}" "-DMANIFEST=${_manifest_file}" "-DSTAGE=${_bin}/fmu_stage${A_SUFFIX}"
             "-DOUTPUT=${A_OUTPUT}" ${_python} -P "${_src}/cmake/package_fmu.cmake"
-    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" ${_inputs} "${_manifest_file}" "${_build_description}"
+    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" ${_inputs} ${_doc_files} "${_manifest_file}" "${_build_description}"
             "${_src}/cmake/package_fmu.cmake" "${_src}/cmake/zip_fmu.py"
     COMMENT "Packaging ${_name} (${_platform_text}, sources, documentation)"
     VERBATIM)

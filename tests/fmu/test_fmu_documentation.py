@@ -26,7 +26,7 @@ SECTIONS = ("Equations", "Default vehicle: NPS AUV II", "Variables", "Capabiliti
 
 
 class _Tables(HTMLParser):
-    """Rows (lists of cell texts) of the table with id="variables", and every heading's text."""
+    """Rows (lists of cell texts) of the table of class "variables", and every heading's text."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -38,7 +38,7 @@ class _Tables(HTMLParser):
         self._heading: list[str] | None = None
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        if tag == "table" and ("id", "variables") in attrs:
+        if tag == "table" and ("class", "variables") in attrs:
             self._in_table = True
         elif self._in_table and tag == "tr":
             self._row = []
