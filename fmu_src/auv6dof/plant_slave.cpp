@@ -279,8 +279,6 @@ bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::stri
 
 namespace fmicore {
 
-const ModelInfo& model_info() { return auv6dof::table(); }
-
 std::unique_ptr<Slave> create_slave() { return std::make_unique<auv6dof::PlantSlave>(); }
 
 }  // namespace fmicore

@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "../fmicore/slave.hpp"
 #include "../model/auv_model.hpp"
 
 #ifndef AUV6DOF_VERSION
@@ -184,3 +185,6 @@ const fmicore::ModelInfo& table() {
 }
 
 }  // namespace auv6dof
+
+// the binding's table, for the core and the build-time tools
+const fmicore::ModelInfo& fmicore::model_info() { return auv6dof::table(); }

@@ -45,7 +45,8 @@ public:
     virtual bool load_state(const unsigned char* in, bool initialized, std::string& error) = 0;
 };
 
-/// Provided by the binding: the variable table and a factory.
+/// Provided by the binding: the variable table (also what the build-time tools write the model
+/// description from) and a factory.
 const ModelInfo& model_info();
 std::unique_ptr<Slave> create_slave();
 

@@ -1,7 +1,9 @@
-// Build-time tool: writes the FMI 2.0 modelDescription.xml from the variable table that the .so
-// uses, the FMI 3.0 one (--fmi3) from the same table, or (with --markdown) the variable table as
-// Markdown for the docs (checked current by ctest).
-// Usage: auv6dof_model_description OUTPUT.xml [SOURCE_FILE...] | --fmi3 OUTPUT.xml | --markdown OUTPUT.md
+// Build-time tool: writes the FMI 2.0 modelDescription.xml from the variable table that the
+// binary uses, the FMI 3.0 one (--fmi3) from the same table, or (with --markdown) the variable
+// table as Markdown for the docs (checked current by ctest). Knows no particular model: it takes
+// the table of the binding it is linked with (fmicore::model_info()), so each model's tool is this
+// source linked with that model's table.
+// Usage: <model>_model_description OUTPUT.xml [SOURCE_FILE...] | --fmi3 OUTPUT.xml | --markdown OUTPUT.md
 // The source files (relative to sources/ of the FMU) are listed in <CoSimulation><SourceFiles> of
 // the FMI 2.0 file; FMI 3.0 lists them in sources/buildDescription.xml only.
 #include <cstdio>
@@ -9,20 +11,28 @@
 #include <fstream>
 #include <string>
 
-#include "../auv6dof/variables.hpp"
 #include "../fmi2cs/model_info.hpp"
 #include "../fmi3cs/model_info.hpp"
 #include "../fmicore/format.hpp"
+#include "../fmicore/slave.hpp"
 
 namespace {
 
 // display form for the docs table (the XML uses the shortest round-trip form)
 std::string num(double x) { return fmicore::fmt_g(x, 10); }
 
-std::string markdown(const fmi2cs::ModelInfo& info) {
-    std::string s = "# AUV6DOF variables\n\n"
-                    "Generated from the variable table in `auv6dof/variables.cpp` by "
-                    "`auv6dof_model_description --markdown`; ctest (`variables_md_current`) checks that it is "
+// The tool's own name (argv[0] without folder and .exe), as the Markdown says how it was made.
+std::string tool_name(const char* argv0) {
+    std::string s = argv0;
+    const std::size_t slash = s.find_last_of("/\\");
+    if (slash != std::string::npos) s.erase(0, slash + 1);
+    if (s.size() > 4 && s.compare(s.size() - 4, 4, ".exe") == 0) s.erase(s.size() - 4);
+    return s;
+}
+
+std::string markdown(const fmi2cs::ModelInfo& info, const std::string& tool) {
+    std::string s = "# " + info.model_identifier + " variables\n\n"
+                    "Generated from the variable table by `" + tool + " --markdown`; a ctest checks that it is "
                     "current. GUID of this interface (FMI 2.0): `" + fmi2cs::interface_guid(info) +
                     "`; instantiationToken (FMI 3.0): `" + fmi3cs::instantiation_token(info) + "`.\n\n"
                     "| vr | name | type | causality | variability | unit | start | description |\n"
@@ -51,9 +61,9 @@ int main(int argc, char** argv) {
     }
     const char* path = md || fmi3 ? argv[2] : argv[1];
     try {
-        fmi2cs::ModelInfo info = auv6dof::table();
+        fmi2cs::ModelInfo info = fmicore::model_info();
         if (!md && !fmi3) info.source_files.assign(argv + 2, argv + argc);
-        const std::string text = md     ? markdown(info)
+        const std::string text = md     ? markdown(info, tool_name(argv[0]))
                                  : fmi3 ? fmi3cs::model_description_xml(info)
                                         : fmi2cs::model_description_xml(info);
         std::ofstream out(path, std::ios::binary);
