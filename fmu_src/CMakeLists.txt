@@ -254,8 +254,10 @@ if(_win64_dll)
   list(APPEND _depends2 auv6dof_win64 "${_win64_dll}")
   list(APPEND _depends3 auv6dof_win64 "${_win64_dll3}")
 endif()
-# documentation/index.html: the README's top and its model sections (not build, tests, architecture)
-set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour")
+# documentation/index.html: the README's top and its sections for a user of the FMU (not build, tests,
+# architecture, performance)
+set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour"
+                  "Step limits")
 set(_doc_links "VARIABLES.md=#variable-table")
 auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
   SOURCES ${AUV_FMU_SOURCES}

@@ -401,7 +401,7 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " must be finite and > 0");
     if (h > kMaxCommunicationStep)
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s exceeds the largest step of " +
-                                fmt_g(kMaxCommunicationStep) + " s (step limits: fmu_src/README.md)");
+                                fmt_g(kMaxCommunicationStep) + " s (see Step limits in the FMU's documentation/index.html)");
     if (!std::isfinite(t_c))
         return fail(in, fn, "currentCommunicationPoint = " + fmt_g(t_c) + " is not finite");
     const double tol = 1e-9 * std::fmax(1.0, std::fabs(in.time));

@@ -127,8 +127,7 @@ def split_sections(markdown: str) -> tuple[str, dict[str, str]]:
         if line.lstrip().startswith("```"):
             fenced = not fenced
         if not fenced and line.startswith("## "):
-            current = sections.setdefault(line[3:].strip(), [line])
-            continue
+            current = sections.setdefault(line[3:].strip(), [])  # a title used twice: both parts
         current.append(line)
     return "".join(top), {title: "".join(lines) for title, lines in sections.items()}
 
