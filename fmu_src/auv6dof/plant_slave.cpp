@@ -1,7 +1,6 @@
 #include "plant_slave.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <initializer_list>
@@ -13,14 +12,11 @@ namespace auv6dof {
 namespace {
 
 const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
+// a step whose sub-step reaches |nu_i| above this (SI) has diverged and is rolled back
+constexpr double kDivergedSpeed = 1e3;
 
-std::string g17(double x) { return fmicore::shortest(x); }
-
-std::string g3(double x) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%.3g", x);
-    return b;
-}
+// every number of a message in the shortest form that reads back as the same double
+std::string num(double x) { return fmicore::shortest(x); }
 
 const std::string& name_of(unsigned vr) { return table().variables[vr].name; }
 
@@ -31,8 +27,8 @@ bool check_symmetric(const PlantState& s, unsigned base, int n, std::string& err
         for (int j = i + 1; j < n; ++j) {
             const double a = s.real[base + n * i + j], b = s.real[base + n * j + i];
             if (std::fabs(a - b) > 1e-9 * amax) {
-                error = name_of(base + n * i + j) + " = " + g17(a) + " and " + name_of(base + n * j + i) + " = " +
-                        g17(b) + " differ: the matrix must be symmetric (set both entries)";
+                error = name_of(base + n * i + j) + " = " + num(a) + " and " + name_of(base + n * j + i) + " = " +
+                        num(b) + " differ: the matrix must be symmetric (set both entries)";
                 return false;
             }
         }
@@ -87,16 +83,16 @@ bool validate(const PlantState& s, std::string& error) {
         for (const fmicore::Variable& v : table().variables)
             if (v.type == fmicore::Type::Float64 && v.causality == c && !std::isfinite(s.real[v.vr])) {
                 error = (c == fmicore::Causality::input ? std::string("input ") : prefix) + v.name + " = " +
-                        g17(s.real[v.vr]) + " is not finite";
+                        num(s.real[v.vr]) + " is not finite";
                 return false;
             }
     if (!(s.real[vr::m] > 0.0)) {
-        error = prefix + "m = " + g17(s.real[vr::m]) + " kg must be > 0";
+        error = prefix + "m = " + num(s.real[vr::m]) + " kg must be > 0";
         return false;
     }
     for (unsigned k : {vr::W, vr::B})
         if (!(s.real[k] >= 0.0)) {
-            error = prefix + name_of(k) + " = " + g17(s.real[k]) + " N must be >= 0";
+            error = prefix + name_of(k) + " = " + num(s.real[k]) + " N must be >= 0";
             return false;
         }
     if (!check_symmetric(s, vr::I_o, 3, error) || !check_symmetric(s, vr::M_A, 6, error)) {
@@ -106,16 +102,16 @@ bool validate(const PlantState& s, std::string& error) {
     for (const unsigned block : {vr::D_0, vr::D_U, vr::D_Q})
         for (unsigned k = block; k < block + 6; ++k)
             if (!(s.real[k] >= 0.0)) {
-                error = prefix + name_of(k) + " = " + g17(s.real[k]) + " must be >= 0 (D must be passive)";
+                error = prefix + name_of(k) + " = " + num(s.real[k]) + " must be >= 0 (D must be passive)";
                 return false;
             }
     if (!(s.real[vr::h_max] >= fmicore::kMinSubstep && s.real[vr::h_max] <= fmicore::kMaxSubstep)) {
-        error = prefix + "h_max = " + g17(s.real[vr::h_max]) + " s lies outside the sub-step limits [" +
-                fmicore::fmt_g(fmicore::kMinSubstep) + ", " + fmicore::fmt_g(fmicore::kMaxSubstep) + "] s";
+        error = prefix + "h_max = " + num(s.real[vr::h_max]) + " s lies outside the sub-step limits [" +
+                num(fmicore::kMinSubstep) + ", " + num(fmicore::kMaxSubstep) + "] s";
         return false;
     }
     if (!(std::fabs(s.real[vr::eta0 + 4]) < 0.5 * auv::pi)) {
-        error = prefix + "eta0.theta = " + g17(s.real[vr::eta0 + 4]) +
+        error = prefix + "eta0.theta = " + num(s.real[vr::eta0 + 4]) +
                 " rad: |eta0.theta| must be < pi/2 (ZYX Euler angles are singular there)";
         return false;
     }
@@ -194,7 +190,7 @@ bool PlantSlave::do_step(double t_c, double h, long n, std::string& error) {
         double bad_value = 0.0;
         bool too_large = false;
         for (int k = 0; k < 6 && !bad; ++k)
-            if (!std::isfinite(x.nu(k)) || std::fabs(x.nu(k)) > 1e3) {
+            if (!std::isfinite(x.nu(k)) || std::fabs(x.nu(k)) > kDivergedSpeed) {
                 bad = kNu6[k];
                 bad_value = x.nu(k);
                 too_large = std::isfinite(x.nu(k));
@@ -212,8 +208,8 @@ bool PlantSlave::do_step(double t_c, double h, long n, std::string& error) {
             }
         if (!name.empty()) {
             const double t = t_c + static_cast<double>(i) * h / static_cast<double>(n);
-            error = name + " = " + g3(bad_value) + " at t = " + g3(t) + " s" +
-                    (too_large ? " (|nu_i| > 1e3)" : "") + "; step rolled back";
+            error = name + " = " + num(bad_value) + " at t = " + num(t) + " s" +
+                    (too_large ? " (|nu_i| > " + num(kDivergedSpeed) + ")" : std::string()) + "; step rolled back";
             return false;
         }
         psi = auv::unwrap_near(auv::yaw_of(x.q), psi);
@@ -223,7 +219,7 @@ bool PlantSlave::do_step(double t_c, double h, long n, std::string& error) {
     const auv::Vec6 nu_dot = vehicle.nu_dot(R, x.nu, in);
     for (int k = 0; k < 6; ++k)
         if (!std::isfinite(nu_dot(k))) {
-            error = "nu_dot." + std::string(kNu6[k]) + " = " + g3(nu_dot(k)) + " at t = " + g3(t_c + h) +
+            error = "nu_dot." + std::string(kNu6[k]) + " = " + num(nu_dot(k)) + " at t = " + num(t_c + h) +
                     " s; step rolled back";
             return false;
         }

@@ -236,7 +236,7 @@ Status unsupported(void* handle, const char* fn, unsigned allowed, const char* w
                    [&](Instance& in) { return fail(in, fn, std::string("not supported (") + why + ")"); });
 }
 
-std::string not_finite_text(double x) { return fmt_g(x) + " is not finite"; }
+std::string not_finite_text(double x) { return shortest(x) + " is not finite"; }
 
 Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
                       const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
@@ -316,9 +316,9 @@ Status set_debug_logging(Instance& in, const char* fn, bool on_flag, std::size_t
 }
 
 Status setup_experiment(Instance& in, const char* fn, double start_time, bool stop_defined, double stop_time) {
-    if (!std::isfinite(start_time)) return fail(in, fn, "startTime = " + fmt_g(start_time) + " is not finite");
+    if (!std::isfinite(start_time)) return fail(in, fn, "startTime = " + shortest(start_time) + " is not finite");
     if (stop_defined) {
-        if (!std::isfinite(stop_time)) return fail(in, fn, "stopTime = " + fmt_g(stop_time) + " is not finite");
+        if (!std::isfinite(stop_time)) return fail(in, fn, "stopTime = " + shortest(stop_time) + " is not finite");
         if (stop_time < start_time)
             return fail(in, fn, "stopTime = " + shortest(stop_time) + " is before startTime = " + shortest(start_time));
     }
@@ -401,13 +401,13 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " must be finite and > 0");
     if (h > kMaxCommunicationStep)
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s exceeds the largest step of " +
-                                fmt_g(kMaxCommunicationStep) + " s (see Step limits in the FMU's documentation/index.html)");
+                                shortest(kMaxCommunicationStep) + " s (see Step limits in the FMU's documentation/index.html)");
     if (!std::isfinite(t_c))
-        return fail(in, fn, "currentCommunicationPoint = " + fmt_g(t_c) + " is not finite");
+        return fail(in, fn, "currentCommunicationPoint = " + shortest(t_c) + " is not finite");
     const double tol = 1e-9 * std::fmax(1.0, std::fabs(in.time));
     if (std::fabs(t_c - in.time) > tol)
         return fail(in, fn, "currentCommunicationPoint = " + shortest(t_c) + " s does not match the FMU time " +
-                                shortest(in.time) + " s (tolerance " + fmt_g(tol) + " s)");
+                                shortest(in.time) + " s (tolerance " + shortest(tol) + " s)");
     const double t_end = t_c + h;
     if (!(t_end > t_c))
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s is too small to advance the time t = " +
@@ -417,11 +417,11 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
                                 shortest(in.stop_time) + " s");
     const double h_sub = in.slave->max_substep();
     if (!(h_sub >= kMinSubstep && h_sub <= kMaxSubstep))  // validated at initialization; kept as a guard
-        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + fmt_g(kMinSubstep) +
-                                ", " + fmt_g(kMaxSubstep) + "] s");
+        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + shortest(kMinSubstep) +
+                                ", " + shortest(kMaxSubstep) + "] s");
     const double n = substeps_needed(h, h_sub);
     if (n > static_cast<double>(kMaxSubsteps))
-        return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s needs " + shortest(n) +
+        return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s needs " + integer(n) +
                                 " sub-steps of h_max = " + shortest(h_sub) + " s, more than the limit of " +
                                 std::to_string(kMaxSubsteps) + " per call; split the step or raise h_max");
     std::string e;

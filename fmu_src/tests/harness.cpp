@@ -258,8 +258,13 @@ void test_divergence_rollback() {
     double huge = 1e12;
     CHECK(api.SetReal(c, &vr, 1, &huge) == fmi2OK, "huge tau accepted as input");
     expect_error(api.DoStep(c, t, 0.05, fmi2True), "diverging step", "step rolled back");
-    CHECK(contains(g_last, "nu.u = ") && contains(g_last, "at t = 1.01 s"), "names component and sub-step time: %s",
-          g_last.c_str());
+    // the time of the failing sub-step (the first of 5) as the FMU computes it, read back exactly
+    // from the message (numbers are logged in their shortest round-trip form)
+    const double t_sub = t + 1.0 * 0.05 / 5.0;
+    const std::size_t at = g_last.find("at t = ");
+    CHECK(contains(g_last, "nu.u = ") && at != std::string::npos &&
+              std::strtod(g_last.c_str() + at + 7, nullptr) == t_sub,
+          "names component and sub-step time %.17g: %s", t_sub, g_last.c_str());
     CHECK(outputs(c) == before, "rolled back state differs");
     double last = 0;
     api.GetRealStatus(c, fmi2LastSuccessfulTime, &last);

@@ -18,8 +18,8 @@
 
 namespace {
 
-// display form for the docs table (the XML uses the shortest round-trip form)
-std::string num(double x) { return fmicore::fmt_g(x, 10); }
+// the same number form as the XML
+std::string num(double x) { return fmicore::shortest(x); }
 
 // The tool's own name (argv[0] without folder and .exe), as the Markdown says how it was made.
 std::string tool_name(const char* argv0) {

@@ -26,7 +26,8 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     ctest = Path(cmake()).with_name("ctest")  # the ctest of the same CMake
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
-    for name in ("model_core", "fmi2_harness", "fmi3_harness", "model_descriptions_current",
+    for name in ("model_core", "fmicore_format", "fmi2_harness", "fmi3_harness",
+                 "model_descriptions_current",
                  "variables_md_current", "fmi2_harness_win64", "fmi3_harness_win64"):
         assert name in proc.stdout
 
