@@ -36,7 +36,8 @@ def best_of(fn, repeats: int = 5) -> float:
     return best
 
 
-def native_us(so: Path, guid: str, steps: int) -> float | None:
+def native_us(so: Path, xml: Path, steps: int) -> tuple[float, float] | None:
+    """(doStep, one-value GetReal) in µs per call, timed in C++; None without a compiler."""
     cxx = shutil.which("c++") or shutil.which("g++")
     if cxx is None or not BENCH_SOURCE.is_file():
         return None
@@ -45,9 +46,10 @@ def native_us(so: Path, guid: str, steps: int) -> float | None:
         exe = Path(tmp) / "bench_dostep"
         subprocess.run([cxx, "-O2", "-std=c++17", f"-I{include}", str(BENCH_SOURCE), "-o", str(exe),
                         "-ldl"], check=True)
-        out = subprocess.run([str(exe), str(so), guid, str(steps), str(H)], check=True,
+        out = subprocess.run([str(exe), str(so), str(xml), str(steps), str(H)], check=True,
                              capture_output=True, text=True).stdout
-    return float(out.split()[1]) / 1000.0
+    figures = dict(line.split() for line in out.splitlines())
+    return float(figures["ns_per_step"]) / 1000.0, float(figures["ns_per_call"]) / 1000.0
 
 
 def main() -> None:
@@ -128,12 +130,14 @@ def main() -> None:
     long_stop, short_stop = 100.0, 1.0
     t_sim = (best_of(lambda: simulate(long_stop), 3) - best_of(lambda: simulate(short_stop), 3)) / (
         round((long_stop - short_stop) / H)) * 1e6
-    t_native = native_us(so, md.guid, 100_000)
+    native = native_us(so, Path(unzipdir) / "modelDescription.xml", 100_000)
+    t_native, t_call = native if native is not None else (None, None)
     shutil.rmtree(unzipdir, ignore_errors=True)
 
     print(f"AUV6DOF doStep cost at h = {H} s ({os.cpu_count()} CPUs, best of repeats), µs per step")
     if t_native is not None:
         print(f"  native fmi2DoStep (C++ loop, the FMU's own cost)   {t_native:8.3f}   target <= 2")
+        print(f"  native fmi2GetReal of one value (any call's cost)   {t_call:8.3f}")
     else:
         print("  native fmi2DoStep                                   n/a (no C++ compiler)")
     print(f"  fmpy low level: fmu.fmi2DoStep                      {t_fmpy:8.3f}")

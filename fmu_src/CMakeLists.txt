@@ -111,7 +111,8 @@ endif()
 set(AUV_MODEL_SOURCES model/auv_model.cpp)             # pure Eigen vehicle model, no FMI types
 # fmicore/: version-neutral table types, interface hash and number formatter (shared with the tools)
 set(AUV_CORE_INFO_SOURCES fmicore/model_info.cpp fmicore/format.cpp)
-set(AUV_CORE_SOURCES fmicore/instance.cpp)             # the CS core: state machine, checks, limits, blobs
+set(AUV_CORE_SOURCES fmicore/instance.cpp fmicore/registry.cpp)  # the CS core: state machine, checks,
+                                                       # limits, blobs; the registry of live instances
 set(AUV_TABLE_SOURCES auv6dof/variables.cpp)           # the variable table
 set(AUV_FMI2_INFO_SOURCES fmi2cs/model_info.cpp)       # FMI 2.0 GUID and XML writer
 set(AUV_FMI2_API_SOURCES fmi2cs/fmi2_api.cpp auv6dof/plant_slave.cpp)  # the 34 entry points, the binding

@@ -8,6 +8,7 @@
 
 #include "format.hpp"
 #include "limits.hpp"
+#include "registry.hpp"
 
 namespace fmicore {
 
@@ -18,7 +19,6 @@ double substeps_needed(double h, double h_max) {
 
 namespace {
 
-constexpr std::uint32_t kInstanceMagic = 0x45524f43u;     // "CORE"
 constexpr std::uint64_t kStateTag = 0x65746174534d46ULL;  // "FMState"
 constexpr std::uint32_t kBlobVersion = 1;
 
@@ -225,10 +225,13 @@ Status fail(const Instance& in, const char* fn, const std::string& what) {
     return Status::Error;
 }
 
-Instance* as_instance(void* handle) noexcept {
-    auto* in = static_cast<Instance*>(handle);
-    if (!in || in->magic != kInstanceMagic) return nullptr;
-    return in;
+Instance* as_instance(void* handle) noexcept { return find_instance(handle); }
+
+Instance::~Instance() {
+    for (StoredState* s : states) {
+        s->tag = 0;
+        delete s;
+    }
 }
 
 Status unsupported(void* handle, const char* fn, unsigned allowed, const char* why) noexcept {
@@ -238,8 +241,8 @@ Status unsupported(void* handle, const char* fn, unsigned allowed, const char* w
 
 std::string not_finite_text(double x) { return shortest(x) + " is not finite"; }
 
-Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
-                      const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
+void* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
+                  const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
     LogSink sink;  // the copy (with the name) is made inside the firewall: it may allocate
     sink.emit = sink_in.emit;
     sink.callback = sink_in.callback;
@@ -257,7 +260,6 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
             return error(std::string(token_name) + " " + (token ? token : "(null)") + " does not match this FMU's " +
                          expected + " (modelDescription.xml and binary are from different builds)");
         auto in = std::make_unique<Instance>();
-        in->magic = kInstanceMagic;
         in->version = version;
         in->sink = sink;
         in->info = &info;
@@ -272,7 +274,7 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
         }
         in->slave = create_slave();
         log(*in, Status::OK, fn);
-        return in.release();
+        return register_instance(std::move(in));
     } catch (const std::exception& e) {
         log_to(sink, Status::Fatal, std::string(fn) + ": internal error: " + e.what());
     } catch (...) {
@@ -282,16 +284,9 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
 }
 
 void free_instance(void* handle) noexcept {
-    Instance* in = as_instance(handle);
-    if (!in) return;
+    std::unique_ptr<Instance> in = unregister_instance(handle);
+    if (!in) return;  // not live: nothing to free, and no logger to tell
     log(*in, Status::OK, in->version == FmiVersion::v2 ? "fmi2FreeInstance" : "fmi3FreeInstance");
-    for (StoredState* s : in->states) {
-        s->tag = 0;
-        delete s;
-    }
-    in->states.clear();
-    in->magic = 0;
-    delete in;
 }
 
 Status set_debug_logging(Instance& in, const char* fn, bool on_flag, std::size_t n, const char* const categories[]) {

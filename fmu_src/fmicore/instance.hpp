@@ -62,8 +62,9 @@ struct StoredState {
     std::vector<unsigned char> blob;
 };
 
+/// One FMU instance. Importers never see its address: they hold a handle of the registry
+/// (registry.hpp), which the entry points turn back into the instance.
 struct Instance {
-    std::uint32_t magic = 0;
     FmiVersion version = FmiVersion::v2;
     LogSink sink;
     bool logging_on = false;
@@ -79,6 +80,11 @@ struct Instance {
     std::vector<long> bool_index;
     std::unique_ptr<Slave> slave;
     std::set<StoredState*> states;
+
+    Instance() = default;
+    Instance(const Instance&) = delete;
+    Instance& operator=(const Instance&) = delete;
+    ~Instance();  ///< frees the FMU states it still owns
 };
 
 /// The state's name in the FMI version of the instance ("StepComplete" / "StepMode", ...).
@@ -91,14 +97,15 @@ Status fail(const Instance& in, const char* fn, const std::string& what);
 /// Logs through a sink that has no instance yet (instantiation failures).
 void log_to(const LogSink& sink, Status status, const std::string& msg) noexcept;
 
-/// The instance behind a handle, or nullptr if it is not one of ours.
+/// The live instance behind a handle, or nullptr if it is none (freed, or not one of ours); the
+/// handle itself is never dereferenced.
 Instance* as_instance(void* handle) noexcept;
 
 /// Runs body(Instance&) -> Status inside the state check and the exception firewall.
 template <class F>
 Status guarded(void* handle, const char* fn, unsigned allowed, F&& body) noexcept {
     Instance* in = as_instance(handle);
-    if (!in) return Status::Error;  // nothing to log to
+    if (!in) return Status::Error;  // no live instance, so no logger to tell: a freed one's is gone
     try {
         if (!(in->state & allowed)) {
             log(*in, Status::Error, std::string(fn) + ": illegal call in state " + state_name(*in, in->state));
@@ -124,10 +131,11 @@ Status unsupported(void* handle, const char* fn, unsigned allowed, const char* w
 
 // ---- life cycle -------------------------------------------------------------------------------
 
-/// A new instance after checking the name and the interface token; nullptr (logged to sink) if
-/// refused. token_name is "GUID" or "instantiationToken".
-Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
-                      const char* token_name, const LogSink& sink, bool logging_on) noexcept;
+/// A new instance after checking the name and the interface token: its handle, or nullptr
+/// (logged to sink) if refused. token_name is "GUID" or "instantiationToken".
+void* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
+                  const char* token_name, const LogSink& sink, bool logging_on) noexcept;
+/// Frees a live instance; a handle that is not live (freed already, never ours) is ignored.
 void free_instance(void* handle) noexcept;
 
 Status set_debug_logging(Instance& in, const char* fn, bool on, std::size_t n, const char* const categories[]);

@@ -8,6 +8,7 @@
 //          16 hex digits of its IEEE-754 bits, so nothing is lost to decimal conversion.
 #include <fmi2FunctionTypes.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdarg>
 #include <cstdint>
@@ -15,6 +16,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "harness_common.hpp"
@@ -507,6 +509,109 @@ void test_cycles() {
     CHECK(true, "cycles");
 }
 
+// Calls on a handle that is not live (freed, freed twice, never ours): Error (or nothing, for
+// FreeInstance), no log line (a freed instance's logger is gone), no memory touched (ASan).
+void expect_dead(fmi2Component c, const char* what) {
+    const int logged = g_logged;
+    fmi2ValueReference vr = ETA;
+    double v = 0.0;
+    fmi2Boolean b = fmi2False;
+    fmi2FMUstate s = nullptr;
+    std::size_t size = 0;
+    fmi2Byte byte = 0;
+    const char* category = "logCalls";
+    const fmi2Status st[] = {
+        api.SetDebugLogging(c, fmi2True, 1, &category),
+        api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
+        api.EnterInitializationMode(c),
+        api.ExitInitializationMode(c),
+        api.Terminate(c),
+        api.Reset(c),
+        api.GetReal(c, &vr, 1, &v),
+        api.SetReal(c, &vr, 1, &v),
+        api.GetBoolean(c, &vr, 1, &b),
+        api.SetBoolean(c, &vr, 1, &b),
+        api.DoStep(c, 0.0, 0.01, fmi2True),
+        api.GetFMUstate(c, &s),
+        api.SetFMUstate(c, s),
+        api.FreeFMUstate(c, &s),
+        api.SerializedFMUstateSize(c, s, &size),
+        api.SerializeFMUstate(c, s, &byte, 1),
+        api.DeSerializeFMUstate(c, &byte, 1, &s),
+        api.GetRealStatus(c, fmi2LastSuccessfulTime, &v),
+        api.CancelStep(c),
+    };
+    int not_error = 0;
+    for (fmi2Status x : st) not_error += x != fmi2Error;
+    CHECK(not_error == 0, "%s: %d calls did not return fmi2Error", what, not_error);
+    api.FreeInstance(c);  // a second free: ignored
+    CHECK(g_logged == logged, "%s: %d log lines through a dead handle", what, g_logged - logged);
+}
+
+void test_freed_handles() {
+    // use after free and double free
+    fmi2Component a = ready();
+    double t = 0.0;
+    run(a, t, 5);
+    fmi2FMUstate sa = nullptr;
+    api.GetFMUstate(a, &sa);
+    api.FreeInstance(a);
+    expect_dead(a, "after FreeInstance");
+    // another instance created in between (the allocator would give it the freed memory):
+    // the stale handle neither reaches nor frees it
+    fmi2Component b = ready();
+    CHECK(b != a, "a freed handle was handed out again");
+    expect_dead(a, "stale handle with a new instance live");
+    t = 0.0;
+    run(b, t, 5);
+    CHECK(api.GetRealStatus(b, fmi2LastSuccessfulTime, &t) == fmi2OK && std::fabs(t - 0.05) < 1e-12,
+          "the new instance was disturbed: t = %g", t);
+    api.FreeInstance(b);
+    expect_dead(b, "second instance freed");
+    // pointers that were never ours: addresses of other objects, small and odd numbers
+    int local = 0;
+    std::vector<double> heap(64, 1.0);
+    expect_dead(reinterpret_cast<fmi2Component>(&local), "address of a stack object");
+    expect_dead(reinterpret_cast<fmi2Component>(heap.data()), "address of a heap object");
+    expect_dead(reinterpret_cast<fmi2Component>(static_cast<std::uintptr_t>(16)), "unmapped address");
+    expect_dead(reinterpret_cast<fmi2Component>(static_cast<std::uintptr_t>(3)), "an odd number");
+}
+
+void quiet_logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...) {}
+
+// Instances live, step and die in several threads at once (FMI allows one instance per thread);
+// each thread also calls through its own freed handles. Statuses only, logging off.
+void test_threads() {
+    constexpr int kThreads = 4, kCycles = 100;
+    std::atomic<int> bad{0};
+    auto worker = [&bad](int seed) {
+        static const fmi2CallbackFunctions quiet = {quiet_logger, nullptr, nullptr, nullptr, nullptr};
+        std::vector<fmi2Component> freed;
+        for (int k = 0; k < kCycles; ++k) {
+            fmi2Component c = api.Instantiate("t", fmi2CoSimulation, guid.c_str(), "", &quiet, fmi2False, fmi2False);
+            if (!c || api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+                api.EnterInitializationMode(c) != fmi2OK || api.ExitInitializationMode(c) != fmi2OK) {
+                ++bad;
+                continue;
+            }
+            const fmi2ValueReference vr = TAU;
+            const double tau = 100.0 * seed;
+            api.SetReal(c, &vr, 1, &tau);
+            double t = 0.0;
+            for (int i = 0; i < 10; ++i, t += 0.01) bad += api.DoStep(c, t, 0.01, fmi2True) != fmi2OK;
+            api.FreeInstance(c);
+            freed.push_back(c);
+            const fmi2Component stale = freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()];
+            bad += api.DoStep(stale, t, 0.01, fmi2True) != fmi2Error;
+            api.FreeInstance(stale);
+        }
+    };
+    std::vector<std::thread> threads;
+    for (int i = 0; i < kThreads; ++i) threads.emplace_back(worker, i + 1);
+    for (std::thread& th : threads) th.join();
+    CHECK(bad == 0, "%d unexpected statuses in %d threads", bad.load(), kThreads);
+}
+
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
     fmi2Component c = ready();
@@ -564,7 +669,9 @@ int main(int argc, char** argv) {
                  {"instantiate_checks", test_instantiate_checks}, {"unsupported", test_unsupported},
                  {"states", test_states},               {"reset_repeats", test_reset_repeats},
                  {"variable_step_size", test_variable_step_size},
-                 {"instantiate_free_1000", test_cycles}};
+                 {"instantiate_free_1000", test_cycles},
+                 {"freed_and_foreign_handles", test_freed_handles},
+                 {"threads", test_threads}};
     for (const auto& t : tests) {
         const int before = g_failures;
         t.fn();

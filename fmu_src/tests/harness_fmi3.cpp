@@ -9,9 +9,12 @@
 //          harness_common.hpp (inputs and step sizes from IN, the 18 outputs bit-exact to OUT)
 #include <fmi3Functions.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "harness_common.hpp"
@@ -325,6 +328,101 @@ void test_cycles() {
     HCHECK(true, "1000 cycles");
 }
 
+// Calls on a handle that is not live (freed, freed twice, never ours): fmi3Error (or nothing, for
+// FreeInstance), no log line (a freed instance's logger is gone), no memory touched (ASan).
+void expect_dead(fmi3Instance c, const char* what) {
+    const int logged = g_logged;
+    double v = 0.0;
+    fmi3Boolean b = false;
+    fmi3Int32 i32 = 0;
+    fmi3FMUState s = nullptr;
+    std::size_t size = 0;
+    fmi3Byte byte = 0;
+    const char* category = "logCalls";
+    StepOut o;
+    const fmi3Status st[] = {
+        api.SetDebugLogging(c, true, 1, &category),
+        api.EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0),
+        api.ExitInitializationMode(c),
+        api.Terminate(c),
+        api.Reset(c),
+        api.GetFloat64(c, &kTauX, 1, &v, 1),
+        api.SetFloat64(c, &kTauX, 1, &v, 1),
+        api.GetBoolean(c, &kMunk, 1, &b, 1),
+        api.SetBoolean(c, &kMunk, 1, &b, 1),
+        api.GetInt32(c, &kTauX, 1, &i32, 1),
+        step(c, 0.0, 0.01, &o),
+        api.GetFMUState(c, &s),
+        api.SetFMUState(c, s),
+        api.FreeFMUState(c, &s),
+        api.SerializedFMUStateSize(c, s, &size),
+        api.SerializeFMUState(c, s, &byte, 1),
+        api.DeserializeFMUState(c, &byte, 1, &s),
+        api.EnterEventMode(c),
+        api.EnterStepMode(c),
+    };
+    int not_error = 0;
+    for (fmi3Status x : st) not_error += x != fmi3Error;
+    HCHECK(not_error == 0, "%s: %d calls did not return fmi3Error", what, not_error);
+    api.FreeInstance(c);  // a second free: ignored
+    HCHECK(g_logged == logged, "%s: %d log lines through a dead handle", what, g_logged - logged);
+}
+
+void test_freed_handles() {
+    fmi3Instance a = ready();
+    HCHECK(step(a, 0.0, 0.01) == fmi3OK, "step");
+    fmi3FMUState sa = nullptr;
+    api.GetFMUState(a, &sa);
+    api.FreeInstance(a);
+    expect_dead(a, "after FreeInstance");
+    // another instance created in between: the stale handle neither reaches nor frees it
+    fmi3Instance b = ready();
+    HCHECK(b != a, "a freed handle was handed out again");
+    expect_dead(a, "stale handle with a new instance live");
+    StepOut o;
+    HCHECK(step(b, 0.0, 0.01, &o) == fmi3OK && o.last == 0.01, "the new instance was disturbed");
+    api.FreeInstance(b);
+    expect_dead(b, "second instance freed");
+    int local = 0;
+    std::vector<double> heap(64, 1.0);
+    expect_dead(reinterpret_cast<fmi3Instance>(&local), "address of a stack object");
+    expect_dead(reinterpret_cast<fmi3Instance>(heap.data()), "address of a heap object");
+    expect_dead(reinterpret_cast<fmi3Instance>(static_cast<std::uintptr_t>(16)), "unmapped address");
+    expect_dead(reinterpret_cast<fmi3Instance>(static_cast<std::uintptr_t>(3)), "an odd number");
+}
+
+// Instances live, step and die in several threads at once; each thread also calls through its own
+// freed handles. No logger (FMI 3.0 allows NULL), statuses only.
+void test_threads() {
+    constexpr int kThreads = 4, kCycles = 100;
+    std::atomic<int> bad{0};
+    auto worker = [&bad](int seed) {
+        std::vector<fmi3Instance> freed;
+        for (int k = 0; k < kCycles; ++k) {
+            fmi3Instance c = api.InstantiateCoSimulation("t", token.c_str(), nullptr, false, false, false, false,
+                                                         nullptr, 0, nullptr, nullptr, nullptr);
+            if (!c || api.EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0) != fmi3OK ||
+                api.ExitInitializationMode(c) != fmi3OK) {
+                ++bad;
+                continue;
+            }
+            const double tau = 100.0 * seed;
+            api.SetFloat64(c, &kTauX, 1, &tau, 1);
+            double t = 0.0;
+            for (int i = 0; i < 10; ++i, t += 0.01) bad += step(c, t, 0.01) != fmi3OK;
+            api.FreeInstance(c);
+            freed.push_back(c);
+            const fmi3Instance stale = freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()];
+            bad += step(stale, t, 0.01) != fmi3Error;
+            api.FreeInstance(stale);
+        }
+    };
+    std::vector<std::thread> threads;
+    for (int i = 0; i < kThreads; ++i) threads.emplace_back(worker, i + 1);
+    for (std::thread& th : threads) th.join();
+    HCHECK(bad == 0, "%d unexpected statuses in %d threads", bad.load(), kThreads);
+}
+
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
     fmi3Instance c = ready();
@@ -388,7 +486,9 @@ int main(int argc, char** argv) {
                                    {"unsupported", test_unsupported},
                                    {"states", test_states},
                                    {"variable_step_size", test_variable_step_size},
-                                   {"instantiate_free_1000", test_cycles}};
+                                   {"instantiate_free_1000", test_cycles},
+                                   {"freed_and_foreign_handles", test_freed_handles},
+                                   {"threads", test_threads}};
     const int rc = harness::run_all(tests);
     harness::close_library(api.lib);
     return rc;

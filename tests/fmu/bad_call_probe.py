@@ -5,7 +5,9 @@ Usage: ``python bad_call_probe.py UNZIPPED_FMU_DIR CASE``. Run in a subprocess b
 session. Every case builds the situation, makes the bad call, records the returned fmi2Status and
 the log records, and checks that the instance is unchanged: its serialized FMU state, outputs and
 time equal those before the call, and the next good step equals that of a twin instance that never
-saw the bad call (bit for bit).
+saw the bad call (bit for bit). The freed-handle cases (``use_after_free``,
+``stale_handle_with_new_instance``) run on either FMU: calls through a freed handle, a second free,
+and a new instance made in between that the stale handle must not reach.
 """
 
 from __future__ import annotations
@@ -13,9 +15,12 @@ from __future__ import annotations
 import json
 import math
 import sys
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
+from fmi3_harness import Slave3
 from fmi_harness import INPUTS, OK, OUTPUTS, Slave
 
 UNZIP_DIR = ""
@@ -405,6 +410,82 @@ for _fn in UNSUPPORTED:
         return out
 
     CASES[f"unsupported_{_fn}"] = _unsupported
+
+
+# ----------------------------------------------------------------------------- freed handles
+# These cases run on either FMU (the version is read from the unzipped FMU's XML).
+
+
+def _slave_class() -> type:
+    root = ET.parse(Path(UNZIP_DIR, "modelDescription.xml")).getroot()
+    return Slave3 if root.get("fmiVersion", "").startswith("3") else Slave
+
+
+def stale_calls(slave: Any, handle: Any) -> dict[str, Any]:
+    """Every kind of call through a handle that is not live, then a second free.
+
+    Returns each call's status and the log records made meanwhile (a freed instance's logger is
+    gone: there must be none).
+    """
+    n = len(slave.log)
+    live, slave.c = slave.c, handle
+    try:
+        statuses = {
+            "set_real": slave.set_real(["tau.X"], [1.0]),
+            "set_boolean": slave.set_boolean(["munk"], [True]),
+            "get_real": slave.get_real_status(["eta.x"])[0],
+            "do_step": slave.do_step(0.0, 0.01),
+            "enter_init": slave.enter_init(),
+            "exit_init": slave.exit_init(),
+            "terminate": slave.terminate(),
+            "reset": slave.reset(),
+            "get_state": slave.get_state()[0],
+            "deserialize": slave.deserialize(bytes(200))[0],
+        }
+        if getattr(slave, "fmi_version", "2.0") == "2.0":
+            statuses["setup"] = slave.setup(0.0, None)
+            statuses["last_successful_time"] = slave.last_successful_time()[0]
+        slave.free_instance()  # the second free
+    finally:
+        slave.c = live
+    return {"statuses": statuses, "log_after_free": records(slave, n)}
+
+
+@case
+def use_after_free() -> dict[str, Any]:
+    cls = _slave_class()
+    slave = cls(UNZIP_DIR, "freed")
+    slave.initialize({"tau.X": 300.0})
+    assert slave.do_step(0.0, 0.05) == OK
+    stale = slave.free_instance()
+    return stale_calls(slave, stale)
+
+
+@case
+def stale_handle_with_new_instance() -> dict[str, Any]:
+    """Free A, make B (the allocator would hand it A's memory), call and free through A."""
+    cls = _slave_class()
+    a = cls(UNZIP_DIR, "a")
+    a.initialize({"tau.X": 300.0})
+    assert a.do_step(0.0, 0.05) == OK
+    stale = a.free_instance()
+    b, twin = cls(UNZIP_DIR, "b"), cls(UNZIP_DIR, "b_twin")
+    for s in (b, twin):
+        s.initialize({"tau.X": 500.0, "nu0.u": 1.0})
+    out = stale_calls(a, stale)
+    out["same_handle"] = b.c == stale
+    steps = []
+    for s in (b, twin):
+        t, statuses = 0.0, []
+        for _ in range(20):
+            statuses.append(s.do_step(t, 0.05))
+            t += 0.05
+        status, outputs = s.get_real_status(OUTPUTS)
+        steps.append((statuses + [status], outputs.tolist()))
+    out["new_instance_ok"] = all(x == OK for x in steps[0][0])
+    out["new_instance_equal"] = steps[0] == steps[1]
+    out["new_instance_log"] = records(b, 0)
+    return out
 
 
 def main() -> None:

@@ -107,6 +107,13 @@ class Slave3:
     def reset(self) -> int:
         return status_of(self.fmu.fmi3Reset, self.c)
 
+    def free_instance(self) -> Any:
+        """fmi3FreeInstance only (the library stays loaded); return the handle, now stale."""
+        handle, self.c = self.c, None
+        if handle is not None:
+            self.fmu.fmi3FreeInstance(handle)
+        return handle
+
     def free(self) -> None:
         if self._freed:
             return

@@ -202,6 +202,13 @@ class Slave:
     def reset(self) -> int:
         return status_of(self.fmu.fmi2Reset, self.c)
 
+    def free_instance(self) -> Any:
+        """fmi2FreeInstance only (the library stays loaded); return the handle, now stale."""
+        handle, self.c = self.c, None
+        if handle is not None:
+            self.fmu.fmi2FreeInstance(handle)
+        return handle
+
     def free(self) -> None:
         """fmi2FreeInstance and unload the library (once)."""
         if self._freed:

@@ -5,13 +5,16 @@ Runs in its own process (the test gives it a timeout, so a crash or a hang fails
 taking pytest down). Every case makes a fresh instance and a shadow instance and then makes
 N_CALLS random calls: set/get of random (also unknown) value references with hostile values,
 enter/exit initialization, doStep with hostile t and h, terminate, reset, get/set/serialize of
-FMU states and corrupted blobs. After every call it checks:
+FMU states and corrupted blobs, freeing the instance (sometimes twice) and going on with a new one,
+and calls through the freed handles. After every call it checks:
 
 - the status is OK or Error (never Warning, Discard, Fatal);
 - a refused call (Error) left the instance unchanged: its serialized state is the same bytes;
 - a doStep that returned OK advanced consistently: the shadow, restored to the state before the
   step and stepped alike, returns OK and the same serialized state, and every output is finite;
-- a set that returned OK stored the values (read back equal).
+- a set that returned OK stored the values (read back equal);
+- a call through a freed handle returns Error, logs nothing and leaves the live instance as it was;
+  a new instance never gets a freed handle back.
 
 Prints one JSON line: cases, calls, per-function outcome counts and the failures (empty = pass).
 """
@@ -33,8 +36,10 @@ from fmi_harness import ERROR, OK, OUTPUTS, STATUS_NAMES, Slave  # noqa: E402
 HOSTILE = [0.0, -0.0, 1.0, -1.0, 5e-324, 1e-300, 1e-7, 1e-6, 0.01, 0.1, 0.37, 3600.0, 3600.0001,
            1e9, 1e308, -1e308, math.inf, -math.inf, math.nan]
 
-KINDS = ["set", "get", "setup", "enter", "exit", "step", "terminate", "reset", "state", "blob"]
-WEIGHTS = [0.20, 0.08, 0.05, 0.04, 0.04, 0.35, 0.03, 0.03, 0.09, 0.09]
+KINDS = ["set", "get", "setup", "enter", "exit", "step", "terminate", "reset", "state", "blob",
+         "free", "stale"]
+STALE_OPS = ["set", "get", "step", "enter_init", "exit_init", "terminate", "reset", "restore"]
+WEIGHTS = [0.18, 0.08, 0.05, 0.04, 0.04, 0.31, 0.03, 0.03, 0.09, 0.09, 0.02, 0.04]
 
 
 def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
@@ -50,6 +55,7 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
         main.initialize({"tau.X": float(rng.uniform(-2000, 2000))},
                         start=float(rng.uniform(0, 100)))
     blobs: list[bytes] = []
+    freed: list = []  # handles of instances this case freed (stale from then on)
     calls = 0
 
     def value() -> float:
@@ -116,6 +122,45 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
             if rng.random() < 0.2:
                 blob = blob[: int(rng.integers(0, len(blob)))]
             status = main.restore(bytes(blob))
+        elif kind == "free":  # free, maybe free again, and go on with a new instance
+            n = len(main.log)
+            freed.append(main.free_instance())
+            if rng.random() < 0.5:
+                main.c = freed[-1]
+                main.free_instance()
+            if not main.instantiate(logging_on=False):
+                failures.append("instantiate after a free failed")
+                break
+            if main.c in freed:
+                failures.append("a freed handle was handed out again")
+            if len(main.log) != n:
+                failures.append(f"logging around a free: {main.messages_since(n)}")
+            if rng.random() < 0.7:
+                main.initialize({"tau.X": float(rng.uniform(-2000, 2000))})
+            status = OK
+        elif kind == "stale":  # through a freed handle: refused, silent, the live one untouched
+            if not freed:
+                continue
+            live, main.c = main.c, freed[int(rng.integers(0, len(freed)))]
+            n = len(main.log)
+            op = str(rng.choice(STALE_OPS))
+            if op == "set":
+                status = main.set_real(["tau.X"], [value()])
+            elif op == "get":
+                status = main.get_real_status(["eta.x"])[0]
+            elif op == "step":
+                status = main.do_step(_time_of(before), 0.01)
+            elif op == "restore":
+                status = main.restore(before)
+            else:
+                status = getattr(main, op)()
+            if rng.random() < 0.3:
+                main.free_instance()  # freeing it once more
+            main.c = live
+            if status != ERROR:
+                failures.append(f"{op} through a freed handle returned {STATUS_NAMES[status]}")
+            if len(main.log) != n:
+                failures.append(f"{op} through a freed handle logged {main.messages_since(n)}")
         if status is None:
             continue
         calls += 1

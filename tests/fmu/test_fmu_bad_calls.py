@@ -180,3 +180,23 @@ def test_wrong_guid_is_refused_at_instantiate(fmu_dir):
 def test_unsupported_functions_return_error(fmu_dir, fn):
     messages = assert_refused(run_probe(fmu_dir, f"unsupported_{fn}"))
     assert any(fn in m for m in messages), messages
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_calls_after_free_are_refused_without_a_log_line(version, fmu_dir, fmu3_dir):
+    result = run_probe(fmu_dir if version == "2.0" else fmu3_dir, "use_after_free")
+    not_refused = {k: v for k, v in result["statuses"].items() if v != ERROR}
+    assert not not_refused, f"calls through a freed handle not refused: {not_refused}"
+    assert result["log_after_free"] == [], "a freed instance logged (its logger is gone)"
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_stale_handle_does_not_reach_a_new_instance(version, fmu_dir, fmu3_dir):
+    result = run_probe(fmu_dir if version == "2.0" else fmu3_dir,
+                       "stale_handle_with_new_instance")
+    assert result["same_handle"] is False, "a freed handle was handed out again"
+    not_refused = {k: v for k, v in result["statuses"].items() if v != ERROR}
+    assert not not_refused, f"calls through the stale handle not refused: {not_refused}"
+    assert result["log_after_free"] == []
+    assert result["new_instance_ok"], result["new_instance_log"]
+    assert result["new_instance_equal"], "the stale calls or second free changed the new instance"

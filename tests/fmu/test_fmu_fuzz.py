@@ -5,7 +5,9 @@ without taking pytest down. The probe's own checks (status OK or Error only, ref
 the serialized state unchanged, accepted steps are reproducible on a shadow instance from the
 state before the step and give finite outputs, accepted sets read back) must all hold; the
 counts are printed (pytest -s) and must show that every kind of call was both accepted and
-refused at least once, so the fuzz really reaches Step Mode.
+refused at least once, so the fuzz really reaches Step Mode, and that instances were freed and
+called through their freed handles (refused every time). ``test_native.py`` runs the same probe
+under AddressSanitizer.
 """
 
 from __future__ import annotations
@@ -38,3 +40,5 @@ def test_fuzzed_call_sequences_hold_the_contract(version, fmu_dir, fmu3_dir):
         assert outcomes.get(f"{kind}:OK", 0) > 0 and outcomes.get(f"{kind}:Error", 0) > 0, kind
     assert outcomes.get("step:OK", 0) >= 200, "too few accepted steps to check consistency"
     assert outcomes.get("blob:Error", 0) > 0 and outcomes.get("state:OK", 0) > 0
+    assert outcomes.get("free:OK", 0) > 0 and outcomes.get("stale:Error", 0) > 20
+    assert outcomes.get("stale:OK", 0) == 0

@@ -1,7 +1,10 @@
 """Native tests of fmu_src/: build it, run the C++ model tests and the harnesses of the FMI 2.0
 and the FMI 3.0 binary (ctest: on the .so files, and with MinGW-w64 on the .dll files under wine),
 then both harnesses again under AddressSanitizer + UBSan, and check the exported symbols of the .so
-files.
+files. The Python probes of calls after a free (``bad_call_probe.py``) and the seeded fuzz with its
+free / stale-handle sequences (``fuzz_probe.py``) also run on the sanitized binaries, in a Python
+whose allocator is ASan's (the compiler's ASan and UBSan runtimes preloaded), so a read of freed
+memory is a failure even where it would go unnoticed.
 
 The builds go to pytest temporary directories with ``-j2`` (``native_build.py``; the ``test_build``
 fixture is shared with the win64 and archive tests).
@@ -9,8 +12,11 @@ fixture is shared with the win64 and archive tests).
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -87,3 +93,75 @@ def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: s
     assert "runtime error:" not in report, report[-6000:]
     assert proc.returncode == 0, report[-6000:]
     assert "0 failures" in proc.stdout
+
+
+HERE = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="module")
+def sanitized_fmu_dirs(sanitized_build: Path, tmp_path_factory: pytest.TempPathFactory
+                       ) -> dict[str, Path]:
+    """The sanitized binaries as unzipped FMUs (XML and binaries/<platform>/), per version."""
+    out = {}
+    for version, xml, so, platform in (("2.0", "modelDescription.xml", "AUV6DOF.so", "linux64"),
+                                       ("3.0", "modelDescription-fmi3.xml", "fmi3/AUV6DOF.so",
+                                        "x86_64-linux")):
+        folder = tmp_path_factory.mktemp(f"asan_fmu{version[0]}")
+        (folder / "binaries" / platform).mkdir(parents=True)
+        shutil.copyfile(sanitized_build / xml, folder / "modelDescription.xml")
+        shutil.copyfile(sanitized_build / so, folder / "binaries" / platform / "AUV6DOF.so")
+        out[version] = folder
+    return out
+
+
+@pytest.fixture(scope="module")
+def asan_python_env(sanitized_build: Path) -> dict[str, str]:
+    """Environment of a Python that runs the sanitized library: the runtimes of the compiler
+    that built it preloaded, leak checks off (Python itself keeps memory until exit)."""
+    cache = (sanitized_build / "CMakeCache.txt").read_text()
+    cxx = next(line.split("=", 1)[1] for line in cache.splitlines()
+               if line.startswith("CMAKE_CXX_COMPILER:"))
+    runtimes = []
+    for name in ("libasan.so", "libubsan.so"):
+        path = _run([cxx, f"-print-file-name={name}"]).stdout.strip()
+        if not Path(path).is_absolute() or not Path(path).exists():
+            pytest.fail(f"{cxx} does not know its {name} ({path!r}): "
+                        "the ASan probes need the runtimes of GCC")
+        runtimes.append(path)
+    env = dict(os.environ)
+    env["LD_PRELOAD"] = ":".join(runtimes)
+    env["ASAN_OPTIONS"] = "detect_leaks=0:abort_on_error=0:exitcode=99"
+    env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
+    return env
+
+
+def _asan_probe(env: dict[str, str], *args: str, timeout: float = 600) -> dict:
+    proc = subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout, cwd=str(HERE))
+    report = proc.stdout[-3000:] + proc.stderr[-6000:]
+    assert "AddressSanitizer" not in proc.stderr and "runtime error:" not in proc.stderr, report
+    assert proc.returncode == 0, report
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_calls_after_free_under_asan(sanitized_fmu_dirs: dict[str, Path],
+                                     asan_python_env: dict[str, str], version: str) -> None:
+    folder = str(sanitized_fmu_dirs[version])
+    probe = str(HERE / "bad_call_probe.py")
+    freed = _asan_probe(asan_python_env, probe, folder, "use_after_free")
+    assert set(freed["statuses"].values()) == {3} and freed["log_after_free"] == [], freed
+    stale = _asan_probe(asan_python_env, probe, folder, "stale_handle_with_new_instance")
+    assert set(stale["statuses"].values()) == {3} and stale["same_handle"] is False, stale
+    assert stale["new_instance_ok"] and stale["new_instance_equal"], stale
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_fuzz_with_frees_under_asan(sanitized_fmu_dirs: dict[str, Path],
+                                    asan_python_env: dict[str, str], version: str) -> None:
+    seed = 40260 if version == "2.0" else 50260
+    result = _asan_probe(asan_python_env, str(HERE / "fuzz_probe.py"),
+                         str(sanitized_fmu_dirs[version]), version, str(seed), "12", "60")
+    assert result["n_failures"] == 0, result["failures"]
+    outcomes = result["outcomes"]
+    assert outcomes.get("free:OK", 0) > 0 and outcomes.get("stale:Error", 0) > 0, outcomes
