@@ -95,6 +95,13 @@ bool validate(const PlantState& s, std::string& error) {
             error = prefix + name_of(k) + " = " + num(s.real[k]) + " N must be >= 0";
             return false;
         }
+    for (int i = 0; i < 3; ++i) {
+        const unsigned k = vr::I_o + 4 * static_cast<unsigned>(i);  // the diagonal: moments of inertia
+        if (!(s.real[k] >= 0.0)) {
+            error = prefix + name_of(k) + " = " + num(s.real[k]) + " kg.m2 must be >= 0 (a moment of inertia)";
+            return false;
+        }
+    }
     if (!check_symmetric(s, vr::I_o, 3, error) || !check_symmetric(s, vr::M_A, 6, error)) {
         error = prefix + error;
         return false;

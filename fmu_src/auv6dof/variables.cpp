@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "../fmicore/limits.hpp"
 #include "../fmicore/slave.hpp"
 #include "../model/auv_model.hpp"
 
@@ -12,6 +13,14 @@
 
 namespace auv6dof {
 namespace {
+
+// The model version: modelDescription.xml's `version` (FMI: the version of the FMU). It names
+// the model's numbers: raise it whenever the same inputs and parameters give other outputs (the
+// equations, the integrator, a default parameter value), and only then; the GUID names the
+// interface. tests/fmu/test_fmu_model_version.py holds the outputs of each version's reference
+// runs and fails when they change under the same version. (The toolchain's own version is in
+// generationTool.)
+constexpr const char* kModelVersion = "1";
 
 using fmicore::Causality;
 using fmicore::Initial;
@@ -84,8 +93,9 @@ ModelInfo build() {
         "6-DOF AUV in Fossen form (NED, body-fixed nu, quaternion attitude, relative-velocity ocean current); "
         "default vehicle NPS AUV II (Healey & Lienard 1993)";
     info.author = "auv-cosim contributors";
-    info.version = AUV6DOF_VERSION;
-    info.generation_tool = "auv6dof_model_description (from the variable table in fmu_src/auv6dof)";
+    info.version = kModelVersion;
+    info.generation_tool = std::string("auv-cosim ") + AUV6DOF_VERSION +
+                           " (auv6dof_model_description, from the variable table in fmu_src/auv6dof)";
     info.license = "MIT";
     info.experiment = {0.0, 60.0, 1e-6, 0.01};
     info.time_vr = vr::time;
@@ -134,12 +144,16 @@ ModelInfo build() {
     for (int i = 0; i < 6; ++i)
         b.param(vr::eta0 + i, std::string("eta0.") + kDof6[i], i < 3 ? "m" : "rad",
                 std::string("initial ") + eta_desc[i], 0.0);
+    // declared bounds: what the binding's validation refuses outside (plant_slave.cpp); the
+    // bound on m and eta0.theta is strict there (m > 0, |theta| < pi/2), which min/max cannot say
+    info.variables[vr::eta0 + 4].min = -0.5 * auv::pi;
+    info.variables[vr::eta0 + 4].max = 0.5 * auv::pi;
     for (int i = 0; i < 6; ++i)
         b.param(vr::nu0 + i, std::string("nu0.") + kNu6[i], i < 3 ? "m/s" : "rad/s",
                 std::string("initial ") + nu_desc[i], 0.0);
-    b.param(vr::m, "m", "kg", "vehicle mass", p.m);
-    b.param(vr::W, "W", "N", "weight W = m g", p.W);
-    b.param(vr::B, "B", "N", "buoyancy B = rho g V", p.B);
+    b.param(vr::m, "m", "kg", "vehicle mass", p.m).min = 0.0;
+    b.param(vr::W, "W", "N", "weight W = m g", p.W).min = 0.0;
+    b.param(vr::B, "B", "N", "buoyancy B = rho g V", p.B).min = 0.0;
     for (int i = 0; i < 3; ++i)
         b.param(vr::r_g + i, std::string("r_g.") + kXyz[i], "m",
                 std::string("centre of gravity w.r.t. CO in {b}, ") + kXyz[i], p.r_g(i));
@@ -147,11 +161,13 @@ ModelInfo build() {
         b.param(vr::r_b + i, std::string("r_b.") + kXyz[i], "m",
                 std::string("centre of buoyancy w.r.t. CO in {b}, ") + kXyz[i], p.r_b(i));
     for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-            b.param(vr::I_o + 3 * i + j, "I_o[" + idx(i) + "," + idx(j) + "]", "kg.m2",
-                    "inertia tensor about CO, entry (" + idx(i) + "," + idx(j) +
-                        ") (symmetric: set the mirror entry too)",
-                    p.I_o(i, j));
+        for (int j = 0; j < 3; ++j) {
+            Variable& v = b.param(vr::I_o + 3 * i + j, "I_o[" + idx(i) + "," + idx(j) + "]", "kg.m2",
+                                  "inertia tensor about CO, entry (" + idx(i) + "," + idx(j) +
+                                      ") (symmetric: set the mirror entry too)",
+                                  p.I_o(i, j));
+            if (i == j) v.min = 0.0;  // a moment of inertia
+        }
     for (int i = 0; i < 6; ++i)
         for (int j = 0; j < 6; ++j) {
             const int k = (i >= 3) + (j >= 3);
@@ -161,14 +177,20 @@ ModelInfo build() {
         }
     for (int i = 0; i < 6; ++i)
         b.param(vr::D_0 + i, "D_0[" + idx(i) + "]", i < 3 ? "kg/s" : "kg.m2/s",
-                "linear damping floor D_0 (>= 0), DOF " + idx(i), p.D_0(i));
+                "linear damping floor D_0 (>= 0), DOF " + idx(i), p.D_0(i))
+            .min = 0.0;
     for (int i = 0; i < 6; ++i)
         b.param(vr::D_U + i, "D_U[" + idx(i) + "]", i < 3 ? "kg/m" : "kg.m",
-                "speed-proportional damping (times |u_r|, >= 0), DOF " + idx(i), p.D_U(i));
+                "speed-proportional damping (times |u_r|, >= 0), DOF " + idx(i), p.D_U(i))
+            .min = 0.0;
     for (int i = 0; i < 6; ++i)
         b.param(vr::D_Q + i, "D_Q[" + idx(i) + "]", i < 3 ? "kg/m" : "kg.m2",
-                "quadratic damping (times |nu_r,i|, >= 0), DOF " + idx(i), p.D_Q(i));
-    b.param(vr::h_max, "h_max", "s", "largest RK4 sub-step (> 0); a step h takes ceil(h/h_max) sub-steps", p.h_max);
+                "quadratic damping (times |nu_r,i|, >= 0), DOF " + idx(i), p.D_Q(i))
+            .min = 0.0;
+    Variable& h_max =
+        b.param(vr::h_max, "h_max", "s", "largest RK4 sub-step (> 0); a step h takes ceil(h/h_max) sub-steps", p.h_max);
+    h_max.min = fmicore::kMinSubstep;  // the step limits (fmicore/limits.hpp)
+    h_max.max = fmicore::kMaxSubstep;
     b.add(vr::munk, "munk", Type::Boolean, Causality::parameter, Variability::fixed, Initial::exact, "",
           "keep the Munk moment pairs of C_A (false: zeroed as in MSS remus100.m)", p.munk ? 1.0 : 0.0);
     if (info.variables.size() != vr::n_variables)

@@ -68,6 +68,10 @@ std::string interface_guid(const ModelInfo& info, FmiVersion version) {
         key += to_string(v.variability);
         key += '\x1f';
         key += v.unit;
+        key += '\x1f';
+        if (v.min) key += shortest(*v.min);
+        key += '\x1f';
+        if (v.max) key += shortest(*v.max);
         key += '\n';
     }
     if (version != FmiVersion::v2) {  // the independent variable exists from FMI 3.0 on
@@ -149,6 +153,8 @@ std::string xml_value_attributes(const Variable& v) {
     if (v.type == Type::Float64) {
         if (!v.unit.empty()) x += " unit=\"" + xml_escape(v.unit) + "\"";
         if (!v.display_unit.empty()) x += " displayUnit=\"" + xml_escape(v.display_unit) + "\"";
+        if (v.min) x += " min=\"" + shortest(*v.min) + "\"";
+        if (v.max) x += " max=\"" + shortest(*v.max) + "\"";
         if (v.has_start()) x += " start=\"" + shortest(v.start) + "\"";
     } else if (v.has_start()) {
         x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";

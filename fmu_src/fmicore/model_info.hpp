@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,9 @@ struct Variable {
     std::string display_unit;  ///< Float64 only; empty for none
     std::string description;
     double start = 0.0;        ///< used when initial is exact or for inputs
+    /// Float64 only: the bounds modelDescription.xml declares (min, max attributes), so that
+    /// importers see them; the binding refuses values outside them (its own checks).
+    std::optional<double> min, max;
     /// Initial unknowns: value references of the knowns this output depends on at
     /// initialization; depends_on_all = true writes no dependencies attribute (all knowns).
     bool depends_on_all = true;
@@ -96,8 +100,8 @@ struct ModelInfo {
 
 /// The FMU's interface hash (FMI 2.0 GUID, FMI 3.0 instantiationToken): two FNV-1a 64-bit hashes
 /// of the model identifier, the FMI version and the ordered (vr, name, type name of that version,
-/// causality, variability, unit) of every variable, shown as a UUID. For FMI 2.0 the hashed text
-/// is the one every earlier release hashed, so the GUID is unchanged.
+/// causality, variability, unit, min, max) of every variable, shown as a UUID. The declared
+/// bounds belong to the interface: a binary refuses what its bounds exclude.
 std::string interface_guid(const ModelInfo& info, FmiVersion version);
 
 /// Index into info.variables of the Float64 or Boolean variable with value reference vr, or -1.
@@ -115,7 +119,7 @@ std::string xml_escape(const std::string& s);
 std::string xml_shared_sections(const ModelInfo& info);
 
 /// The type-specific attributes of a variable's XML element, with a leading space each: unit,
-/// displayUnit and start of a Float64, start ("true"/"false") of a Boolean.
+/// displayUnit, min, max and start of a Float64, start ("true"/"false") of a Boolean.
 std::string xml_value_attributes(const Variable& v);
 
 }  // namespace fmicore

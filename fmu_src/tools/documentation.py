@@ -68,6 +68,8 @@ class Variable:
     variability: str
     initial: str
     unit: str
+    min: str
+    max: str
     start: str
     description: str
 
@@ -107,7 +109,8 @@ def read_interface(path: Path) -> Interface:
             vr=element.get("valueReference", ""), name=element.get("name", ""), type=typed.tag,
             causality=element.get("causality", "local"),
             variability=element.get("variability", "continuous"),
-            initial=element.get("initial", ""), unit=unit, start=typed.get("start", ""),
+            initial=element.get("initial", ""), unit=unit, min=typed.get("min", ""),
+            max=typed.get("max", ""), start=typed.get("start", ""),
             description=element.get("description", "")))
     return Interface(
         fmi_version=fmi, model_name=root.get("modelName", ""),
@@ -231,16 +234,18 @@ def variable_table(interface: Interface) -> str:
         style = ' style="text-align:right"' if right else ""
         return f"<td{style}>{text}</td>"
 
-    head = ("<tr><th style=\"text-align:right\">vr</th><th>name</th><th>type</th>"
-            "<th>causality</th><th>variability</th><th>initial</th><th>unit</th>"
-            "<th style=\"text-align:right\">start</th><th>description</th></tr>")
+    right = ' style="text-align:right"'
+    head = (f"<tr><th{right}>vr</th><th>name</th><th>type</th><th>causality</th>"
+            f"<th>variability</th><th>initial</th><th>unit</th><th{right}>min</th>"
+            f"<th{right}>max</th><th{right}>start</th><th>description</th></tr>")
     rows = []
     for v in interface.variables:
         rows.append("<tr>" + cell(html.escape(v.vr), True)
                     + cell(f"<code>{html.escape(v.name)}</code>")
                     + cell(html.escape(v.type)) + cell(html.escape(v.causality))
                     + cell(html.escape(v.variability)) + cell(html.escape(v.initial))
-                    + cell(html.escape(v.unit)) + cell(html.escape(v.start), True)
+                    + cell(html.escape(v.unit)) + cell(html.escape(v.min), True)
+                    + cell(html.escape(v.max), True) + cell(html.escape(v.start), True)
                     + cell(html.escape(v.description)) + "</tr>\n")
     return (f'<table class="variables">\n<thead>{head}</thead>\n<tbody>\n' + "".join(rows)
             + "</tbody>\n</table>\n")
@@ -293,7 +298,7 @@ def build_page(xml: Path, readme: Path, sections: list[str], documents: dict[str
     body = page.render_parts()
     body += (f'<h2 id="{table_id}">Variable table</h2>\n<p>Every variable of modelDescription.xml, '
              "in its order (value reference, name, type, causality, variability, initial, unit, "
-             "start value, description), written from the same table as the XML.</p>\n")
+             "declared min and max, start value, description).</p>\n")
     body += variable_table(interface)
     title = html.escape(interface.model_name)
     return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{title}'

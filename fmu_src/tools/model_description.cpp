@@ -30,13 +30,24 @@ std::string tool_name(const char* argv0) {
     return s;
 }
 
+// a table cell's text: '|' escaped, so a description like "(times |u_r|)" stays in its cell
+std::string cell(const std::string& text) {
+    std::string out;
+    for (char c : text) {
+        if (c == '|') out += '\\';
+        out += c;
+    }
+    return out;
+}
+
 std::string markdown(const fmi2cs::ModelInfo& info, const std::string& tool) {
     std::string s = "# " + info.model_identifier + " variables\n\n"
                     "Generated from the variable table by `" + tool + " --markdown`; a ctest checks that it is "
                     "current. GUID of this interface (FMI 2.0): `" + fmi2cs::interface_guid(info) +
-                    "`; instantiationToken (FMI 3.0): `" + fmi3cs::instantiation_token(info) + "`.\n\n"
-                    "| vr | name | type | causality | variability | unit | start | description |\n"
-                    "|---:|---|---|---|---|---|---:|---|\n";
+                    "`; instantiationToken (FMI 3.0): `" + fmi3cs::instantiation_token(info) +
+                    "`; model version (the `version` attribute): `" + info.version + "`.\n\n"
+                    "| vr | name | type | causality | variability | unit | min | max | start | description |\n"
+                    "|---:|---|---|---|---|---|---:|---:|---:|---|\n";
     for (const fmi2cs::Variable& v : info.variables) {
         std::string unit = v.unit;
         if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
@@ -44,7 +55,8 @@ std::string markdown(const fmi2cs::ModelInfo& info, const std::string& tool) {
         if (v.has_start()) start = v.type == fmi2cs::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : num(v.start);
         s += "| " + std::to_string(v.vr) + " | `" + v.name + "` | " + fmi2cs::type_name(v.type, fmicore::FmiVersion::v2) + " | " +
              fmi2cs::to_string(v.causality) + " | " + fmi2cs::to_string(v.variability) + " | " + unit + " | " +
-             start + " | " + v.description + " |\n";
+             (v.min ? num(*v.min) : "") + " | " + (v.max ? num(*v.max) : "") + " | " + start + " | " +
+             cell(v.description) + " |\n";
     }
     return s;
 }

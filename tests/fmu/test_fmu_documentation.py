@@ -6,7 +6,7 @@ written from the variable table. The checks on the shipped page:
 
 - its variable table has one row per variable of that XML (FMI 2.0 ScalarVariable, FMI 3.0
   Float64 / Boolean including the independent ``time``) with its value reference, name, type,
-  causality, variability, initial, unit, start and description;
+  causality, variability, initial, unit, declared min and max, start and description;
 - the README's sections for a user of the FMU are on it (the FMI 3.0 page also the section on the
   twin), the developers' sections are not;
 - every link (``href``, ``src``) resolves inside the archive: a ``#fragment`` names an id of the
@@ -137,17 +137,18 @@ def test_every_variable_of_the_xml_is_documented(kind: FmuKind, kind_fmu_dir: Pa
     variables = _variables(kind_fmu_dir / "modelDescription.xml")
     assert len(page.rows) == len(variables) == (112 if kind.version == "2.0" else 113)
     for (sv, typed), row in zip(variables, page.rows, strict=True):
-        vr, name, type_name, causality, variability, initial, unit, start, description = row
+        vr, name, type_name, causality, variability, initial, unit, low, high, start, text = row
         assert (int(vr), name, type_name) == (int(sv.get("valueReference")), sv.get("name"),
                                               typed.tag)
         assert causality == sv.get("causality", "local"), name
         assert variability == sv.get("variability", "continuous"), name
         assert initial == (sv.get("initial") or ""), name
-        assert description == sv.get("description"), name
+        assert text == sv.get("description"), name
         expected_unit = typed.get("unit") or ""
         if typed.get("displayUnit"):
             expected_unit += f" (display {typed.get('displayUnit')})"
         assert unit == expected_unit, name
+        assert (low, high) == (typed.get("min") or "", typed.get("max") or ""), name
         if typed.get("start") is None:
             assert start == "", name
         elif typed.tag == "Boolean":
