@@ -8,7 +8,6 @@
 //          16 hex digits of its IEEE-754 bits, so nothing is lost to decimal conversion.
 #include <fmi2FunctionTypes.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstdarg>
 #include <cstdint>
@@ -16,7 +15,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "harness_common.hpp"
@@ -568,48 +566,35 @@ void test_freed_handles() {
           "the new instance was disturbed: t = %g", t);
     api.FreeInstance(b);
     expect_dead(b, "second instance freed");
-    // pointers that were never ours: addresses of other objects, small and odd numbers
-    int local = 0;
-    std::vector<double> heap(64, 1.0);
-    expect_dead(reinterpret_cast<fmi2Component>(&local), "address of a stack object");
-    expect_dead(reinterpret_cast<fmi2Component>(heap.data()), "address of a heap object");
-    expect_dead(reinterpret_cast<fmi2Component>(static_cast<std::uintptr_t>(16)), "unmapped address");
-    expect_dead(reinterpret_cast<fmi2Component>(static_cast<std::uintptr_t>(3)), "an odd number");
+    harness::for_foreign_handles(expect_dead);
 }
 
 void quiet_logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...) {}
 
-// Instances live, step and die in several threads at once (FMI allows one instance per thread);
-// each thread also calls through its own freed handles. Statuses only, logging off.
+// Instances live, step and die in four threads at once; each thread also calls through its own
+// freed handles. Statuses only, a silent logger.
 void test_threads() {
-    constexpr int kThreads = 4, kCycles = 100;
-    std::atomic<int> bad{0};
-    auto worker = [&bad](int seed) {
-        static const fmi2CallbackFunctions quiet = {quiet_logger, nullptr, nullptr, nullptr, nullptr};
-        std::vector<fmi2Component> freed;
-        for (int k = 0; k < kCycles; ++k) {
-            fmi2Component c = api.Instantiate("t", fmi2CoSimulation, guid.c_str(), "", &quiet, fmi2False, fmi2False);
+    static const fmi2CallbackFunctions quiet = {quiet_logger, nullptr, nullptr, nullptr, nullptr};
+    const int bad = harness::run_threads<fmi2Component>(
+        4, 100,
+        [](int seed, fmi2Component& c) {
+            c = api.Instantiate("t", fmi2CoSimulation, guid.c_str(), "", &quiet, fmi2False, fmi2False);
             if (!c || api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
-                api.EnterInitializationMode(c) != fmi2OK || api.ExitInitializationMode(c) != fmi2OK) {
-                ++bad;
-                continue;
-            }
+                api.EnterInitializationMode(c) != fmi2OK || api.ExitInitializationMode(c) != fmi2OK)
+                return 1;
             const fmi2ValueReference vr = TAU;
             const double tau = 100.0 * seed;
-            api.SetReal(c, &vr, 1, &tau);
-            double t = 0.0;
-            for (int i = 0; i < 10; ++i, t += 0.01) bad += api.DoStep(c, t, 0.01, fmi2True) != fmi2OK;
+            int n = api.SetReal(c, &vr, 1, &tau) != fmi2OK;
+            for (int i = 0; i < 10; ++i) n += api.DoStep(c, 0.01 * i, 0.01, fmi2True) != fmi2OK;
             api.FreeInstance(c);
-            freed.push_back(c);
-            const fmi2Component stale = freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()];
-            bad += api.DoStep(stale, t, 0.01, fmi2True) != fmi2Error;
+            return n;
+        },
+        [](fmi2Component stale) {
+            const bool refused = api.DoStep(stale, 0.1, 0.01, fmi2True) == fmi2Error;
             api.FreeInstance(stale);
-        }
-    };
-    std::vector<std::thread> threads;
-    for (int i = 0; i < kThreads; ++i) threads.emplace_back(worker, i + 1);
-    for (std::thread& th : threads) th.join();
-    CHECK(bad == 0, "%d unexpected statuses in %d threads", bad.load(), kThreads);
+            return refused;
+        });
+    CHECK(bad == 0, "%d unexpected statuses in 4 threads", bad);
 }
 
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.

@@ -1,7 +1,9 @@
 // What the native harnesses share: the check counter and macro, substring tests, reading one
-// attribute and the value references of modelDescription.xml, the test-table runner and the --schedule agreement run.
+// attribute and the value references of modelDescription.xml, the foreign handles and the threaded
+// life-cycle run of the freed-handle checks, the test-table runner and the --schedule agreement run.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace harness {
@@ -92,6 +95,42 @@ inline const char* const kInputNames[8] = {"tau.X", "tau.Y", "tau.Z", "tau.K", "
 inline const char* const kOutputNames[18] = {"eta.x", "eta.y", "eta.z", "eta.phi", "eta.theta", "eta.psi",
                                              "nu.u", "nu.v", "nu.w", "nu.p", "nu.q", "nu.r",
                                              "nu_dot.u", "nu_dot.v", "nu_dot.w", "nu_dot.p", "nu_dot.q", "nu_dot.r"};
+
+/// Passes dead(handle, what) pointers that were never an instance of the FMU: addresses of a
+/// stack and a heap object, an unmapped address, an odd number.
+template <class Dead>
+void for_foreign_handles(Dead dead) {
+    int local = 0;
+    std::vector<double> heap(64, 1.0);
+    dead(static_cast<void*>(&local), "address of a stack object");
+    dead(static_cast<void*>(heap.data()), "address of a heap object");
+    dead(reinterpret_cast<void*>(static_cast<std::uintptr_t>(16)), "unmapped address");
+    dead(reinterpret_cast<void*>(static_cast<std::uintptr_t>(3)), "an odd number");
+}
+
+/// Instances that live, step and die in `threads` threads at once (FMI allows one instance per
+/// thread), `cycles` each. life(seed, handle) makes, steps and frees one instance, sets handle and
+/// returns how many of its statuses were unexpected; after each, stale(handle) calls through one
+/// of the thread's freed handles and returns whether that was refused. Returns the number of
+/// unexpected outcomes.
+template <class Handle, class Life, class Stale>
+int run_threads(int threads, int cycles, Life life, Stale stale) {
+    std::atomic<int> bad{0};
+    auto worker = [&](int seed) {
+        std::vector<Handle> freed;
+        for (int k = 0; k < cycles; ++k) {
+            Handle handle{};
+            bad += life(seed, handle);
+            if (!handle) continue;
+            freed.push_back(handle);
+            bad += stale(freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()]) ? 0 : 1;
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int i = 0; i < threads; ++i) pool.emplace_back(worker, i + 1);
+    for (std::thread& th : pool) th.join();
+    return bad.load();
+}
 
 struct Test {
     const char* name;

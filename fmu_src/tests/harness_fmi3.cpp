@@ -9,12 +9,10 @@
 //          harness_common.hpp (inputs and step sizes from IN, the 18 outputs bit-exact to OUT)
 #include <fmi3Functions.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "harness_common.hpp"
@@ -383,44 +381,32 @@ void test_freed_handles() {
     HCHECK(step(b, 0.0, 0.01, &o) == fmi3OK && o.last == 0.01, "the new instance was disturbed");
     api.FreeInstance(b);
     expect_dead(b, "second instance freed");
-    int local = 0;
-    std::vector<double> heap(64, 1.0);
-    expect_dead(reinterpret_cast<fmi3Instance>(&local), "address of a stack object");
-    expect_dead(reinterpret_cast<fmi3Instance>(heap.data()), "address of a heap object");
-    expect_dead(reinterpret_cast<fmi3Instance>(static_cast<std::uintptr_t>(16)), "unmapped address");
-    expect_dead(reinterpret_cast<fmi3Instance>(static_cast<std::uintptr_t>(3)), "an odd number");
+    harness::for_foreign_handles(expect_dead);
 }
 
 // Instances live, step and die in several threads at once; each thread also calls through its own
 // freed handles. No logger (FMI 3.0 allows NULL), statuses only.
 void test_threads() {
-    constexpr int kThreads = 4, kCycles = 100;
-    std::atomic<int> bad{0};
-    auto worker = [&bad](int seed) {
-        std::vector<fmi3Instance> freed;
-        for (int k = 0; k < kCycles; ++k) {
-            fmi3Instance c = api.InstantiateCoSimulation("t", token.c_str(), nullptr, false, false, false, false,
-                                                         nullptr, 0, nullptr, nullptr, nullptr);
+    const int bad = harness::run_threads<fmi3Instance>(
+        4, 100,
+        [](int seed, fmi3Instance& c) {
+            c = api.InstantiateCoSimulation("t", token.c_str(), nullptr, false, false, false, false, nullptr, 0,
+                                            nullptr, nullptr, nullptr);
             if (!c || api.EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0) != fmi3OK ||
-                api.ExitInitializationMode(c) != fmi3OK) {
-                ++bad;
-                continue;
-            }
+                api.ExitInitializationMode(c) != fmi3OK)
+                return 1;
             const double tau = 100.0 * seed;
-            api.SetFloat64(c, &kTauX, 1, &tau, 1);
-            double t = 0.0;
-            for (int i = 0; i < 10; ++i, t += 0.01) bad += step(c, t, 0.01) != fmi3OK;
+            int n = api.SetFloat64(c, &kTauX, 1, &tau, 1) != fmi3OK;
+            for (int i = 0; i < 10; ++i) n += step(c, 0.01 * i, 0.01) != fmi3OK;
             api.FreeInstance(c);
-            freed.push_back(c);
-            const fmi3Instance stale = freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()];
-            bad += step(stale, t, 0.01) != fmi3Error;
+            return n;
+        },
+        [](fmi3Instance stale) {
+            const bool refused = step(stale, 0.1, 0.01) == fmi3Error;
             api.FreeInstance(stale);
-        }
-    };
-    std::vector<std::thread> threads;
-    for (int i = 0; i < kThreads; ++i) threads.emplace_back(worker, i + 1);
-    for (std::thread& th : threads) th.join();
-    HCHECK(bad == 0, "%d unexpected statuses in %d threads", bad.load(), kThreads);
+            return refused;
+        });
+    HCHECK(bad == 0, "%d unexpected statuses in 4 threads", bad);
 }
 
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.

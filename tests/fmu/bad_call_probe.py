@@ -451,24 +451,24 @@ def stale_calls(slave: Any, handle: Any) -> dict[str, Any]:
     return {"statuses": statuses, "log_after_free": records(slave, n)}
 
 
-@case
-def use_after_free() -> dict[str, Any]:
-    cls = _slave_class()
-    slave = cls(UNZIP_DIR, "freed")
+def freed_after_a_step(name: str) -> tuple[Any, Any]:
+    """An instance that stepped once and was freed (the library still loaded), and its handle."""
+    slave = _slave_class()(UNZIP_DIR, name)
     slave.initialize({"tau.X": 300.0})
     assert slave.do_step(0.0, 0.05) == OK
-    stale = slave.free_instance()
-    return stale_calls(slave, stale)
+    return slave, slave.free_instance()
+
+
+@case
+def use_after_free() -> dict[str, Any]:
+    return stale_calls(*freed_after_a_step("freed"))
 
 
 @case
 def stale_handle_with_new_instance() -> dict[str, Any]:
     """Free A, make B (the allocator would hand it A's memory), call and free through A."""
+    a, stale = freed_after_a_step("a")
     cls = _slave_class()
-    a = cls(UNZIP_DIR, "a")
-    a.initialize({"tau.X": 300.0})
-    assert a.do_step(0.0, 0.05) == OK
-    stale = a.free_instance()
     b, twin = cls(UNZIP_DIR, "b"), cls(UNZIP_DIR, "b_twin")
     for s in (b, twin):
         s.initialize({"tau.X": 500.0, "nu0.u": 1.0})
