@@ -174,6 +174,13 @@ def test_paper_record_main_records_only_the_two_tables(tmp_path: Path) -> None:
                                                         * ESTIMATED_BYTES_PER_SAMPLE)
 
 
+def test_the_bundled_fmus_declared_min_refuses_a_negative_mass() -> None:
+    # modelDescription.xml declares min="0" for m (fmu_src/README.md, Variables), so a scenario
+    # with m = -7000 kg is refused on load, naming the bound, before any FMU is instantiated
+    with pytest.raises(ScenarioError, match=r"^plant.parameters.m: must be >= 0 \(min of 'm' in "):
+        scenario_from_dict(with_plant(parameters={"m": -7000.0}))
+
+
 def test_min_and_max_of_the_model_description_bound_a_parameter(fmu_file: Path,
                                                                 tmp_path: Path) -> None:
     import re
@@ -185,7 +192,7 @@ def test_min_and_max_of_the_model_description_bound_a_parameter(fmu_file: Path,
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                text, n = re.subn(r'(name="m"[^>]*>\s*<Real unit="kg")',
+                text, n = re.subn(r'(name="m"[^>]*>\s*<Real unit="kg")(?: min="[^"]*")?',
                                   r'\1 min="4000" max="8000"', data.decode())
                 assert n == 1
                 data = text.encode()
