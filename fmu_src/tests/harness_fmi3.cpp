@@ -10,6 +10,7 @@
 #include <fmi3Functions.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -56,9 +57,15 @@ struct Api {
 Api api;
 std::string token;
 
-// value references (VARIABLES.md)
-constexpr fmi3ValueReference kTauX = 0, kEtaX = 8, kNuU = 14, kNuDotU = 20, kM = 38, kHMax = 110, kMunk = 111,
-                             kTime = 112;
+// value references, read from modelDescription.xml in main()
+harness::ValueReferences V;
+fmi3ValueReference kTauX, kEtaX, kNuU, kNuDotU, kM, kHMax, kMunk, kTime;
+
+void load_value_references(const char* xml) {
+    V.load(xml);
+    kTauX = V("tau.X"), kEtaX = V("eta.x"), kNuU = V("nu.u"), kNuDotU = V("nu_dot.u"), kM = V("m");
+    kHMax = V("h_max"), kMunk = V("munk"), kTime = V("time");
+}
 
 fmi3Instance make(const char* name = "h", const char* tok = nullptr) {
     return api.InstantiateCoSimulation(name, tok ? tok : token.c_str(), nullptr, false, false, false, false, nullptr,
@@ -79,12 +86,11 @@ double get1(fmi3Instance c, fmi3ValueReference vr) {
     return v;
 }
 
+// every Float64 variable of the XML, the independent time included
 std::vector<double> all_reals(fmi3Instance c) {
-    std::vector<fmi3ValueReference> vr(111);
-    for (unsigned i = 0; i < vr.size(); ++i) vr[i] = i;
+    const std::vector<fmi3ValueReference> vr = V.of_tag("Float64");
     std::vector<double> v(vr.size());
     api.GetFloat64(c, vr.data(), vr.size(), v.data(), v.size());
-    v.push_back(get1(c, kTime));
     return v;
 }
 
@@ -320,6 +326,89 @@ void test_cycles() {
     HCHECK(true, "1000 cycles");
 }
 
+// Calls on a handle that is not live (freed, freed twice, never ours): fmi3Error (or nothing, for
+// FreeInstance), no log line (a freed instance's logger is gone), no memory touched (ASan).
+void expect_dead(fmi3Instance c, const char* what) {
+    const int logged = g_logged;
+    double v = 0.0;
+    fmi3Boolean b = false;
+    fmi3Int32 i32 = 0;
+    fmi3FMUState s = nullptr;
+    std::size_t size = 0;
+    fmi3Byte byte = 0;
+    const char* category = "logCalls";
+    StepOut o;
+    const fmi3Status st[] = {
+        api.SetDebugLogging(c, true, 1, &category),
+        api.EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0),
+        api.ExitInitializationMode(c),
+        api.Terminate(c),
+        api.Reset(c),
+        api.GetFloat64(c, &kTauX, 1, &v, 1),
+        api.SetFloat64(c, &kTauX, 1, &v, 1),
+        api.GetBoolean(c, &kMunk, 1, &b, 1),
+        api.SetBoolean(c, &kMunk, 1, &b, 1),
+        api.GetInt32(c, &kTauX, 1, &i32, 1),
+        step(c, 0.0, 0.01, &o),
+        api.GetFMUState(c, &s),
+        api.SetFMUState(c, s),
+        api.FreeFMUState(c, &s),
+        api.SerializedFMUStateSize(c, s, &size),
+        api.SerializeFMUState(c, s, &byte, 1),
+        api.DeserializeFMUState(c, &byte, 1, &s),
+        api.EnterEventMode(c),
+        api.EnterStepMode(c),
+    };
+    int not_error = 0;
+    for (fmi3Status x : st) not_error += x != fmi3Error;
+    HCHECK(not_error == 0, "%s: %d calls did not return fmi3Error", what, not_error);
+    api.FreeInstance(c);  // a second free: ignored
+    HCHECK(g_logged == logged, "%s: %d log lines through a dead handle", what, g_logged - logged);
+}
+
+void test_freed_handles() {
+    fmi3Instance a = ready();
+    HCHECK(step(a, 0.0, 0.01) == fmi3OK, "step");
+    fmi3FMUState sa = nullptr;
+    api.GetFMUState(a, &sa);
+    api.FreeInstance(a);
+    expect_dead(a, "after FreeInstance");
+    // another instance created in between: the stale handle neither reaches nor frees it
+    fmi3Instance b = ready();
+    HCHECK(b != a, "a freed handle was handed out again");
+    expect_dead(a, "stale handle with a new instance live");
+    StepOut o;
+    HCHECK(step(b, 0.0, 0.01, &o) == fmi3OK && o.last == 0.01, "the new instance was disturbed");
+    api.FreeInstance(b);
+    expect_dead(b, "second instance freed");
+    harness::for_foreign_handles(expect_dead);
+}
+
+// Instances live, step and die in several threads at once; each thread also calls through its own
+// freed handles. No logger (FMI 3.0 allows NULL), statuses only.
+void test_threads() {
+    const int bad = harness::run_threads<fmi3Instance>(
+        4, 100,
+        [](int seed, fmi3Instance& c) {
+            c = api.InstantiateCoSimulation("t", token.c_str(), nullptr, false, false, false, false, nullptr, 0,
+                                            nullptr, nullptr, nullptr);
+            if (!c || api.EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0) != fmi3OK ||
+                api.ExitInitializationMode(c) != fmi3OK)
+                return 1;
+            const double tau = 100.0 * seed;
+            int n = api.SetFloat64(c, &kTauX, 1, &tau, 1) != fmi3OK;
+            for (int i = 0; i < 10; ++i) n += step(c, 0.01 * i, 0.01) != fmi3OK;
+            api.FreeInstance(c);
+            return n;
+        },
+        [](fmi3Instance stale) {
+            const bool refused = step(stale, 0.1, 0.01) == fmi3Error;
+            api.FreeInstance(stale);
+            return refused;
+        });
+    HCHECK(bad == 0, "%d unexpected statuses in 4 threads", bad);
+}
+
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
     fmi3Instance c = ready();
@@ -327,7 +416,8 @@ int run_schedule(const char* in_path, const char* out_path) {
         std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
         return 1;
     }
-    const fmi3ValueReference vr[8] = {kTauX, kTauX + 1, kTauX + 2, kTauX + 3, kTauX + 4, kTauX + 5, 6, 7};
+    fmi3ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const int rc = harness::run_schedule(
         in_path, out_path,
         [&](double t, double h, const double* inputs) {
@@ -335,7 +425,7 @@ int run_schedule(const char* in_path, const char* out_path) {
         },
         [&]() {
             std::vector<fmi3ValueReference> out_vr;
-            for (unsigned k = kEtaX; k < kEtaX + 18; ++k) out_vr.push_back(k);
+            for (const char* name : harness::kOutputNames) out_vr.push_back(V(name));
             std::vector<double> y(out_vr.size());
             api.GetFloat64(c, out_vr.data(), out_vr.size(), y.data(), y.size());
             return y;
@@ -354,6 +444,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     token = harness::read_attribute(argv[2], "instantiationToken");
+    load_value_references(argv[2]);
     api.lib = harness::open_library(argv[1]);
     if (!api.lib || token.empty()) {
         std::fprintf(stderr, "cannot load %s (%s) or read the token of %s\n", argv[1],
@@ -381,7 +472,9 @@ int main(int argc, char** argv) {
                                    {"unsupported", test_unsupported},
                                    {"states", test_states},
                                    {"variable_step_size", test_variable_step_size},
-                                   {"instantiate_free_1000", test_cycles}};
+                                   {"instantiate_free_1000", test_cycles},
+                                   {"freed_and_foreign_handles", test_freed_handles},
+                                   {"threads", test_threads}};
     const int rc = harness::run_all(tests);
     harness::close_library(api.lib);
     return rc;
