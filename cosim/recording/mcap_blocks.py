@@ -26,8 +26,9 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 
 from cosim.errors import RecordingError
 from cosim.observer import STATE_TOPIC
-from cosim.recording import scene
-from cosim.recording.mcap_format import MSG_HEAD, OP_MESSAGE
+from cosim.recording import scene, varint
+from cosim.recording.mcap_records import MESSAGE_RECORD_HEAD as MSG_HEAD
+from cosim.recording.mcap_records import OP_MESSAGE
 from cosim.recording.schemas import FixedLayout
 
 if TYPE_CHECKING:
@@ -35,35 +36,12 @@ if TYPE_CHECKING:
 
 __all__ = ["BlockWriter"]
 
-#: Where protobuf varints get one byte longer (values below 2**35 take at most 5).
-_VARINT_BOUNDS = np.array([1 << 7, 1 << 14, 1 << 21, 1 << 28], dtype=np.int64)
-#: Continuation bits of a varint of n bytes (n = 1..5), packed little-endian.
-_VARINT_CONT = np.array([0, 0, 0x80, 0x8080, 0x808080, 0x80808080], dtype=np.uint64)
 #: Written samples per pass of :meth:`McapRecorder.sample_block` (bounds its scratch memory).
 _BLOCK_ROWS = 4096
 #: Longest encoded timestamp: 2 + 1 + 5 (seconds) + 1 + 5 (nanos) bytes.
 _MAX_TS_LEN = 14
 #: Largest log time the block path encodes (int64 arithmetic); later ones go per sample.
 _MAX_BLOCK_NS = (1 << 63) - 1
-
-
-def _varint_len(values: np.ndarray) -> np.ndarray:
-    """Bytes of the protobuf varint of each value (0 <= value < 2**35)."""
-    return np.searchsorted(_VARINT_BOUNDS, values, side="right") + 1
-
-
-def _varint_bytes(values: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """(n, 8) uint8: the protobuf varint of each value < 2**35, left-aligned."""
-    v = values.astype(np.uint64)
-    packed = (
-        (v & 0x7F)
-        | ((v & (0x7F << 7)) << 1)
-        | ((v & (0x7F << 14)) << 2)
-        | ((v & (0x7F << 21)) << 3)
-        | ((v & (0x7F << 28)) << 4)
-        | _VARINT_CONT[lengths]
-    )
-    return packed.astype("<u8").view(np.uint8).reshape(-1, 8)
 
 
 @functools.cache
@@ -147,7 +125,7 @@ def _var_bytes(
     Indices J outside the samples are clipped to the first or last.
 
     ``ls``, ``lns``: the varint lengths of the timestamp's seconds and nanos (the same for
-    every J); ``svb``, ``nsvb``: those varints (:func:`_varint_bytes`).
+    every J); ``svb``, ``nsvb``: those varints (:func:`cosim.recording.varint.encode_array`).
     """
     out = np.empty((*J.shape, 20 + L), dtype=np.uint8)
     np.take(seq, J, out=out[..., 0:4].view("<u4")[..., 0], mode="clip")
@@ -167,16 +145,6 @@ def _put_template(out, out64, p, words, tpl, size):
         out64[p + 8 * w] = words[w]
     for b in range(size & ~7, size):
         out[p + b] = tpl[b]
-
-
-def _put_varint(ts, j, x):
-    """Write ``x`` as a protobuf varint at ``ts[j:]``; return the index after it."""
-    while x >= 0x80:
-        ts[j] = (x & 0x7F) | 0x80
-        x >>= 7
-        j += 1
-    ts[j] = x
-    return j + 1
 
 
 def _put_timestamp(out, out64, o, L, ts, ts64):
@@ -218,9 +186,9 @@ def _write_samples(
         ts[0] = 0x0A
         ts[1] = L - 2
         ts[2] = 0x08
-        j = _put_varint(ts, 3, sec[i])
+        j = varint.put_varint(ts, 3, sec[i])
         ts[j] = 0x10
-        _put_varint(ts, j + 1, nsec[i])
+        varint.put_varint(ts, j + 1, nsec[i])
         tt = t[i]
         head = seq[i] | (tt << np.uint64(32))  # sequence and the log time's low half
         for c in range(var_off.shape[1]):
@@ -257,12 +225,12 @@ def _samples_kernel() -> tuple[Any, bool]:
     ``compile_kernels()`` replaces :func:`_write_samples` in this module, an earlier
     one makes ``kernel`` return the compiled dispatcher at once.
     """
-    global _kernel_registered, _write_samples, _put_template, _put_varint, _put_timestamp
+    global _kernel_registered, _write_samples, _put_template, _put_timestamp
     from controllers import jit
 
     if not _kernel_registered:  # the helpers first: a compiled kernel resolves them
+        varint.register_kernel()
         _put_template = jit.kernel(_put_template)
-        _put_varint = jit.kernel(_put_varint)
         _put_timestamp = jit.kernel(_put_timestamp)
         _write_samples = jit.kernel(_write_samples)
         _kernel_registered = True
@@ -320,7 +288,7 @@ class BlockWriter:
         ks = k_first + every * np.arange(n, dtype=np.int64)
         t = rec._base_ns + ks * rec._dt_ns
         sec, nsec = np.divmod(t, 1_000_000_000)
-        len_s, len_ns = _varint_len(sec), _varint_len(nsec)
+        len_s, len_ns = varint.lengths(sec), varint.lengths(nsec)
         ts_len = 4 + len_s + len_ns
         encoding = len_s * 8 + len_ns  # the timestamp's byte layout
         # runs of one encoding (a run is cut again where messages are republished)
@@ -525,7 +493,7 @@ class BlockWriter:
         bufs: list[Any] = [None] * len(ra)
         seq = (ks & 0xFFFFFFFF).astype(np.uint32)
         tu = t.astype(np.uint64)
-        svb, nsvb = _varint_bytes(sec, len_s), _varint_bytes(nsec, len_ns)
+        svb, nsvb = varint.encode_array(sec, len_s), varint.encode_array(nsec, len_ns)
         for enc in sorted(set(run_enc.tolist())):
             sel = np.flatnonzero(run_enc == enc)
             ls, lns = divmod(enc, 8)

@@ -1,10 +1,10 @@
 """The MCAP file format as the recorder writes it (spec: https://mcap.dev/spec).
 
-What is here knows records, not runs: opcodes and ``MAGIC``, the string/map/record
-encoders, and :class:`McapFile`, one file being written: schemas, channels, metadata
-and attachments as records, closed chunks compressed with zstd and written with their
-message indexes (inline or on a worker thread, in order either way), and at the end
-the data end record, the summary section (schemas, channels, statistics, chunk,
+What is here knows records, not runs (their names and encoders are in
+:mod:`cosim.recording.mcap_records`): :class:`McapFile`, one file being written: schemas,
+channels, metadata and attachments as records, closed chunks compressed with zstd and
+written with their message indexes (inline or on a worker thread, in order either way),
+and at the end the data end record, the summary section (schemas, channels, statistics, chunk,
 attachment and metadata indexes, summary offsets), the footer and the closing magic.
 Which topics a run has and what goes in them is the recorder's business
 (:mod:`cosim.recording.mcap_writer`).
@@ -27,40 +27,31 @@ import numpy as np
 import zstandard
 
 from cosim.errors import RecordingError, RecordingWriteError
+from cosim.recording.mcap_records import (
+    MAGIC,
+    OP_ATTACHMENT,
+    OP_ATTACHMENT_INDEX,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    OP_SUMMARY_OFFSET,
+    record,
+    string,
+    string_map,
+)
 
 __all__ = [
-    "MAGIC",
-    "OP_ATTACHMENT",
-    "OP_ATTACHMENT_INDEX",
-    "OP_CHANNEL",
-    "OP_CHUNK",
-    "OP_CHUNK_INDEX",
-    "OP_DATA_END",
-    "OP_FOOTER",
-    "OP_HEADER",
-    "OP_MESSAGE",
-    "OP_MESSAGE_INDEX",
-    "OP_METADATA",
-    "OP_METADATA_INDEX",
-    "OP_SCHEMA",
-    "OP_STATISTICS",
-    "OP_SUMMARY_OFFSET",
     "ChunkJob",
     "McapFile",
-    "record",
-    "string",
-    "string_map",
 ]
 
-MAGIC = b"\x89MCAP0\r\n"
-
-# opcodes
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 7, 8, 9, 10
-OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15
-
-#: head of a message record: opcode, length, channel, sequence, log time, publish time
-MSG_HEAD = struct.Struct("<BQHIQQ")
 _U8 = struct.Struct("<Q")
 _MEDIA_TYPES = {
     ".toml": "application/toml",
@@ -70,23 +61,6 @@ _MEDIA_TYPES = {
     ".csv": "text/csv",
     ".md": "text/markdown",
 }
-
-
-def string(text: str) -> bytes:
-    """Encode an MCAP string (uint32 length, UTF-8 bytes)."""
-    raw = text.encode("utf-8")
-    return struct.pack("<I", len(raw)) + raw
-
-
-def string_map(items: dict[str, str]) -> bytes:
-    """Encode an MCAP map of strings (uint32 byte length, key/value strings)."""
-    body = b"".join(string(k) + string(v) for k, v in items.items())
-    return struct.pack("<I", len(body)) + body
-
-
-def record(opcode: int, content: bytes) -> bytes:
-    """Frame ``content`` as one record (opcode, uint64 length, content)."""
-    return struct.pack("<BQ", opcode, len(content)) + content
 
 
 #: Index entries as the recorder collects them: a list of ints or an integer ndarray

@@ -61,21 +61,21 @@ from cosim import __version__
 from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
-from cosim.recording import scene
+from cosim.recording import scene, varint
 from cosim.recording.mcap_blocks import _MAX_BLOCK_NS, BlockWriter
-from cosim.recording.mcap_format import (
-    MAGIC,
-    MSG_HEAD,
-    OP_HEADER,
-    OP_MESSAGE,
-    ChunkJob,
-    McapFile,
-    record,
-    string,
-    string_map,
-)
+from cosim.recording.mcap_format import ChunkJob, McapFile
+from cosim.recording.mcap_records import MAGIC, OP_HEADER, OP_MESSAGE, record, string, string_map
+from cosim.recording.mcap_records import MESSAGE_RECORD_HEAD as MSG_HEAD
 from cosim.recording.memory import check_block
-from cosim.recording.plan import FIELDS_KEY, display_topics, signal_topics
+from cosim.recording.plan import (
+    DIGEST_KEY,
+    FIELDS_KEY,
+    RESERVED_RECORDS,
+    RUN_RECORD,
+    SUMMARY_RECORD,
+    display_topics,
+    signal_topics,
+)
 from cosim.recording.schemas import FixedLayout, TimestampEncoder
 
 __all__ = [
@@ -92,14 +92,6 @@ __all__ = [
     "McapRecorder",
     "usable_cpus",
 ]
-
-#: Metadata record written at start: what the reader needs to rebuild sample times.
-RUN_RECORD = "auv_cosim.run"
-#: Metadata record written at finish: status, message, sample and event counts.
-SUMMARY_RECORD = "auv_cosim.summary"
-RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
-#: Summary record key: SHA-256 of the records MCAP gives no CRC (see the module docstring).
-DIGEST_KEY = "records_sha256"
 
 _SEQ_TIMES = struct.Struct("<IQQ")  # sequence, log time, publish time
 
@@ -184,16 +176,6 @@ _CHUNK_SLACK = 1 << 16
 _HULL_ENTITY = b"\x12"
 
 
-def _varint(value: int) -> bytes:
-    """Encode a protobuf varint (value >= 0)."""
-    out = bytearray()
-    while value > 0x7F:
-        out.append((value & 0x7F) | 0x80)
-        value >>= 7
-    out.append(value)
-    return bytes(out)
-
-
 def _timestamp_field(t_ns: int) -> bytes:
     """Encode field 1 ``google.protobuf.Timestamp timestamp`` as protobuf does (t_ns >= 0).
 
@@ -201,7 +183,9 @@ def _timestamp_field(t_ns: int) -> bytes:
     which writes both; this is the encoding of the foxglove messages serialized by protobuf.
     """
     s, ns = divmod(t_ns, 1_000_000_000)
-    inner = (b"\x08" + _varint(s) if s else b"") + (b"\x10" + _varint(ns) if ns else b"")
+    inner = (b"\x08" + varint.encode(s) if s else b"") + (
+        b"\x10" + varint.encode(ns) if ns else b""
+    )
     return b"\x0a" + bytes((len(inner),)) + inner
 
 
@@ -624,7 +608,7 @@ class McapRecorder:
         if tpl is not None:  # the bytes protobuf writes (_republished_templates checks)
             ts = _timestamp_field(t_ns)
             entity = ts + tpl[1]
-            ned, hull = ts + tpl[0], _HULL_ENTITY + _varint(len(entity)) + entity
+            ned, hull = ts + tpl[0], _HULL_ENTITY + varint.encode(len(entity)) + entity
         else:
             ned, hull = scene.world_to_ned(t_ns), self._hull_bytes(t_ns)
         msgs = [(self._tf_cid, ned), (self._hull_cid, hull)]
@@ -678,7 +662,7 @@ class McapRecorder:
             entity = ts + tpl[1]
             if (
                 ts + tpl[0] != scene.world_to_ned(t_ns)
-                or _HULL_ENTITY + _varint(len(entity)) + entity != self._hull_bytes(t_ns)
+                or _HULL_ENTITY + varint.encode(len(entity)) + entity != self._hull_bytes(t_ns)
                 or ts + tpl[2] != self._path_bytes(t_ns)
             ):
                 return None

@@ -1,10 +1,11 @@
-"""The topic plan of a run, shared by the MCAP recorder and the live view.
+"""The plan of a recording: its topics and the names of its metadata records.
 
 For every topic: its name, schema name, schema bytes (a serialized protobuf
 ``FileDescriptorSet``, encoding ``protobuf``) and channel metadata; for the signal
 topics also the fixed wire layout that encodes one row of doubles
-(:class:`~cosim.recording.schemas.FixedLayout`). Both the file and the live server
-publish exactly these, so a viewer sees the same topics, schemas and bytes either way.
+(:class:`~cosim.recording.schemas.FixedLayout`). The MCAP recorder and the live server
+both publish exactly these, so a viewer sees the same topics, schemas and bytes either
+way; the reader finds the signal topics and the run's records by the names here.
 """
 
 from __future__ import annotations
@@ -23,10 +24,29 @@ from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
 from cosim.observer import RunInfo
 from cosim.recording.schemas import FixedLayout, file_descriptor_set, signal_message_classes
 
-__all__ = ["FIELDS_KEY", "DisplayTopic", "SignalTopic", "display_topics", "signal_topics"]
+__all__ = [
+    "DIGEST_KEY",
+    "FIELDS_KEY",
+    "RESERVED_RECORDS",
+    "RUN_RECORD",
+    "SUMMARY_RECORD",
+    "DisplayTopic",
+    "SignalTopic",
+    "display_topics",
+    "signal_topics",
+]
 
 #: Channel metadata key holding the JSON list of the original field names.
 FIELDS_KEY = "auv_cosim.fields"
+#: Metadata record written at start: what the reader needs to rebuild sample times.
+RUN_RECORD = "auv_cosim.run"
+#: Metadata record written at finish: status, message, sample and event counts.
+SUMMARY_RECORD = "auv_cosim.summary"
+#: The records above, which a run's own metadata may not use.
+RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
+#: Summary record key: SHA-256 of the records MCAP gives no CRC (see
+#: :mod:`cosim.recording.mcap_writer`).
+DIGEST_KEY = "records_sha256"
 
 
 @dataclass(frozen=True)

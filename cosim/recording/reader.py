@@ -36,8 +36,11 @@ from google.protobuf.message import DecodeError
 from cosim.channels import LOG_TOPIC
 from cosim.errors import RecordingError
 from cosim.observer import Event, RunData
-from cosim.recording.mcap_format import (
+from cosim.recording import mcap_records as records
+from cosim.recording import varint
+from cosim.recording.mcap_records import (
     MAGIC,
+    MESSAGE,
     OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
@@ -46,10 +49,10 @@ from cosim.recording.mcap_format import (
     OP_MESSAGE,
     OP_METADATA,
     OP_SCHEMA,
+    RECORD_HEAD,
+    RecordDecodeError,
 )
-from cosim.recording.mcap_format import string as _encode_str
-from cosim.recording.mcap_format import string_map as _encode_map
-from cosim.recording.mcap_writer import (
+from cosim.recording.plan import (
     DIGEST_KEY,
     FIELDS_KEY,
     RESERVED_RECORDS,
@@ -60,34 +63,7 @@ from cosim.recording.scene import LOG_LEVELS
 
 __all__ = ["read_run", "read_run_record"]
 
-_HEAD = struct.Struct("<BQ")
-_U2, _U4, _U8 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
-_MSG = struct.Struct("<HIQQ")
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
-
-
-class _Corrupt(Exception):
-    """A record that cannot be decoded (truncated or damaged)."""
-
-
-def _str(buf: bytes | memoryview, pos: int) -> tuple[str, int]:
-    (n,) = _U4.unpack_from(buf, pos)
-    end = pos + 4 + n
-    if end > len(buf):
-        raise _Corrupt("string runs past its record")
-    return bytes(buf[pos + 4 : end]).decode("utf-8"), end
-
-
-def _strmap(buf: bytes | memoryview, pos: int) -> tuple[dict[str, str], int]:
-    (n,) = _U4.unpack_from(buf, pos)
-    end = pos + 4 + n
-    out: dict[str, str] = {}
-    pos += 4
-    while pos < end:
-        k, pos = _str(buf, pos)
-        v, pos = _str(buf, pos)
-        out[k] = v
-    return out, end
 
 
 class _Walker:
@@ -108,88 +84,71 @@ class _Walker:
         self._dctx = zstandard.ZstdDecompressor()
 
     def record(self, op: int, body: memoryview) -> None:
-        try:
-            if op == OP_MESSAGE:
-                cid, _seq, log_time, _pub = _MSG.unpack_from(body, 0)
-                if cid in self.wanted:
-                    self.messages[cid].append((log_time, bytes(body[22:])))
-            elif op == OP_CHUNK:
-                self.chunk(body)
-            elif op == OP_SCHEMA:
-                (sid,) = _U2.unpack_from(body, 0)
-                name, pos = _str(body, 2)
-                _enc, pos = _str(body, pos)
-                (n,) = _U4.unpack_from(body, pos)
-                self.schemas[sid] = (name, bytes(body[pos + 4 : pos + 4 + n]))
-            elif op == OP_CHANNEL:
-                cid, sid = struct.unpack_from("<HH", body, 0)
-                topic, pos = _str(body, 4)
-                _enc, pos = _str(body, pos)
-                meta, pos = _strmap(body, pos)
-                self.channels[cid] = (topic, sid, meta)
-                if FIELDS_KEY in meta or topic == LOG_TOPIC:
-                    self.wanted.add(cid)
-                    self.messages.setdefault(cid, [])
-            elif op == OP_METADATA:
-                name, pos = _str(body, 0)
-                meta, _ = _strmap(body, pos)
-                self.metadata[name] = meta
-                self.metadata_names.append(name)
-            elif op == OP_ATTACHMENT:
-                name, pos = _str(body, 16)
-                _media, pos = _str(body, pos)
-                (n,) = _U8.unpack_from(body, pos)
-                end = pos + 8 + n
-                if end + 4 != len(body):
-                    raise _Corrupt(f"attachment {name!r}: data length disagrees with its record")
-                (crc,) = _U4.unpack_from(body, end)
-                if crc and zlib.crc32(body[:end]) != crc:
-                    self.damaged.append(f"attachment {name!r} fails its CRC")
-                else:
-                    self.attachments[name] = bytes(body[pos + 8 : end])
-        except (struct.error, UnicodeDecodeError) as exc:
-            raise _Corrupt(f"record opcode {op}: {exc}") from exc
+        if op == OP_MESSAGE:
+            try:
+                cid, _seq, log_time, _pub = MESSAGE.unpack_from(body, 0)
+            except struct.error as exc:
+                raise RecordDecodeError(f"message: {exc}") from exc
+            if cid in self.wanted:
+                self.messages[cid].append((log_time, bytes(body[MESSAGE.size :])))
+        elif op == OP_CHUNK:
+            self.chunk(body)
+        elif op == OP_SCHEMA:
+            sid, name, _enc, schema = records.parse_schema(body)
+            self.schemas[sid] = (name, schema)
+        elif op == OP_CHANNEL:
+            cid, sid, topic, _enc, meta = records.parse_channel(body)
+            self.channels[cid] = (topic, sid, meta)
+            if FIELDS_KEY in meta or topic == LOG_TOPIC:
+                self.wanted.add(cid)
+                self.messages.setdefault(cid, [])
+        elif op == OP_METADATA:
+            name, meta = records.parse_metadata(body)
+            self.metadata[name] = meta
+            self.metadata_names.append(name)
+        elif op == OP_ATTACHMENT:
+            name, _media, content, crc_good = records.parse_attachment(body)
+            if crc_good:
+                self.attachments[name] = bytes(content)
+            else:
+                self.damaged.append(f"attachment {name!r} fails its CRC")
 
     def chunk(self, body: memoryview) -> None:
-        _t0, _t1, size, crc = struct.unpack_from("<QQQI", body, 0)
-        compression, pos = _str(body, 28)
-        (n,) = _U8.unpack_from(body, pos)
-        data = body[pos + 8 : pos + 8 + n]
-        if len(data) != n:
-            raise _Corrupt("chunk data runs past its record")
+        _t0, _t1, size, crc, compression, data = records.parse_chunk(body)
         if compression == "zstd":
             try:
                 raw = self._dctx.decompress(bytes(data), max_output_size=size)
             except zstandard.ZstdError as exc:
-                raise _Corrupt(f"zstd: {exc}") from exc
+                raise RecordDecodeError(f"zstd: {exc}") from exc
         elif compression == "":
             raw = bytes(data)
         else:
-            raise _Corrupt(f"unsupported chunk compression {compression!r}")
+            raise RecordDecodeError(f"unsupported chunk compression {compression!r}")
         if len(raw) != size or (crc and zlib.crc32(raw) != crc):
-            raise _Corrupt("chunk CRC or size mismatch")
+            raise RecordDecodeError("chunk CRC or size mismatch")
         # parse everything first so that a damaged chunk contributes nothing
         inner: list[tuple[int, memoryview]] = []
         found: list[tuple[int, int, bytes]] = []
         view = memoryview(raw)
         wanted = self.wanted
-        unpack_head, unpack_msg = _HEAD.unpack_from, _MSG.unpack_from
+        unpack_head, unpack_msg = RECORD_HEAD.unpack_from, MESSAGE.unpack_from
+        head, msg_head = RECORD_HEAD.size, RECORD_HEAD.size + MESSAGE.size
         pos, end = 0, len(raw)
         while pos < end:
-            if pos + 9 > end:
-                raise _Corrupt("record header runs past the chunk")
+            if pos + head > end:
+                raise RecordDecodeError("record header runs past the chunk")
             op, length = unpack_head(raw, pos)
-            stop = pos + 9 + length
+            stop = pos + head + length
             if stop > end:
-                raise _Corrupt("record runs past the chunk")
+                raise RecordDecodeError("record runs past the chunk")
             if op == OP_MESSAGE:
-                if length < 22:
-                    raise _Corrupt("message record too short")
-                cid, _seq, log_time, _pub = unpack_msg(raw, pos + 9)
+                if length < MESSAGE.size:
+                    raise RecordDecodeError("message record too short")
+                cid, _seq, log_time, _pub = unpack_msg(raw, pos + head)
                 if cid in wanted:
-                    found.append((cid, log_time, raw[pos + 31 : stop]))
+                    found.append((cid, log_time, raw[pos + msg_head : stop]))
             else:
-                inner.append((op, view[pos + 9 : stop]))
+                inner.append((op, view[pos + head : stop]))
                 if op == OP_CHANNEL:  # a channel inside the chunk, before its messages
                     self.record(op, inner.pop()[1])
                     wanted = self.wanted
@@ -201,18 +160,12 @@ class _Walker:
             messages[cid].append((log_time, payload))
 
 
-def _varint(msg: bytes, pos: int) -> tuple[int, int] | None:
-    """Decode the protobuf varint at ``pos``: (value, next position), None if malformed."""
-    value, shift, n = 0, 0, len(msg)
-    while True:
-        if pos >= n or shift > 63:
-            return None
-        b = msg[pos]
-        pos += 1
-        value |= (b & 0x7F) << shift
-        shift += 7
-        if not b & 0x80:
-            return value, pos
+def _structural_varint(msg: bytes, pos: int, structural: list[int]) -> tuple[int, int] | None:
+    """Decode the varint at ``pos`` (see :func:`varint.decode`); add its bytes to ``structural``."""
+    parsed = varint.decode(msg, pos)
+    if parsed is not None:
+        structural.extend(range(pos, parsed[1]))
+    return parsed
 
 
 def _wire_layout(
@@ -234,12 +187,10 @@ def _wire_layout(
     structural: list[int] = []
     pos, n = 0, len(msg)
     while pos < n:
-        start = pos
-        parsed = _varint(msg, pos)
+        parsed = _structural_varint(msg, pos, structural)
         if parsed is None:
             return None
         tag, pos = parsed
-        structural.extend(range(start, pos))
         field, wire = tag >> 3, tag & 7
         if wire == 1:
             if pos + 8 > n:
@@ -250,12 +201,10 @@ def _wire_layout(
                 structural.extend(range(pos, pos + 8))
             pos += 8
         elif wire == 2:
-            start = pos
-            parsed = _varint(msg, pos)
+            parsed = _structural_varint(msg, pos, structural)
             if parsed is None:
                 return None
             length, pos = parsed
-            structural.extend(range(start, pos))
             if pos + length > n:
                 return None
             if field != 1:  # only the timestamp's payload may vary
@@ -332,7 +281,7 @@ def _check_metadata(
             raise _damaged(path, f"the {SUMMARY_RECORD!r} record has keys {sorted(summary)}")
         if DIGEST_KEY in summary:
             rest = {k: v for k, v in summary.items() if k != DIGEST_KEY}
-            digest.update(_encode_str(SUMMARY_RECORD) + _encode_map(rest))
+            digest.update(records.string(SUMMARY_RECORD) + records.string_map(rest))
             if digest.hexdigest() != summary[DIGEST_KEY]:
                 raise _damaged(
                     path,
@@ -411,12 +360,13 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     in_summary = False  # after the data end record: copies and indexes for other readers
     digest = hashlib.sha256()  # of the CRC-less records, up to the run summary record
     digest_before_summary: Any = None
+    head = RECORD_HEAD.size
     while True:
-        if pos + 9 > len(data):
+        if pos + head > len(data):
             problem = f"file ends at byte {len(data)} inside a record header"
             break
-        op, length = _HEAD.unpack_from(data, pos)
-        end = pos + 9 + length
+        op, length = RECORD_HEAD.unpack_from(data, pos)
+        end = pos + head + length
         if end > len(data):
             problem = f"record at byte {pos} (opcode {op}) runs past the end of the file"
             break
@@ -424,10 +374,11 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
             complete = data.endswith(MAGIC) and end + len(MAGIC) == len(data)
             if not complete:
                 problem = "footer not followed by the closing magic"
-            elif length != 20:
-                raise _damaged(path, f"footer of {length} bytes (MCAP's has 20)")
             else:
-                summary_start, _offsets, crc = struct.unpack_from("<QQI", data, pos + 9)
+                try:
+                    summary_start, _offsets, crc = records.parse_footer(view[pos + head : end])
+                except RecordDecodeError as exc:
+                    raise _damaged(path, str(exc)) from None
                 if summary_start and crc and (
                     summary_start > pos or zlib.crc32(view[summary_start : end - 4]) != crc
                 ):
@@ -438,8 +389,8 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
             in_summary = True
         elif not in_summary:
             try:
-                walker.record(op, view[pos + 9 : end])
-            except _Corrupt as exc:
+                walker.record(op, view[pos + head : end])
+            except RecordDecodeError as exc:
                 problem = f"damaged record at byte {pos}: {exc}"
                 break
             if op == OP_METADATA and walker.metadata_names[-1] == SUMMARY_RECORD:
@@ -571,17 +522,17 @@ def read_run_record(path: str | Path) -> dict[str, str]:
             if head != MAGIC:
                 raise RecordingError(f"{path}: not an MCAP file")
             for _ in range(2):  # the header, then the run record
-                raw = f.read(9)
-                if len(raw) < 9:
+                raw = f.read(RECORD_HEAD.size)
+                if len(raw) < RECORD_HEAD.size:
                     break
-                op, length = _HEAD.unpack(raw)
+                op, length = RECORD_HEAD.unpack(raw)
                 body = f.read(length)
                 if op == OP_METADATA:
-                    name, pos = _str(body, 0)
+                    name, items = records.parse_metadata(body)
                     if name == RUN_RECORD:
-                        return _strmap(body, pos)[0]
+                        return items
     except OSError as exc:
         raise RecordingError(f"cannot read {path}: {exc.strerror}") from exc
-    except (struct.error, UnicodeDecodeError, _Corrupt) as exc:
+    except RecordDecodeError as exc:
         raise RecordingError(f"{path}: damaged start of file: {exc}") from exc
     raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")

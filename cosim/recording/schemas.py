@@ -25,6 +25,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, ti
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 from google.protobuf.message import Message
 
+from cosim.recording import varint
+
 if TYPE_CHECKING:
     # The C (upb) backend's descriptor types: ``Message.DESCRIPTOR`` is one of these at
     # run time when protobuf uses upb (its default).
@@ -181,15 +183,6 @@ def file_descriptor_set(descriptor: Descriptor | _UpbDescriptor) -> bytes:
     return fds.SerializeToString()
 
 
-def _varint(value: int) -> bytes:
-    out = bytearray()
-    while value > 0x7F:
-        out.append((value & 0x7F) | 0x80)
-        value >>= 7
-    out.append(value)
-    return bytes(out)
-
-
 class TimestampEncoder:
     """Encode field 1 (``google.protobuf.Timestamp timestamp``) for a time in ns.
 
@@ -207,14 +200,14 @@ class TimestampEncoder:
         """Return the bytes of ``timestamp = t_ns`` (t_ns >= 0 [ns])."""
         s, ns = divmod(t_ns, 1_000_000_000)
         if s != self._s:  # field tag, length and seconds for each nanos length 2..6
-            sec = b"\x08" + _varint(s)
+            sec = b"\x08" + varint.encode(s)
             self._heads = tuple(b"\x0a" + bytes((len(sec) + n,)) + sec for n in range(7))
             self._s = s
         b = self._nsec.get(ns)
         if b is None:
             if len(self._nsec) > 100_000:
                 self._nsec.clear()
-            b = self._nsec[ns] = b"\x10" + _varint(ns)
+            b = self._nsec[ns] = b"\x10" + varint.encode(ns)
         return self._heads[len(b)] + b
 
 

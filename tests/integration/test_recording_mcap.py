@@ -284,6 +284,40 @@ def test_timestamp_encoder_matches_protobuf() -> None:
         assert m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos == t
 
 
+def test_varint_encoders_agree_with_protobuf_and_each_other() -> None:
+    # the three varint encoders (bytes, numpy, kernel: interpreted and compiled) and the
+    # decoder are twins of one another; protobuf's serialization is the reference
+    from google.protobuf.timestamp_pb2 import Timestamp
+
+    from controllers import jit
+    from cosim.recording import varint
+
+    rng = np.random.default_rng(11)
+    values = [1, 127, 128, 255, 16383, 16384, 2**21 - 1, 2**21, 2**28 - 1, 2**28, 2**35 - 1]
+    values += rng.integers(1, 2**35, 3000).tolist()
+    varint.register_kernel()
+    plain = getattr(varint.put_varint, "py_func", varint.put_varint)
+    jit.compile_kernels()
+    compiled = varint.put_varint
+    assert compiled is not plain  # the kernel is compiled now
+    arr = np.asarray(values, dtype=np.int64)
+    lengths = varint.lengths(arr)
+    packed = varint.encode_array(arr, lengths)
+    for i, v in enumerate(values):
+        want = Timestamp(seconds=v).SerializeToString()[1:]  # field 1's tag, then the varint
+        got = varint.encode(v)
+        assert got == want, v
+        assert lengths[i] == len(want) and packed[i, : len(want)].tobytes() == want, v
+        assert varint.decode(b"\x00" + want + b"\x01", 1) == (v, 1 + len(want))
+        for put in (plain, compiled):
+            buf = np.zeros(8, dtype=np.uint8)
+            assert put(buf, 1, np.uint64(v)) == 1 + len(want)
+            assert buf[1 : 1 + len(want)].tobytes() == want, (put, v)
+    assert varint.encode(0) == b"\x00" and varint.decode(b"\x00", 0) == (0, 1)
+    assert varint.decode(b"\x80\x80", 0) is None  # cut short
+    assert varint.decode(b"\xff" * 10 + b"\x01", 0) is None  # over 64 bits
+
+
 def test_every_kth_sample_reads_back_at_its_times(tmp_path: Path) -> None:
     info = synthetic_run_info(300)
     live = InMemoryRecorder()
