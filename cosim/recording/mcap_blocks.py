@@ -1,59 +1,46 @@
-"""MCAP recorder, block sample path: the layout and writing of ``sample_block``.
+"""The block sample path of the MCAP recorder: ``sample_block``'s layout and writing.
 
-:meth:`cosim.recording.mcap_writer.McapRecorder.sample_block` writes many samples at
-once (a C-contiguous (m, 82) float64 block from the master's compiled loop) and gives
-the same file as per-sample calls; the recorder checks the block and picks the samples
-written, this module writes them into the recorder's open chunk with a
-:class:`BlockWriter` (one per run, holding the block path's templates and scratch).
-It computes where every message goes with numpy (sizes, chunk closes, the republished
-messages, the transforms every few samples), then a kernel (:func:`_write_samples`,
-numba through :mod:`controllers.jit` once the kernels are compiled) writes the frames
-into the open chunk; without compiled kernels numpy builds them from templates in
-arrays of units (:class:`_BlockTemplate`). The transforms' doubles are computed with
-``math`` as :func:`cosim.recording.scene.vehicle_transforms` does, so they are the same
-bits. The per-sample frames (:class:`~cosim.recording.mcap_writer._Template`) and the
-recorder's chunk, index and time bookkeeping stay in :mod:`cosim.recording.mcap_writer`.
+:meth:`cosim.recording.McapRecorder.sample_block` writes many samples at once (a
+C-contiguous (m, 82) float64 block from the master's compiled loop) and gives the same
+file as per-sample calls; the recorder checks the block and picks the samples written,
+a :class:`BlockWriter` (one per run, holding the block path's templates and scratch)
+writes them into the open chunk (:class:`~cosim.recording.mcap_format.OpenChunk`). It
+computes where every message goes with numpy (sizes, chunk closes, the republished
+messages of :class:`~cosim.recording.display.DisplaySchedule`, the vehicle's transforms
+every few samples), then a kernel (:func:`_write_samples`, numba through
+:mod:`controllers.jit` once the kernels are compiled) writes the frames into the chunk's
+buffer; without compiled kernels numpy builds them from templates in arrays of units
+(:class:`_BlockTemplate`). The frames are the per-sample path's
+(:class:`~cosim.recording.frames.FrameTemplate`); the transforms' doubles come from
+:func:`cosim.recording.scene.transform_values`, as the per-sample path's do.
 """
 
 from __future__ import annotations
 
-import functools
-import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 
 from cosim.errors import RecordingError
 from cosim.observer import STATE_TOPIC
 from cosim.recording import scene, varint
-from cosim.recording.mcap_records import MESSAGE_RECORD_HEAD as MSG_HEAD
-from cosim.recording.mcap_records import OP_MESSAGE
+from cosim.recording.display import DisplaySchedule
+from cosim.recording.frames import FrameTemplate, FrameTemplates
+from cosim.recording.mcap_format import OpenChunk
+from cosim.recording.mcap_records import MESSAGE, MESSAGE_RECORD_HEAD, OP_MESSAGE
 from cosim.recording.schemas import FixedLayout
 
-if TYPE_CHECKING:
-    from cosim.recording.mcap_writer import McapRecorder, _Template
-
-__all__ = ["BlockWriter"]
+__all__ = ["MAX_BLOCK_NS", "BlockWriter"]
 
 #: Written samples per pass of :meth:`McapRecorder.sample_block` (bounds its scratch memory).
 _BLOCK_ROWS = 4096
 #: Longest encoded timestamp: 2 + 1 + 5 (seconds) + 1 + 5 (nanos) bytes.
 _MAX_TS_LEN = 14
 #: Largest log time the block path encodes (int64 arithmetic); later ones go per sample.
-_MAX_BLOCK_NS = (1 << 63) - 1
-
-
-@functools.cache
-def _tf_layouts() -> tuple[FixedLayout[FrameTransform], FixedLayout[FrameTransform]]:
-    """Return the fixed layouts of the ned -> auv and world -> auv_level transforms.
-
-    They are the layouts :func:`cosim.recording.scene.vehicle_transforms` packs with.
-    """
-    return (
-        FixedLayout(scene.fill_frame_transform, FrameTransform, 7),
-        FixedLayout(scene.fill_level_transform, FrameTransform, 7),
-    )
+MAX_BLOCK_NS = (1 << 63) - 1
+#: Bytes of a message record before its encoded timestamp and body.
+_MSG_HEAD = MESSAGE_RECORD_HEAD.size
 
 
 def _strided_runs(positions: np.ndarray) -> list[tuple[int, int, int, int]]:
@@ -82,7 +69,7 @@ class _BlockTemplate:
     var bytes (sequence, log and publish time, timestamp) of each message and the doubles.
     """
 
-    def __init__(self, tpl: _Template, layouts: list[FixedLayout[Any]], tf_cid: int,
+    def __init__(self, tpl: FrameTemplate, layouts: list[FixedLayout[Any]], tf_cid: int,
                  period: int, ts_len: int) -> None:  # fmt: skip
         L = ts_len
         var_len = 20 + L
@@ -92,24 +79,25 @@ class _BlockTemplate:
         #: offset in a frame of each message's var bytes
         self.var_offsets = (tpl.rel + 11).tolist()
         positions = np.concatenate(
-            [rel + 31 + L + lay.offsets for rel, lay in zip(tpl.rel, layouts, strict=True)]
+            [rel + _MSG_HEAD + L + lay.offsets for rel, lay in zip(tpl.rel, layouts, strict=True)]
         )
         #: offset in a frame of each double, channels in order
         self.positions = positions.astype(np.int64)
         #: the doubles of a frame as strided runs: (first column, count, offset, stride)
         self.runs = _strided_runs(positions)
         self.frame_bytes = frame
+        body, level = scene.transform_layouts()
         tf_msgs = [
-            MSG_HEAD.pack(OP_MESSAGE, 22 + L + len(lay.body), tf_cid, 0, 0, 0) + bytes(L) + lay.body
-            for lay in _tf_layouts()
+            MESSAGE_RECORD_HEAD.pack(OP_MESSAGE, MESSAGE.size + L + len(lay.body), tf_cid, 0, 0, 0)
+            + bytes(L) + lay.body
+            for lay in (body, level)
         ]
         self.tf_size = len(tf_msgs[0]) + len(tf_msgs[1])
         #: offset in a unit of the two transforms' times and timestamp (their sequence is 0)
         self.tf_var_offsets = [15, len(tf_msgs[0]) + 15]
-        body, level = _tf_layouts()
         #: offset in a unit of the transforms' doubles (ned -> auv, then world -> auv_level)
         self.tf_positions = np.concatenate(
-            [31 + L + body.offsets, len(tf_msgs[0]) + 31 + L + level.offsets]
+            [_MSG_HEAD + L + body.offsets, len(tf_msgs[0]) + _MSG_HEAD + L + level.offsets]
         ).astype(np.intp)
         self.unit = self.tf_size + period * self.frame
         self.tf_bytes = b"".join(tf_msgs)
@@ -238,40 +226,72 @@ def _samples_kernel() -> tuple[Any, bool]:
 
 
 class BlockWriter:
-    """The block path of one run of a :class:`~cosim.recording.mcap_writer.McapRecorder`.
+    """The block path of one run of a :class:`~cosim.recording.McapRecorder`.
 
-    It holds what only the block path needs: the transforms' period in written samples,
+    It holds what only the block path needs (the transforms' period in written samples,
     the block templates by timestamp length, the kernel's tables and the numpy path's
-    scratch arrays. :meth:`write` writes samples into the recorder's open chunk and
-    updates the recorder's indexes, counts, time ranges and next transforms as
-    :meth:`~cosim.recording.mcap_writer.McapRecorder.sample` would.
+    scratch arrays) and writes through the objects the per-sample path uses too: the open
+    chunk, the frame templates and the display schedule, whose next transforms and
+    republications it advances as per-sample calls would.
+
+    Parameters
+    ----------
+    chunk : OpenChunk
+        The recorder's open chunk.
+    frames : FrameTemplates
+        The recorder's frame templates.
+    display : DisplaySchedule
+        The recorder's display schedule.
+    close_chunk : callable
+        Closes the open chunk (the recorder hands it to the file); called after the
+        sample that brings the chunk to ``chunk_size``.
+    chunk_size : int
+        Bytes after which the chunk closes [B].
+    every : int
+        Every how many samples one is written.
+    base_ns, dt_ns : int
+        Log time of sample 0 and the sample period [ns].
+    where : str
+        The recording, for error messages.
     """
 
-    def __init__(self, rec: McapRecorder) -> None:
+    def __init__(
+        self, *, chunk: OpenChunk, frames: FrameTemplates, display: DisplaySchedule,
+        close_chunk: Callable[[], None], chunk_size: int, every: int, base_ns: int,
+        dt_ns: int, where: str,
+    ) -> None:  # fmt: skip
+        self._chunk, self._frames, self._display = chunk, frames, display
+        self._close_chunk = close_chunk
+        self._chunk_size, self._every = chunk_size, every
+        self._base_ns, self._dt_ns = base_ns, dt_ns
+        self._where = where
         #: the vehicle's transforms go with every P-th written sample
-        self._tf_period = -(-rec._tf_every // rec.every)
+        self._tf_period = -(-display.tf_every // every)
         self._block_tpls: dict[int, _BlockTemplate] = {}
         self._unit_store: dict[int, np.ndarray] = {}  # by timestamp encoding (_fill_units)
         self._vals_store = np.empty(0)
         self._ktables: tuple[np.ndarray, ...] = ()
         self._ktables_for = 0  # block templates the kernel tables were built from
-        self._frame_base = sum(31 + len(lay.body) for lay in rec._layouts)  # + ts_len per message
+        # bytes of a frame without its timestamps (one per message)
+        self._frame_base = sum(_MSG_HEAD + len(lay.body) for lay in frames.layouts)
 
-    def write(self, rec: McapRecorder, k_first: int, rows: np.ndarray) -> None:
-        """Write the samples ``k_first + i * rec.every`` of ``rows``, ``_BLOCK_ROWS`` at a time.
+    def write(self, k_first: int, rows: np.ndarray, use_kernel: bool | None = None) -> int:
+        """Write the samples ``k_first + i * every`` of ``rows``, ``_BLOCK_ROWS`` at a time.
 
         ``rows`` are the samples written (k % every == 0), their log times at most
-        ``_MAX_BLOCK_NS``.
+        :data:`MAX_BLOCK_NS`. ``use_kernel``: None = the kernel when compiled, else
+        numpy; True/False force one. Returns the last sample index written.
         """
-        every = rec.every
+        every = self._every
         for a in range(0, len(rows), _BLOCK_ROWS):
-            self._write_rows(rec, k_first + a * every, rows[a : a + _BLOCK_ROWS])
+            self._write_rows(k_first + a * every, rows[a : a + _BLOCK_ROWS], use_kernel)
+        return k_first + every * (len(rows) - 1)
 
     def release(self) -> None:
         """Drop the numpy path's scratch arrays (the run is finished)."""
         self._unit_store, self._vals_store = {}, np.empty(0)
 
-    def _write_rows(self, rec: McapRecorder, k_first: int, rows: np.ndarray) -> None:
+    def _write_rows(self, k_first: int, rows: np.ndarray, use_kernel: bool | None) -> None:
         """Write the samples ``k_first + i * every`` of ``rows`` (the block path).
 
         Computes where every message of the samples goes (republished messages before
@@ -282,11 +302,11 @@ class BlockWriter:
         :class:`_BlockTemplate`), copied to the chunks slice by slice. Then the index
         entries and time ranges of each chunk's part.
         """
-        out = rec._out
-        assert out is not None
-        n, every, P = len(rows), rec.every, self._tf_period
+        chunk, display = self._chunk, self._display
+        tf_cid = display.tf_cid
+        n, every, P = len(rows), self._every, self._tf_period
         ks = k_first + every * np.arange(n, dtype=np.int64)
-        t = rec._base_ns + ks * rec._dt_ns
+        t = self._base_ns + ks * self._dt_ns
         sec, nsec = np.divmod(t, 1_000_000_000)
         len_s, len_ns = varint.lengths(sec), varint.lengths(nsec)
         ts_len = 4 + len_s + len_ns
@@ -294,42 +314,44 @@ class BlockWriter:
         # runs of one encoding (a run is cut again where messages are republished)
         cuts = (np.flatnonzero(encoding[1:] != encoding[:-1]) + 1).tolist()
         encodings = set(encoding[[0, *cuts]].tolist())
-        # the vehicle's transforms: every P-th sample from the first at or after _next_tf
-        j_tf = max(0, -(-(rec._next_tf - k_first) // every))
+        # the vehicle's transforms: every P-th sample from the first at or after next_tf
+        j_tf = max(0, -(-(display.next_tf - k_first) // every))
         assert j_tf < P  # the previous transforms are at most P - 1 written samples back
         tf_js = np.arange(j_tf, n, P)
-        tf_values = self._tf_values(rec, rows, tf_js, k_first)  # may refuse: nothing written yet
+        tf_values = self._tf_values(rows, tf_js, k_first)  # may refuse: nothing written yet
         for L in sorted({4 + e // 8 + e % 8 for e in encodings}):
-            tpl = rec._templates.get(L) or rec._template(L)
             if L not in self._block_tpls:
-                self._block_tpls[L] = _BlockTemplate(tpl, rec._layouts, rec._tf_cid, P, L)
+                self._block_tpls[L] = _BlockTemplate(
+                    self._frames.get(L), self._frames.layouts, tf_cid, P, L
+                )
         # republished display messages, before the frame of their sample
         reps: dict[int, list[tuple[int, bytes]]] = {}
         rep_size = np.zeros(n, dtype=np.int64)
-        while (j := max(0, -(-(rec._next_republish - k_first) // every))) < n:
+        while (j := max(0, -(-(display.next_republish - k_first) // every))) < n:
             k = k_first + every * j
-            t_j = rec._base_ns + k * rec._dt_ns
+            t_j = self._base_ns + k * self._dt_ns
             reps[j] = [
-                (cid, MSG_HEAD.pack(OP_MESSAGE, 22 + len(d), cid, 0, t_j, t_j) + d)
-                for cid, d in rec._republish_messages(k, t_j)
-            ]
+                (cid, MESSAGE_RECORD_HEAD.pack(OP_MESSAGE, MESSAGE.size + len(d), cid, 0, t_j, t_j)
+                 + d)
+                for cid, d in display.republished(k, t_j)
+            ]  # fmt: skip
             rep_size[j] = sum(len(r) for _, r in reps[j])
         # bytes of every sample, where each begins, where its frame begins
         has_tf = np.zeros(n, dtype=bool)
         has_tf[tf_js] = True
-        tf_len = sum(31 + len(lay.body) for lay in _tf_layouts())
-        frame_size = self._frame_base + rec._n_channels * ts_len
+        tf_len = sum(_MSG_HEAD + len(lay.body) for lay in scene.transform_layouts())
+        frame_size = self._frame_base + len(self._frames.layouts) * ts_len
         size = frame_size + has_tf * (tf_len + 2 * ts_len) + rep_size
         end = np.cumsum(size)
         start = end - size
         fstart = start + rep_size
         # chunk closes: after the sample that brings the open chunk to chunk_size
-        closes, limit = [], rec.chunk_size - rec._chunk_len
+        closes, limit = [], self._chunk_size - chunk.length
         while (j := int(np.searchsorted(end, limit))) < n:
             closes.append(j)
-            limit = int(end[j]) + rec.chunk_size
+            limit = int(end[j]) + self._chunk_size
         write, compiled = _samples_kernel()
-        use_kernel = compiled if rec._use_kernel is None else rec._use_kernel
+        use_kernel = compiled if use_kernel is None else use_kernel
         pieces: list[tuple[int, int, Any, int]] = []
         if not use_kernel:  # numpy: arrays of units, copied to the chunks slice by slice
             ra = np.array(sorted({0, *cuts, *reps}), dtype=np.int64)
@@ -343,7 +365,7 @@ class BlockWriter:
             seq, t64 = (ks & 0xFFFFFFFF).view("<u8"), t.view("<u8")
             ts8 = np.zeros(16, dtype=np.uint8)
             ts64 = np.ndarray((9,), "<u8", buffer=ts8, strides=(1,))
-        body_len = len(_tf_layouts()[0].body)
+        body_len = len(scene.transform_layouts()[0].body)
         segments, a = [], 0  # (first, last, close the chunk after it)
         for c in closes:
             segments.append((a, c, True))
@@ -353,41 +375,37 @@ class BlockWriter:
         pi = 0
         for a, b, close in segments:
             S, E = int(start[a]), int(end[b])
-            shift = S - rec._chunk_len  # stream position -> offset in the open chunk
+            shift = S - chunk.length  # stream position -> offset in the open chunk
             lo_tf, hi_tf = np.searchsorted(tf_js, [a, b + 1]).tolist()
             # the bytes (a chunk may close inside a run, never inside a republished record)
             while pi < len(pieces) and pieces[pi][0] < E:
                 lo, hi, buf, src = pieces[pi]
                 if src < 0:
-                    rec._put(buf)
+                    chunk.put(buf)
                 else:
-                    rec._put(buf[src + max(lo, S) - lo : src + min(hi, E) - lo])
+                    chunk.put(buf[src + max(lo, S) - lo : src + min(hi, E) - lo])
                 if hi > E:
                     break
                 pi += 1
             if use_kernel:
-                need = rec._chunk_len + E - S
-                if need > len(rec._buf):
-                    rec._grow(need)
+                cbuf = chunk.reserve(E - S)
                 seg = slice(a, b + 1)
-                buf = np.frombuffer(rec._buf, dtype=np.uint8)
-                buf64 = np.ndarray((len(buf) - 7,), "<u8", buffer=rec._buf, strides=(1,))
+                buf = np.frombuffer(cbuf, dtype=np.uint8)
+                buf64 = np.ndarray((len(buf) - 7,), "<u8", buffer=cbuf, strides=(1,))
                 write(
                     buf, buf64, ts8, ts64, fstart[seg] - shift, ts_len[seg], has_tf[seg],
                     vals64[seg], tf64[lo_tf:hi_tf], seq[seg], t64[seg], sec[seg], nsec[seg],
                     *tables,
                 )  # fmt: skip
+                del buf, buf64  # the chunk's buffer may move at its next reserve
                 for j in (j for j in reps if a <= j <= b):
                     pos = int(start[j]) - shift
                     for _, record in reps[j]:
-                        rec._mv[pos : pos + len(record)] = record
+                        chunk.write_at(pos, record)
                         pos += len(record)
-                rec._chunk_len = need
+                chunk.commit(E - S)
             # the frame index
-            if rec._frames_t:
-                rec._frame_segs.append((rec._frames_t, rec._frames_off, rec._frames_len))
-                rec._frames_t, rec._frames_off, rec._frames_len = [], [], []
-            rec._frame_segs.append((t[a : b + 1], fstart[a : b + 1] - shift, ts_len[a : b + 1]))
+            chunk.index_frames(t[a : b + 1], fstart[a : b + 1] - shift, ts_len[a : b + 1])
             # the loose index: the vehicle's transforms, the republished messages
             jj = tf_js[lo_tf:hi_tf]
             tf_entries = np.empty((2 * len(jj), 2), dtype=np.int64)
@@ -395,8 +413,7 @@ class BlockWriter:
                 tf_entries[0::2, 0] = tf_entries[1::2, 0] = t[jj]
                 off1 = tf_entries[0::2, 1]
                 np.add(fstart[jj] - shift, frame_size[jj], out=off1)
-                np.add(off1, ts_len[jj] + (31 + body_len), out=tf_entries[1::2, 1])
-                out.counts[rec._tf_cid] += len(tf_entries)
+                np.add(off1, ts_len[jj] + (_MSG_HEAD + body_len), out=tf_entries[1::2, 1])
             tf_items: list[Any] = []
             done = 0  # vehicle transforms placed in tf_items
             for j in (j for j in reps if a <= j <= b):
@@ -407,35 +424,20 @@ class BlockWriter:
                     done = cut
                 pos, t_j = int(start[j]) - shift, int(t[j])
                 for cid, record in reps[j]:
-                    if cid == rec._tf_cid:
+                    if cid == tf_cid:
                         tf_items.append((t_j, pos))
                     else:
-                        rec._loose[cid].append((t_j, pos))
-                    out.counts[cid] += 1
+                        chunk.index_messages(cid, [(t_j, pos)])
                     pos += len(record)
             if done < len(tf_entries):
                 tf_items.append(tf_entries[done:])
-            rec._loose[rec._tf_cid] += tf_items
-            # time ranges: what sample() does for each sample, in closed form
-            t_a = int(t[a])
-            if a in reps:
-                rec._note_time(t_a)
-            if rec._chunk_t0 is None or t_a < rec._chunk_t1:
-                rec._note_time(t_a)
-            else:
-                rec._chunk_t1 = rec._last_time = t_a
-            if has_tf[a]:
-                rec._note_time(t_a)
-            # later samples leave the ranges alone while below the chunk's end time (an
-            # event ahead of the samples), then the chunk and the file end at each
-            if b > a and (t_b := int(t[b])) >= rec._chunk_t1:
-                rec._chunk_t1 = rec._last_time = t_b
+            chunk.index_messages(tf_cid, tf_items)
+            # every message of samples a .. b is at a time of t[a] .. t[b]
+            chunk.widen(int(t[a]), int(t[b]))
             if close:
-                rec._close_chunk()
-        rec._n_samples += n
-        rec._last_k = int(ks[-1])
+                self._close_chunk()
         if len(tf_js):
-            rec._next_tf = int(ks[tf_js[-1]]) + rec._tf_every
+            display.next_tf = int(ks[tf_js[-1]]) + display.tf_every
 
     def _kernel_tables(self) -> tuple[np.ndarray, ...]:
         """Return the block kernel's layout tables by timestamp length (:func:`_write_samples`)."""
@@ -569,41 +571,13 @@ class BlockWriter:
             bytewise[:, bt.tf_positions] = np.take(tf_values, unit_u, axis=0, mode="clip")
         return G
 
-    def _tf_values(
-        self, rec: McapRecorder, rows: np.ndarray, tf_js: np.ndarray, k_first: int
-    ) -> np.ndarray:
-        """(n_tf, 14): the doubles of the two transforms of each sample ``tf_js``.
-
-        The same floats as :func:`cosim.recording.scene.vehicle_transforms`: the same
-        operations in the same order, and ``math.sin``/``math.cos`` (numpy's may differ
-        in the last bit on some CPUs).
-        """
-        x, y, z, phi, theta, psi = rows[tf_js, :6].T
-        m = len(tf_js)
-        angles = np.empty((4, m))
-        np.multiply(0.5, phi, out=angles[0])
-        np.multiply(0.5, theta, out=angles[1])
-        np.multiply(0.5, psi, out=angles[2])
-        np.multiply(0.5, 0.5 * math.pi - psi, out=angles[3])  # the level frame's half yaw
-        flat = angles.ravel().tolist()
+    def _tf_values(self, rows: np.ndarray, tf_js: np.ndarray, k_first: int) -> np.ndarray:
+        """(n_tf, 14): the doubles of the two transforms of each sample ``tf_js``."""
         try:
-            cos = np.fromiter(map(math.cos, flat), np.float64, 4 * m).reshape(4, m)
-            sin = np.fromiter(map(math.sin, flat), np.float64, 4 * m).reshape(4, m)
+            return scene.transform_table(rows[tf_js, :6])
         except ValueError:
             bad = int(tf_js[np.flatnonzero(np.isinf(rows[tf_js, 3:6]).any(axis=1))[0]])
             raise RecordingError(
-                f"{rec.path}: sample k={k_first + bad * rec.every}: an angle of "
+                f"{self._where}: sample k={k_first + bad * self._every}: an angle of "
                 f"{STATE_TOPIC} is infinite, /tf cannot be written"
             ) from None
-        (cr, cp, cy, c_yaw), (sr, sp, sy, s_yaw) = cos, sin
-        zero = np.zeros(len(tf_js))
-        return np.column_stack(
-            [
-                x, y, z,
-                sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy,
-                cr * cp * cy + sr * sp * sy,
-                y, x, -z, zero, zero, s_yaw, c_yaw,
-            ]
-        )  # fmt: skip

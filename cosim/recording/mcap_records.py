@@ -66,6 +66,7 @@ __all__ = [
     "string",
     "string_map",
     "summary_offset",
+    "summary_section",
 ]
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -81,8 +82,6 @@ RECORD_HEAD = struct.Struct("<BQ")
 MESSAGE = struct.Struct("<HIQQ")
 #: a whole message record up to its data (record head and :data:`MESSAGE`)
 MESSAGE_RECORD_HEAD = struct.Struct("<BQHIQQ")
-#: bytes of a message record before its data
-MESSAGE_OVERHEAD = MESSAGE_RECORD_HEAD.size
 #: a chunk's content before its compression: start and end time, uncompressed size and CRC
 CHUNK_HEAD = struct.Struct("<QQQI")
 #: an attachment's content before its name: log time, create time
@@ -323,6 +322,23 @@ def footer(summary: bytes | bytearray, summary_start: int, summary_offset_start:
     )
     crc = zlib.crc32(head, zlib.crc32(summary))
     return head + _U32.pack(crc) + MAGIC
+
+
+def summary_section(groups: Iterable[tuple[int, bytes]], summary_start: int) -> bytes:
+    """Encode the end of a file: the summary section, its offsets, the footer, the magic.
+
+    ``groups`` are (opcode, records) in file order, empty ones left out; the section
+    starts at file offset ``summary_start``.
+    """
+    summary = bytearray()
+    offsets = bytearray()
+    for opcode, data in groups:
+        if data:
+            offsets += summary_offset(opcode, summary_start + len(summary), len(data))
+            summary += data
+    summary_offset_start = summary_start + len(summary)
+    summary += offsets
+    return bytes(summary + footer(summary, summary_start, summary_offset_start))
 
 
 def parse_footer(body: bytes | memoryview) -> tuple[int, int, int]:

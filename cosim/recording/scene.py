@@ -39,6 +39,9 @@ __all__ = [
     "hull_scene_update",
     "log_message",
     "planned_path",
+    "transform_layouts",
+    "transform_table",
+    "transform_values",
     "vehicle_transforms",
     "world_to_ned",
 ]
@@ -66,9 +69,12 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     tuple of float
         Unit quaternion (x, y, z, w) of the body -> NED rotation.
     """
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    (cr, cp, cy), (sr, sp, sy) = _math_trig([0.5 * phi, 0.5 * theta, 0.5 * psi])
+    return _quaternion(cr, sr, cp, sp, cy, sy)
+
+
+def _quaternion(cr: Any, sr: Any, cp: Any, sp: Any, cy: Any, sy: Any) -> tuple[Any, Any, Any, Any]:
+    """(x, y, z, w) from the cosines and sines of the half Euler angles (floats or arrays)."""
     return (
         sr * cp * cy - cr * sp * sy,
         cr * sp * cy + sr * cp * sy,
@@ -77,13 +83,86 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     )
 
 
-def fill_frame_transform(msg: FrameTransform, values: Sequence[float]) -> None:
-    """Set a ned -> auv ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
-    msg.parent_frame_id = NED_FRAME
-    msg.child_frame_id = AUV_FRAME
+def _math_trig(angles: list[float]) -> tuple[list[float], list[float]]:
+    """Cosines and sines of ``angles`` with ``math`` (ValueError for an infinite one)."""
+    return [math.cos(a) for a in angles], [math.sin(a) for a in angles]
+
+
+def _math_trig_arrays(angles: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Cosines and sines of equal-length arrays of angles with ``math``, element for element."""
+    shape = (len(angles), len(angles[0]))
+    flat = np.concatenate(angles).tolist()
+    cos = np.fromiter(map(math.cos, flat), np.float64, len(flat)).reshape(shape)
+    sin = np.fromiter(map(math.sin, flat), np.float64, len(flat)).reshape(shape)
+    return cos, sin
+
+
+def transform_values(
+    eta: Sequence[Any] | np.ndarray,
+    trig: Callable[[list[Any]], tuple[Any, Any]] = _math_trig,
+) -> tuple[Any, ...]:
+    """Return the 14 doubles of the ned -> auv and world -> auv_level transforms of ``eta``.
+
+    The one definition of the vehicle's transforms: :func:`vehicle_transforms` calls it
+    with floats, :func:`transform_table` (the recorder's block path) with one array per
+    component (a value per sample), so both give the same bits: the same operations in
+    the same order, and the sines and cosines from ``math`` either way (``trig`` maps
+    ``math.cos`` and ``math.sin`` over the arrays there; numpy's own may differ in the
+    last bit on some CPUs).
+
+    Parameters
+    ----------
+    eta : sequence of 6 floats or of 6 arrays
+        x, y, z [m] (NED), phi, theta, psi [rad] (ZYX Euler angles).
+    trig : callable, optional
+        Maps a list of angles to (their cosines, their sines), element for element.
+
+    Returns
+    -------
+    tuple of 14 floats or arrays
+        ned -> auv (x, y, z, qx, qy, qz, qw: the position and :func:`euler_to_quaternion`),
+        then world -> auv_level (the ENU position y, x, -z and the yaw pi/2 - psi about z).
+
+    Raises
+    ------
+    ValueError
+        If an angle is infinite (from ``math``).
+    """
+    x, y, z, phi, theta, psi = eta[:6]
+    halves = [0.5 * phi, 0.5 * theta, 0.5 * psi, 0.5 * (0.5 * math.pi - psi)]
+    (cr, cp, cy, c_yaw), (sr, sp, sy, s_yaw) = trig(halves)
+    return (x, y, z, *_quaternion(cr, sr, cp, sp, cy, sy), y, x, -z, 0.0, 0.0, s_yaw, c_yaw)
+
+
+def transform_table(eta: np.ndarray) -> np.ndarray:
+    """Return :func:`transform_values` of many poses: (m, 14) for ``eta`` of shape (m, 6).
+
+    The same bits as :func:`transform_values` of each row (``math`` mapped over the
+    columns). Raises ValueError if an angle is infinite.
+    """
+    columns = transform_values(eta.T, _math_trig_arrays)
+    out = np.empty((len(eta), len(columns)))
+    for i, column in enumerate(columns):
+        out[:, i] = column
+    return out
+
+
+def _fill_transform(msg: FrameTransform, parent: str, child: str, values: Sequence[float]) -> None:
+    msg.parent_frame_id = parent
+    msg.child_frame_id = child
     t, q = msg.translation, msg.rotation
     t.x, t.y, t.z = values[0], values[1], values[2]
     q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
+
+
+def fill_frame_transform(msg: FrameTransform, values: Sequence[float]) -> None:
+    """Set a ned -> auv ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
+    _fill_transform(msg, NED_FRAME, AUV_FRAME, values)
+
+
+def fill_level_transform(msg: FrameTransform, values: Sequence[float]) -> None:
+    """Set a world -> auv_level ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
+    _fill_transform(msg, WORLD_FRAME, LEVEL_FRAME, values)
 
 
 class _Stamped(Protocol):
@@ -120,24 +199,21 @@ def vehicle_transforms(t_ns: int, eta: Sequence[float]) -> tuple[bytes, bytes]:
     Returns
     -------
     (bytes, bytes)
-        The two serialized ``foxglove.FrameTransform`` messages.
+        The two serialized ``foxglove.FrameTransform`` messages (:func:`transform_values`).
     """
-    x, y, z, phi, theta, psi = (float(v) for v in eta[:6])
+    values = transform_values([float(v) for v in eta[:6]])
     pack_body, pack_level, encode_ts = _transform_packers()
     ts = encode_ts(t_ns)
-    body = pack_body(ts, (x, y, z, *euler_to_quaternion(phi, theta, psi)))
-    yaw = 0.5 * (0.5 * math.pi - psi)
-    level = pack_level(ts, (y, x, -z, 0.0, 0.0, math.sin(yaw), math.cos(yaw)))
-    return body, level
+    return pack_body(ts, values[:7]), pack_level(ts, values[7:])
 
 
-def fill_level_transform(msg: FrameTransform, values: Sequence[float]) -> None:
-    """Set a world -> auv_level ``foxglove.FrameTransform`` from (x, y, z, qx, qy, qz, qw)."""
-    msg.parent_frame_id = WORLD_FRAME
-    msg.child_frame_id = LEVEL_FRAME
-    t, q = msg.translation, msg.rotation
-    t.x, t.y, t.z = values[0], values[1], values[2]
-    q.x, q.y, q.z, q.w = values[3], values[4], values[5], values[6]
+@functools.cache
+def transform_layouts() -> tuple[FixedLayout[FrameTransform], FixedLayout[FrameTransform]]:
+    """Return the fixed wire layouts of the ned -> auv and world -> auv_level transforms."""
+    return (
+        FixedLayout(fill_frame_transform, FrameTransform, 7),
+        FixedLayout(fill_level_transform, FrameTransform, 7),
+    )
 
 
 @functools.cache
@@ -147,9 +223,8 @@ def _transform_packers() -> tuple[
     TimestampEncoder,
 ]:
     """Fast encoders of the two vehicle transforms (fixed wire layouts, built once)."""
-    body = FixedLayout(fill_frame_transform, FrameTransform, 7).packer()
-    level = FixedLayout(fill_level_transform, FrameTransform, 7).packer()
-    return body, level, TimestampEncoder()
+    body, level = transform_layouts()
+    return body.packer(), level.packer(), TimestampEncoder()
 
 
 def hull_scene_update(

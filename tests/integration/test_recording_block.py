@@ -15,6 +15,7 @@ from cosim.master import run_scenario
 from cosim.observer import Event, RunInfo
 from cosim.paper import make_scenario
 from cosim.recording import InMemoryRecorder, McapRecorder, mcap_blocks, read_run
+from cosim.recording.display import DisplaySchedule
 from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
 
 N_FIELDS = sum(len(ch.fields) for ch in CHANNELS)
@@ -169,7 +170,7 @@ def test_republished_messages_equal_protobufs_serialization(
     # serialization (the fallback) must give the same file
     info = synthetic_run_info(2500, t0=0.5)
     drive([McapRecorder(tmp_path / "templates.mcap", flush_interval_s=NO_FLUSH)], info)
-    monkeypatch.setattr(McapRecorder, "_republished_templates", lambda self: None)
+    monkeypatch.setattr(DisplaySchedule, "_checked_templates", lambda self: None)
     drive([McapRecorder(tmp_path / "protobuf.mcap", flush_interval_s=NO_FLUSH)], info)
     assert (tmp_path / "templates.mcap").read_bytes() == (tmp_path / "protobuf.mcap").read_bytes()
 
@@ -271,8 +272,10 @@ def test_infinite_angle_is_refused_before_anything_is_written(tmp_path: Path) ->
     with pytest.raises(RecordingError, match=r"k=6: an angle of /auv/state is infinite"):
         rec.sample_block(0, block)
     rec.sample_block(0, block[:5])  # the refused block left nothing behind
+    with pytest.raises(RecordingError, match=r"k=6: an angle of /auv/state is infinite"):
+        rec.sample(6, np.split(block[6], SPLITS))  # per sample: the same refusal
     rec.finish("completed")
-    assert read_run(tmp_path / "bad.mcap").t.shape == (5,)
+    assert read_run(tmp_path / "bad.mcap").t.shape == (5,)  # neither left anything behind
 
 
 def test_memory_recorder_block_equals_per_sample(rows: np.ndarray) -> None:

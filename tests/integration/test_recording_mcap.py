@@ -318,6 +318,52 @@ def test_varint_encoders_agree_with_protobuf_and_each_other() -> None:
     assert varint.decode(b"\xff" * 10 + b"\x01", 0) is None  # over 64 bits
 
 
+def test_statistics_span_every_message_even_an_event_ahead_of_later_chunks(
+    tmp_path: Path,
+) -> None:
+    # an event logged ahead of the samples, then chunks that close before the samples
+    # reach it: the summary's time range still ends at the event (the latest log time)
+    from cosim.channels import CHANNELS
+    from cosim.observer import Event
+
+    info = synthetic_run_info(100)
+    path = tmp_path / "ahead.mcap"
+    rec = McapRecorder(path, chunk_size=3000, flush_interval_s=1e9)
+    rec.start(info)
+    rows = [np.zeros(len(ch.fields)) for ch in CHANNELS]
+    for k in range(10):
+        rec.sample(k, rows)
+    rec.event(Event(90, 0.9, "info", "ahead of the samples"))
+    block = np.zeros((40, sum(len(ch.fields) for ch in CHANNELS)))
+    rec.sample_block(10, block)
+    rec.finish("completed")
+    with path.open("rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        times = [m.log_time for _, _, m in reader.iter_messages()]
+    assert len(summary.chunk_indexes) > 3
+    assert summary.statistics.message_start_time == min(times) == info.time_ns(0)
+    assert summary.statistics.message_end_time == max(times) == info.time_ns(90)
+
+
+def test_transform_table_is_transform_values_row_by_row() -> None:
+    # the block path's transforms (arrays) and the per-sample path's (floats): same bits
+    from cosim.recording import scene
+
+    rng = np.random.default_rng(4)
+    eta = rng.normal(scale=[300.0, 300.0, 20.0, 0.3, 0.3, 4.0], size=(500, 6))
+    eta[:4, 3:] = [[0.0, -0.0, np.pi], [-0.0, 0.0, -np.pi], [np.nan, 0.0, 1e6], [0.0, 0.0, 0.0]]
+    eta[4, :3] = -0.0
+    table = scene.transform_table(eta)
+    for row, values in zip(eta.tolist(), table, strict=True):
+        assert np.array(scene.transform_values(row)).tobytes() == values.tobytes()
+    body, level = scene.vehicle_transforms(10**9, eta[7].tolist())
+    assert scene.transform_layouts()[0].message_class.FromString(body).rotation.w == table[7, 6]
+    with pytest.raises(ValueError):
+        scene.transform_table(np.array([[0.0, 0.0, 0.0, 0.0, np.inf, 0.0]]))
+
+
 def test_every_kth_sample_reads_back_at_its_times(tmp_path: Path) -> None:
     info = synthetic_run_info(300)
     live = InMemoryRecorder()
