@@ -12,7 +12,7 @@ every few samples), then a kernel (:func:`_write_samples`, numba through
 buffer; without compiled kernels numpy builds them from templates in arrays of units
 (:class:`_BlockTemplate`). The frames are the per-sample path's
 (:class:`~cosim.recording.frames.FrameTemplate`); the transforms' doubles come from
-:func:`cosim.recording.scene.transform_values`, as the per-sample path's do.
+:func:`cosim.recording.scene.transform_table`, the per-sample path's definition over arrays.
 """
 
 from __future__ import annotations

@@ -1,19 +1,20 @@
 """Read an MCAP recording back into the arrays of a live run.
 
-:func:`read_run` walks the file record by record (it does not need the summary
-section), so a file whose writer was killed is read chunk by chunk up to the last
-complete chunk. It returns the :class:`~cosim.observer.RunData` that
-:class:`~cosim.recording.InMemoryRecorder` builds for the same run: same topics,
-fields, order and times.
+:func:`read_run` walks the file record by record (it does not need the summary section;
+the records are decoded with :mod:`cosim.recording.mcap_records`), so a file whose writer
+was killed is read chunk by chunk up to the last complete chunk. It returns the
+:class:`~cosim.observer.RunData` that :class:`~cosim.recording.InMemoryRecorder` builds for
+the same run: same topics, fields, order and times.
 
 Besides the CRCs of chunks and attachments, the reader checks what costs nothing and
 refuses a file that fails as damaged (:class:`~cosim.errors.RecordingError` saying what
 is wrong): the samples are consecutive from the run's first, at the log times of
 ``t0 + k·dt``; a complete file's sample and event counts equal its summary record's; the
-metadata records hash to the summary record's ``metadata_sha256``; the scenario text of
-the metadata equals the CRC-checked ``scenario.toml`` attachment and the FMU GUID appears
-in the ``modelDescription.xml`` attachment. A file cut short (no summary) is still read up
-to its last complete chunk, with status "truncated".
+schema, channel and metadata records hash to the summary record's ``records_sha256``
+(:data:`~cosim.recording.plan.DIGEST_KEY`); the scenario text of the metadata equals the
+CRC-checked ``scenario.toml`` attachment and the FMU GUID appears in the
+``modelDescription.xml`` attachment. A file cut short (no summary) is still read up to its
+last complete chunk, with status "truncated".
 """
 
 from __future__ import annotations

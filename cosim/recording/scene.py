@@ -1,4 +1,4 @@
-"""Foxglove 3-D messages: frames, the hull model, the planned path, log entries.
+"""Foxglove 3-D messages: frames, the vehicle's transforms, hull, planned path, log entries.
 
 Frames: ``world`` is ENU (what 3-D viewers expect), ``ned`` is the navigation frame of
 the plant, ``auv`` is the body frame (x forward, y starboard, z down). The static
