@@ -12,27 +12,27 @@ block path (:mod:`cosim.recording.mcap_blocks`) both build their frames from the
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from cosim.recording.mcap_records import MESSAGE, MESSAGE_RECORD_HEAD, OP_MESSAGE
+from cosim.recording.mcap_records import (
+    MESSAGE,
+    MESSAGE_RECORD_CHANNEL,
+    MESSAGE_RECORD_HEAD,
+    OP_MESSAGE,
+)
 from cosim.recording.schemas import FixedLayout
 
-__all__ = ["SEQ_TIMES", "FrameTemplate", "FrameTemplates"]
-
-#: The head of a message record up to its sequence: opcode, length, channel id.
-_HEAD = struct.Struct("<BQH")
-#: A message's var bytes before its timestamp: sequence, log time, publish time.
-SEQ_TIMES = struct.Struct("<IQQ")
+__all__ = ["FrameTemplate", "FrameTemplates"]
 
 
 class FrameTemplate:
     """The frame of one sample for one timestamp length ``ts_len``.
 
-    A frame is ``var.join(items)``: ``var`` (:data:`SEQ_TIMES` and the encoded timestamp)
+    A frame is ``var.join(items)``: ``var`` (sequence, log and publish time,
+    :data:`~cosim.recording.mcap_records.MESSAGE_SEQ_TIMES`, and the encoded timestamp)
     holds what changes with every message of a sample; ``items`` are slices of one buffer
     holding the constant record heads and the message bodies. The doubles of all signal
     channels are written into that buffer with one indexed assignment through a float64
@@ -60,7 +60,7 @@ class FrameTemplate:
         pos_frame = pos_buf = 0
         for layout, cid in zip(layouts, channel_ids, strict=True):
             data_len = ts_len + len(layout.body)
-            head = _HEAD.pack(OP_MESSAGE, MESSAGE.size + data_len, cid)
+            head = MESSAGE_RECORD_CHANNEL.pack(OP_MESSAGE, MESSAGE.size + data_len, cid)
             rel.append(pos_frame)
             pos_frame += MESSAGE_RECORD_HEAD.size + data_len
             parts += [head, layout.body]

@@ -28,7 +28,13 @@ from cosim.recording import scene, varint
 from cosim.recording.display import DisplaySchedule
 from cosim.recording.frames import FrameTemplate, FrameTemplates
 from cosim.recording.mcap_format import OpenChunk
-from cosim.recording.mcap_records import MESSAGE, MESSAGE_RECORD_HEAD, OP_MESSAGE
+from cosim.recording.mcap_records import (
+    MESSAGE,
+    MESSAGE_RECORD_CHANNEL,
+    MESSAGE_RECORD_HEAD,
+    MESSAGE_SEQ_TIMES,
+    OP_MESSAGE,
+)
 from cosim.recording.schemas import FixedLayout
 
 __all__ = ["MAX_BLOCK_NS", "BlockWriter"]
@@ -41,6 +47,10 @@ _MAX_TS_LEN = 14
 MAX_BLOCK_NS = (1 << 63) - 1
 #: Bytes of a message record before its encoded timestamp and body.
 _MSG_HEAD = MESSAGE_RECORD_HEAD.size
+#: Offset in a message record of its var bytes (sequence, log and publish time, timestamp)
+_VAR_AT = MESSAGE_RECORD_CHANNEL.size
+#: Bytes of the var bytes before the timestamp
+_VAR = MESSAGE_SEQ_TIMES.size
 
 
 def _strided_runs(positions: np.ndarray) -> list[tuple[int, int, int, int]]:
@@ -72,12 +82,12 @@ class _BlockTemplate:
     def __init__(self, tpl: FrameTemplate, layouts: list[FixedLayout[Any]], tf_cid: int,
                  period: int, ts_len: int) -> None:  # fmt: skip
         L = ts_len
-        var_len = 20 + L
+        var_len = _VAR + L
         frame = bytes(var_len).join(tpl.items)
         self.frame = len(frame)
         assert self.frame == tpl.size
         #: offset in a frame of each message's var bytes
-        self.var_offsets = (tpl.rel + 11).tolist()
+        self.var_offsets = (tpl.rel + _VAR_AT).tolist()
         positions = np.concatenate(
             [rel + _MSG_HEAD + L + lay.offsets for rel, lay in zip(tpl.rel, layouts, strict=True)]
         )
@@ -94,7 +104,7 @@ class _BlockTemplate:
         ]
         self.tf_size = len(tf_msgs[0]) + len(tf_msgs[1])
         #: offset in a unit of the two transforms' times and timestamp (their sequence is 0)
-        self.tf_var_offsets = [15, len(tf_msgs[0]) + 15]
+        self.tf_var_offsets = [_VAR_AT + 4, len(tf_msgs[0]) + _VAR_AT + 4]
         #: offset in a unit of the transforms' doubles (ned -> auv, then world -> auv_level)
         self.tf_positions = np.concatenate(
             [_MSG_HEAD + L + body.offsets, len(tf_msgs[0]) + _MSG_HEAD + L + level.offsets]
@@ -115,7 +125,7 @@ def _var_bytes(
     ``ls``, ``lns``: the varint lengths of the timestamp's seconds and nanos (the same for
     every J); ``svb``, ``nsvb``: those varints (:func:`cosim.recording.varint.encode_array`).
     """
-    out = np.empty((*J.shape, 20 + L), dtype=np.uint8)
+    out = np.empty((*J.shape, _VAR + L), dtype=np.uint8)
     np.take(seq, J, out=out[..., 0:4].view("<u4")[..., 0], mode="clip")
     tt = out[..., 4:12].view("<u8")[..., 0]
     np.take(t, J, out=tt, mode="clip")
@@ -552,7 +562,7 @@ class BlockWriter:
         var = _var_bytes(J, L, ls, lns, seq, t, svb, nsvb)
         frames = G[:, T:].reshape(R, P, F)
         for off in bt.var_offsets:
-            frames[:, :, off : off + 20 + L] = var
+            frames[:, :, off : off + _VAR + L] = var
         n_vals = R * P * rows.shape[1]
         if len(self._vals_store) < n_vals:
             self._vals_store = np.empty(max(n_vals, 2 * len(self._vals_store)))
@@ -566,7 +576,7 @@ class BlockWriter:
         if len(tf_values):
             tf_var = _var_bytes(g0, L, ls, lns, seq, t, svb, nsvb)[:, 4:]
             for off in bt.tf_var_offsets:
-                G[:, off : off + 16 + L] = tf_var
+                G[:, off : off + _VAR - 4 + L] = tf_var
             bytewise = np.ndarray((R, U - 7), dtype="<f8", buffer=G, strides=(U, 1))
             bytewise[:, bt.tf_positions] = np.take(tf_values, unit_u, axis=0, mode="clip")
         return G

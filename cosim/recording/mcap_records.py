@@ -23,7 +23,9 @@ __all__ = [
     "CHUNK_HEAD",
     "MAGIC",
     "MESSAGE",
+    "MESSAGE_RECORD_CHANNEL",
     "MESSAGE_RECORD_HEAD",
+    "MESSAGE_SEQ_TIMES",
     "OP_ATTACHMENT",
     "OP_ATTACHMENT_INDEX",
     "OP_CHANNEL",
@@ -80,8 +82,12 @@ OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 
 RECORD_HEAD = struct.Struct("<BQ")
 #: a message's content before its data: channel id, sequence, log time, publish time
 MESSAGE = struct.Struct("<HIQQ")
-#: a whole message record up to its data (record head and :data:`MESSAGE`)
+#: a whole message record up to its data (record head and :data:`MESSAGE`) ...
 MESSAGE_RECORD_HEAD = struct.Struct("<BQHIQQ")
+#: ... in two parts: up to the channel id (opcode, length, channel id), ...
+MESSAGE_RECORD_CHANNEL = struct.Struct("<BQH")
+#: ... and the rest (sequence, log time, publish time)
+MESSAGE_SEQ_TIMES = struct.Struct("<IQQ")
 #: a chunk's content before its compression: start and end time, uncompressed size and CRC
 CHUNK_HEAD = struct.Struct("<QQQI")
 #: an attachment's content before its name: log time, create time

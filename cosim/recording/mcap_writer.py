@@ -59,10 +59,10 @@ from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
 from cosim.recording import scene
 from cosim.recording.display import DisplaySchedule
-from cosim.recording.frames import SEQ_TIMES, FrameTemplates
+from cosim.recording.frames import FrameTemplates
 from cosim.recording.mcap_blocks import MAX_BLOCK_NS, BlockWriter
 from cosim.recording.mcap_format import McapFile, OpenChunk
-from cosim.recording.mcap_records import string, string_map
+from cosim.recording.mcap_records import MESSAGE_SEQ_TIMES, string, string_map
 from cosim.recording.memory import check_block
 from cosim.recording.plan import (
     DIGEST_KEY,
@@ -400,7 +400,7 @@ class McapRecorder:
         if k >= display.next_republish:
             for cid, data in display.republished(k, t_ns):
                 chunk.add_message(cid, t_ns, data)
-        var = SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts
+        var = MESSAGE_SEQ_TIMES.pack(k & 0xFFFFFFFF, t_ns, t_ns) + ts
         chunk.add_frame(t_ns, var.join(tpl.items), len(ts))
         self._n_samples += 1
         self._last_k = k

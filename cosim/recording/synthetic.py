@@ -7,7 +7,6 @@ that recordings prove they carry non-finite values.
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import numpy as np
 
 from cosim.channels import CHANNELS
 from cosim.observer import Event, Recorder, RunInfo
+from cosim.recording.mcap_records import MAGIC, OP_CHUNK, RECORD_HEAD
 
 __all__ = ["EPOCH_NS", "damage_chunk", "drive", "synthetic_run_info"]
 
@@ -108,14 +108,14 @@ def damage_chunk(src: Path, dst: Path, which: int) -> None:
         Index of the chunk record to damage (0 = first).
     """
     data = bytearray(Path(src).read_bytes())
-    pos, seen = 8, 0
-    while pos + 9 <= len(data):
-        op, length = struct.unpack_from("<BQ", data, pos)
-        if op == 6:  # chunk
+    pos, seen, head = len(MAGIC), 0, RECORD_HEAD.size
+    while pos + head <= len(data):
+        op, length = RECORD_HEAD.unpack_from(data, pos)
+        if op == OP_CHUNK:
             if seen == which:
-                data[pos + 9 + length // 2] ^= 0x01
+                data[pos + head + length // 2] ^= 0x01
                 Path(dst).write_bytes(bytes(data))
                 return
             seen += 1
-        pos += 9 + length
+        pos += head + length
     raise ValueError(f"{src}: has no chunk number {which}")
