@@ -60,26 +60,16 @@ def make_samples(info, n: int, seed: int = 1) -> list[list[np.ndarray]]:
     return [[np.ascontiguousarray(w[k]) for w in walks] for k in range(n)]
 
 
-def time_recorder(make, info, samples) -> float:
-    """CPU time of the recording thread only (a chunk writer thread is not counted)."""
+def time_recorder(make, info, samples, clock=time.thread_time) -> float:  # noqa: ANN001
+    """CPU time per sample [us]: of the recording thread only (a chunk writer thread is not
+    counted) with ``time.thread_time``, of the whole process with ``time.process_time``."""
     rec = make()
-    t = time.thread_time()
+    t = clock()
     rec.start(info)
     for k, values in enumerate(samples):
         rec.sample(k, values)
     rec.finish("completed")
-    return (time.thread_time() - t) / len(samples) * 1e6
-
-
-def time_recorder_process(make, info, samples) -> float:
-    """CPU time of the whole process (the chunk writer thread included)."""
-    rec = make()
-    t = time.process_time()
-    rec.start(info)
-    for k, values in enumerate(samples):
-        rec.sample(k, values)
-    rec.finish("completed")
-    return (time.process_time() - t) / len(samples) * 1e6
+    return (clock() - t) / len(samples) * 1e6
 
 
 class TimedZstd:
@@ -298,8 +288,8 @@ def main() -> None:
         rows = {
             "InMemoryRecorder": lambda: time_recorder(InMemoryRecorder, info, samples),
             "McapRecorder": lambda: time_recorder(lambda: McapRecorder(out), info, samples),
-            "McapRecorder, all threads": lambda: time_recorder_process(
-                lambda: McapRecorder(out), info, samples
+            "McapRecorder, all threads": lambda: time_recorder(
+                lambda: McapRecorder(out), info, samples, time.process_time
             ),
             "McapRecorder, compress inline": lambda: time_recorder(
                 lambda: McapRecorder(out, compress_in_thread=False), info, samples
