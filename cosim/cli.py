@@ -161,7 +161,13 @@ def _add_live_options(p: argparse.ArgumentParser, replay: bool) -> None:
     p.add_argument("--port", metavar="PORT", type=int, default=8765,
                    help="port of the live view (default 8765)")
     p.add_argument("--host", metavar="ADDR", default="127.0.0.1",
-                   help="interface of the live view (default 127.0.0.1: this machine only)")
+                   help="interface of the live view (default 127.0.0.1: this machine only; "
+                   "0 or :: every interface)")
+    p.add_argument("--max-clients", metavar="N", type=int, default=None,
+                   help="viewers connected at once (default 8)")
+    p.add_argument("--allow-origin", metavar="ORIGIN", action="append", default=[],
+                   help="also let browser pages of ORIGIN connect, e.g. "
+                   "https://app.foxglove.dev (repeatable; * any; default: this machine's only)")
     p.add_argument("--realtime", metavar="F", type=float, default=None,
                    help=f"with --live: simulated seconds per wall second ({pace})")
 
@@ -170,7 +176,9 @@ def _live_recorder(args: argparse.Namespace) -> LiveRecorder | None:
     """Return the live view the options ask for (None without --live)."""
     if not args.live:
         for opt, given in (("--realtime", args.realtime is not None),
-                           ("--port", args.port != 8765), ("--host", args.host != "127.0.0.1")):
+                           ("--port", args.port != 8765), ("--host", args.host != "127.0.0.1"),
+                           ("--max-clients", args.max_clients is not None),
+                           ("--allow-origin", bool(args.allow_origin))):
             if given:
                 raise _UserError(f"{opt} needs --live")
         return None
@@ -183,14 +191,18 @@ def _live_recorder(args: argparse.Namespace) -> LiveRecorder | None:
         raise _UserError(f"--realtime: must be a finite number > 0, got {realtime:g}")
     if not 0 <= args.port <= 65535:
         raise _UserError(f"--port: must be in 0..65535, got {args.port}")
-    return LiveRecorder(host=args.host, port=args.port, realtime=realtime)
+    if args.max_clients is not None and args.max_clients < 1:
+        raise _UserError(f"--max-clients: must be >= 1, got {args.max_clients}")
+    return LiveRecorder(host=args.host, port=args.port, realtime=realtime,
+                        max_clients=args.max_clients, allow_origins=args.allow_origin)
 
 
 def _announce(live: LiveRecorder) -> None:
     """Tell the user where to connect (once the server listens)."""
-    host = "localhost" if live.host in ("127.0.0.1", "localhost") else live.host
-    print(f"live view: ws://{host}:{live.port} (Foxglove or Lichtblick: Open connection, "
-          "Foxglove WebSocket)", file=sys.stderr, flush=True)
+    (url, _), *others = live.urls()
+    more = "".join(f"; from {where}: {u}" for u, where in others)
+    print(f"live view: {url} (Foxglove or Lichtblick: Open connection, "
+          f"Foxglove WebSocket){more}", file=sys.stderr, flush=True)
 
 
 # -- helpers -----------------------------------------------------------------------------
