@@ -24,11 +24,12 @@ class InvalidMessage(ValueError):
     """A client message the server cannot take; the text says why."""
 
 
-def parse(message: str | bytes) -> tuple[str, Any]:
-    """Return ``("subscribe", subscriptions)`` or ``("unsubscribe", ids)`` of a client message.
+def parse(message: str | bytes) -> tuple[str, list[Any]]:
+    """Return ``("subscribe", [(id, channel id), ...])`` or ``("unsubscribe", [id, ...])``.
 
     Raises :class:`InvalidMessage` for anything else (not JSON, nested too deeply, no
-    ``op``, an operation the server does not offer, a binary frame).
+    ``op``, an operation the server does not offer, a binary frame, a subscription or an
+    id that is not an unsigned 32-bit integer): such a message is not applied in part.
     """
     if isinstance(message, bytes):
         what = f"binary opcode 0x{message[0]:02x}" if message else "an empty binary frame"
@@ -46,11 +47,17 @@ def parse(message: str | bytes) -> tuple[str, Any]:
         subs = msg.get("subscriptions")
         if not isinstance(subs, list):
             raise InvalidMessage("subscribe: 'subscriptions' is not a list")
-        return op, subs
+        for s in subs:
+            if not (isinstance(s, dict) and _is_u32(s.get("id")) and _is_u32(s.get("channelId"))):
+                raise InvalidMessage(f"subscribe: not a subscription: {str(s)[:60]}")
+        return op, [(s["id"], s["channelId"]) for s in subs]
     if op == "unsubscribe":
         ids = msg.get("subscriptionIds")
         if not isinstance(ids, list):
             raise InvalidMessage("unsubscribe: 'subscriptionIds' is not a list")
+        for sid in ids:
+            if not _is_u32(sid):
+                raise InvalidMessage(f"unsubscribe: not a subscription id: {str(sid)[:20]}")
         return op, ids
     raise InvalidMessage(f"op {op[:40]!r} is not supported: the server offers only 'time'")
 
@@ -119,15 +126,12 @@ class Client:
             self.tokens, self.tokens_at = 1.0, loop.time()
         self.tokens -= 1.0
 
-    def subscribe(self, subs: list[Any], channels: Container[int]) -> tuple[list[int], list[str]]:
-        """Add subscriptions; return the channels newly subscribed and what was wrong."""
+    def subscribe(
+        self, subs: list[tuple[int, int]], channels: Container[int]
+    ) -> tuple[list[int], list[str]]:
+        """Add (id, channel id) subscriptions; return the channels added and what was wrong."""
         added, problems = [], []
-        for s in subs:
-            if not (isinstance(s, dict) and _is_u32(s.get("id")) and _is_u32(s.get("channelId"))):
-                problems.append(f"not a subscription: {str(s)[:60]}")
-                continue
-            sid: int = s["id"]
-            cid: int = s["channelId"]
+        for sid, cid in subs:
             if sid in self.subs:
                 problems.append(f"subscription id {sid} is in use")
             elif cid not in channels:
@@ -140,13 +144,13 @@ class Client:
                 added.append(cid)
         return added, problems
 
-    def unsubscribe(self, ids: list[Any]) -> list[str]:
+    def unsubscribe(self, ids: list[int]) -> list[str]:
         """Remove subscriptions; return the ids that were not subscriptions."""
         unknown = []
         for sid in ids:
-            cid = self.subs.pop(sid, None) if _is_u32(sid) else None
+            cid = self.subs.pop(sid, None)
             if cid is None:
-                unknown.append(str(sid)[:20])
+                unknown.append(str(sid))
             else:
                 del self.sub_of[cid]
         return unknown

@@ -153,6 +153,7 @@ class LiveRecorder:
         )
         server.start()
         self._server, self._running = server, True
+        server.publish(self._base_ns, [])  # the server's clock starts at t0
         self._latch(self._base_ns)
         self._wall0: float | None = None
         self._k0 = 0

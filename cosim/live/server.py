@@ -38,9 +38,11 @@ from __future__ import annotations
 import asyncio
 import base64
 import concurrent.futures
+import contextlib
 import json
 import logging
 import os
+import socket
 import struct
 import threading
 import time
@@ -71,6 +73,13 @@ _MAX_PENDING = 64
 _MAX_CONTROL = 64
 #: Least wall time between two status replies to one client [s].
 _STATUS_INTERVAL_S = 0.2
+#: Kernel send buffer of a client's socket [B] (Linux doubles it). Set, it no longer grows
+#: with TCP autotuning (up to ``net.ipv4.tcp_wmem``, 4 MB by default) for a client that
+#: does not read; 256 KiB still carries 250 MB/s at 1 ms and 2.5 MB/s at 100 ms round trip,
+#: against the ~0.1 MB/s a viewer is sent.
+_SEND_BUFFER = 1 << 18
+#: Clients remembered after they leave (``departed``).
+_DEPARTED = 64
 
 
 @dataclass(frozen=True)
@@ -197,6 +206,8 @@ class LiveServer:
         self._handed = 0  # ticks handed to the loop (written by the publishing thread only)
         self._sent = 0  # ticks the loop has sent out (written by the loop only)
         self._stopped = False
+        #: The last clients that left: (name, messages dropped for it, invalid messages).
+        self.departed: deque[tuple[str, int, int]] = deque(maxlen=_DEPARTED)
         #: Counters for the user (and the tests): refused handshakes by reason, messages
         #: dropped for slow clients, clients disconnected, invalid client messages.
         #: ``ticks`` counts the ticks sent out, ``queue_high_water`` the most bytes that
@@ -366,6 +377,10 @@ class LiveServer:
             await ws.close(1013, "too many viewers")
             return
         c = Client(ws, _peer(ws), loop.time(), lim.messages_per_s)
+        sock = ws.transport.get_extra_info("socket")
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _SEND_BUFFER)
         self._clients.append(c)
         self.stats["connected"] += 1
         c.control.extend((self._server_info, self._advertise))
@@ -381,6 +396,7 @@ class LiveServer:
             pass
         finally:
             self._clients.remove(c)
+            self.departed.append((c.name, c.dropped, c.invalid))
             for handle in c.timers.values():
                 handle.cancel()
             writer.cancel()
@@ -438,7 +454,7 @@ class LiveServer:
         self._time_ns = t_ns
         tick = _TIME.pack(2, t_ns)
         for c in self._clients:
-            self._push(c, tick)
+            self._push(c, tick)  # the time first: a viewer stamps what follows with it
             sub_of = c.sub_of
             for cid, payload in messages:
                 sid = sub_of.get(cid)
@@ -451,11 +467,17 @@ class LiveServer:
         if kept is None:
             kept = self._history[cid] = deque(maxlen=self.limits.history)
         kept.append((t_ns, payload))
+        ahead = self._time_ns is None or t_ns > self._time_ns
+        if ahead:  # an event between two published ticks: the clock goes to it first
+            self._time_ns = t_ns
+        tick = _TIME.pack(2, t_ns)
         for c in self._clients:
+            if ahead:
+                self._push(c, tick)
             sid = c.sub_of.get(cid)
             if sid is not None:
                 self._push(c, _DATA.pack(1, sid, t_ns) + payload)
-                c.wake.set()
+            c.wake.set()
 
     def _relatch(self, cid: int, t_ns: int, payloads: list[bytes]) -> None:
         self._latched[cid] = (t_ns, payloads)
