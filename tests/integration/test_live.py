@@ -1,8 +1,15 @@
-"""The live view, checked with a client of the Foxglove WebSocket protocol (ws_client.py)."""
+"""The live view, checked with clients of the Foxglove WebSocket protocol doing what a viewer does.
+
+``ws_client.py`` (the ``websockets`` library) and Foxglove's own client library
+(``@foxglove/ws-protocol``, ``tests/js/live_client.mjs``). The server's bounds (client
+limit, slow clients, churn, invalid frames, origins, ``--host 0``) are in
+``test_live_limits.py``.
+"""
 
 from __future__ import annotations
 
 import collections
+import io
 import json
 import os
 import shutil
@@ -16,12 +23,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
 from ws_client import Session, connect_with_retry, watch
 
 from cosim.errors import LiveViewError
 from cosim.live import LIVE_RATE_HZ, LiveRecorder, serve_recording
+from cosim.live.notices import Notices
 from cosim.observer import RunInfo
 from cosim.recording import McapRecorder, read_run, scene
 from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
@@ -142,6 +154,21 @@ def _schema_record(path: Path, topic: str):  # noqa: ANN202
     return summary.schemas[ch.schema_id]
 
 
+def test_time_goes_out_before_the_messages_it_covers(
+    live_and_file: tuple[Session, Path, float],
+) -> None:
+    """A viewer that stamps each message with the last server time stamps it right."""
+    s, _, _ = live_and_file
+    live = [m for m in s.messages if m.topic in SIGNALS]
+    moving = [m for m in s.topic("/tf") if m.data != scene.world_to_ned(m.log_time)]
+    assert len(live) > 60 and len(moving) > 20
+    for m in live + moving:
+        assert m.server_time == m.log_time, m.topic
+    # and nothing that went out before the time it is stamped with
+    for m in s.messages:
+        assert m.server_time is not None and m.server_time >= m.log_time, m.topic
+
+
 def test_realtime_pace_and_decimation(live_and_file: tuple[Session, Path, float]) -> None:
     s, _, wall = live_and_file
     state = s.topic("/auv/state")
@@ -168,6 +195,58 @@ def test_late_client_gets_the_latched_topics_at_once() -> None:
         assert len(got) == 1 and got[0].wall - first < 0.5, topic
     static = [m for m in s.topic("/tf") if b"ned" in m.data and b"auv" not in m.data]
     assert len(static) == 1
+
+
+def _logs(s: Session) -> list[tuple[int, str]]:
+    out = []
+    for m in s.topic("/log"):
+        msg = Log.FromString(m.data)
+        out.append((m.log_time, msg.message))
+    return out
+
+
+def test_new_subscriber_gets_the_events_so_far_once_each(tmp_path: Path) -> None:
+    """A viewer that connects mid-run sees the earlier /log events, as opening the file shows."""
+    path = tmp_path / "run.mcap"
+    live = LiveRecorder(port=0, realtime=1.0)
+    session = _watching(live, delay=1.6, duration=30.0)  # events at k = 7, 57, 107, 157, ...
+    drive([live, McapRecorder(path)], synthetic_run_info(300))
+    s = session()
+    in_file = [(t, data) for t, msgs in _mcap_messages(path)["/log"].items() for data in msgs]
+    got = [(m.log_time, m.data) for m in s.topic("/log")]
+    assert sorted(got) == sorted(in_file) and len(in_file) == 6  # every event, once, same bytes
+    first = min(m.wall for m in s.messages)
+    early = [m for m in s.topic("/log") if m.log_time <= EPOCH_NS + round(1.07e9)]
+    assert len(early) >= 2 and all(m.wall - first < 0.5 for m in early)  # sent on subscribe
+    assert [t for t, _ in _logs(s)] == sorted(t for t, _ in _logs(s))  # in order
+
+
+def test_cli_viewer_open_from_the_start_sees_the_first_event(tmp_path: Path) -> None:
+    """The adaptive controller logs its first rule at t = 0.03 s, before any viewer subscribes."""
+    port = _free_port()
+    got: dict[str, Session] = {}
+    client = threading.Thread(  # waiting for the server, as a viewer left open does, and
+        # subscribing 0.1 s of run time after it connects (a viewer takes that long to)
+        target=lambda: got.setdefault("s", watch(f"ws://127.0.0.1:{port}", duration=60,
+                                                 timeout=60, subscribe_after_ns=10**8)),
+        daemon=True,
+    )
+    client.start()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "run.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "run",
+         str(ROOT / "results" / "scenarios" / "triangle_adaptive.toml"), "--duration", "2",
+         "--live", "--port", str(port), "--realtime", "4", "--out", str(out)],
+        capture_output=True, text=True, env=env, timeout=120,
+    )
+    client.join(timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    first = read_run(out).events[0]
+    assert first.t == pytest.approx(0.03) and "rule(s) added" in first.message
+    in_file = sorted((t, d) for t, msgs in _mcap_messages(out)["/log"].items() for d in msgs)
+    got_logs = sorted((m.log_time, m.data) for m in got["s"].topic("/log"))
+    assert got_logs == in_file  # the 0.03 s event included, each once
 
 
 def test_port_in_use_is_a_live_view_error() -> None:
@@ -201,6 +280,67 @@ def test_bad_live_options_exit_2() -> None:
             capture_output=True, text=True, env=env, timeout=120,
         )
         assert proc.returncode == 2 and msg in proc.stderr, (args, proc.stderr)
+
+
+def test_replay_publishes_the_files_own_planned_path(tmp_path: Path) -> None:
+    """Not the recorded reference (for a short file only the part of the path run so far)."""
+    path = tmp_path / "run.mcap"
+    info = synthetic_run_info(200)
+    drive([McapRecorder(path)], info)
+    live = LiveRecorder(port=0, realtime=4.0)
+    session = _watching(live)
+    assert serve_recording(path, live) == "completed"
+    s = session()
+    in_file = [PosesInFrame.FromString(d) for msgs in _mcap_messages(path)["/auv/planned_path"]
+               .values() for d in msgs]
+    got = [PosesInFrame.FromString(m.data) for m in s.topic("/auv/planned_path")]
+    assert in_file and got
+    for msg in got:
+        assert msg.frame_id == in_file[0].frame_id
+        assert list(msg.poses) == list(in_file[0].poses)  # pose for pose, bit for bit
+    end = info.path_ned[-1]
+    last = got[0].poses[-1].position
+    assert [last.x, last.y, last.z] == end.tolist()  # the whole path, to its end
+
+
+def test_both_names_of_the_protocol_are_spoken_and_others_refused_in_one_line() -> None:
+    notices_buf = io.StringIO()
+    live = LiveRecorder(port=0, realtime=2.0,
+                        notices=Notices("live view: ", stream=lambda: notices_buf))
+    out: dict[str, object] = {}
+    real_start = live.start
+
+    def start(info: RunInfo) -> None:
+        real_start(info)
+        url = f"ws://127.0.0.1:{live.port}"
+        for offered in (["foo.v1"], [], ["foo.v1", "bar.v2"]):
+            try:
+                with connect(url, subprotocols=offered or None, open_timeout=5):
+                    out[str(offered)] = "accepted"
+            except InvalidStatus as exc:
+                out[str(offered)] = (exc.response.status_code, exc.response.body.decode())
+        t = threading.Thread(target=lambda: out.setdefault(
+            "old", watch(url, duration=30, subprotocols=["foxglove.websocket.v1"])), daemon=True)
+        t.start()
+        out["thread"] = t
+        time.sleep(0.3)
+
+    live.start = start  # type: ignore[method-assign]
+    drive([live], synthetic_run_info(200))
+    out["thread"].join(60)  # type: ignore[attr-defined]
+    old = out["old"]
+    assert isinstance(old, Session)
+    assert old.subprotocol == "foxglove.websocket.v1" and len(old.topic("/auv/state")) >= 10
+    for offered in (["foo.v1"], [], ["foo.v1", "bar.v2"]):
+        status, body = out[str(offered)]  # type: ignore[misc]
+        assert status == 400 and "foxglove.sdk.v1" in body, offered
+    lines = notices_buf.getvalue().splitlines()
+    assert len(lines) == 3, lines
+    said = {"['foo.v1']": "it offers foo.v1;", "[]": "it offers no subprotocol;",
+            "['foo.v1', 'bar.v2']": "it offers foo.v1, bar.v2;"}
+    for text in said.values():
+        line = next(line for line in lines if text in line)
+        assert "this server speaks foxglove.sdk.v1 or foxglove.websocket.v1" in line
 
 
 def test_replay_serves_a_recording(tmp_path: Path) -> None:
@@ -277,18 +417,28 @@ def test_foxglove_protocol_client_sees_the_run(tmp_path: Path) -> None:
 
     def start(info: RunInfo) -> None:
         real_start(info)
-        procs.append(subprocess.Popen(
-            [node, str(js / "live_client.mjs"), f"ws://127.0.0.1:{live.port}", "60"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        ))
+        url = f"ws://127.0.0.1:{live.port}"
+        for offered in ([], ["foxglove.websocket.v1"]):  # both names; the old name only
+            procs.append(subprocess.Popen(
+                [node, str(js / "live_client.mjs"), url, "60", *[",".join(offered)][:len(offered)]],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            ))
         time.sleep(1.0)  # node starts and subscribes
 
     live.start = start  # type: ignore[method-assign]
     drive([live, McapRecorder(path)], synthetic_run_info(400))
-    out, err = procs[0].communicate(timeout=60)
-    assert procs[0].returncode == 0, err
-    report = json.loads(out)
+    reports = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0, err
+        reports.append(json.loads(out))
+    old = reports[1]
+    assert old["subprotocol"] == "foxglove.websocket.v1" and old["closed"]
+    assert old["counts"].get("/auv/state", 0) > 10 and old["decodeErrors"] == 0
+    report = reports[0]
     assert report["subprotocol"] == "foxglove.sdk.v1" and report["closed"]
+    # stamped as Lichtblick stamps (the last server time): every signal message on time
+    assert report["signalMessages"] > 60 and report["lagging"] == 0
     assert report["serverName"] == "auv-cosim: synthetic" and "time" in report["capabilities"]
     assert report["decodeErrors"] == 0 and report["timesOk"] and report["serverTimes"] > 0
     with path.open("rb") as f:

@@ -4,7 +4,12 @@
 // every message with protobufjs from the advertised schema (a base64 FileDescriptorSet),
 // and report what arrived until the server closes the connection (or SECONDS pass).
 //
-// Usage: node live_client.mjs ws://127.0.0.1:PORT [SECONDS]  -> one JSON object on stdout.
+// Every message is also stamped as Lichtblick stamps it (its receive time is the last server
+// time received before it): `lagging` counts the signal messages (auv_cosim.* schemas) whose
+// stamp is not their own log time.
+//
+// Usage: node live_client.mjs ws://127.0.0.1:PORT [SECONDS] [SUBPROTOCOL,...]
+//   -> one JSON object on stdout. Without SUBPROTOCOLs it offers both names of the protocol.
 import wsProtocol from "@foxglove/ws-protocol";
 import protobuf from "protobufjs";
 import "protobufjs/ext/descriptor/index.js";
@@ -12,7 +17,7 @@ import WebSocket from "ws";
 
 const { FoxgloveClient } = wsProtocol;
 const NS = 1_000_000_000n;
-const [url, seconds = "30"] = process.argv.slice(2);
+const [url, seconds = "30", offered] = process.argv.slice(2);
 
 const report = {
   serverName: null,
@@ -25,8 +30,11 @@ const report = {
   decodeErrors: 0,
   state: [], // [logTime (string ns), x, y, z] of the first /auv/state messages
   serverTimes: 0,
+  signalMessages: 0,
+  lagging: 0,
   closed: false,
 };
+let lastTime; // the last server time received (bigint ns)
 
 const bySubscription = new Map();
 let client;
@@ -39,7 +47,10 @@ await new Promise((resolve, reject) => {
   const attempt = () => {
     // foxglove-sdk servers speak the protocol as "foxglove.sdk.v1"; older ones as
     // FoxgloveClient.SUPPORTED_SUBPROTOCOL ("foxglove.websocket.v1")
-    ws = new WebSocket(url, ["foxglove.sdk.v1", FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
+    const protocols = offered
+      ? offered.split(",")
+      : ["foxglove.sdk.v1", FoxgloveClient.SUPPORTED_SUBPROTOCOL];
+    ws = new WebSocket(url, protocols);
     client = new FoxgloveClient({ ws });
     let opened = false;
     client.on("open", () => {
@@ -71,13 +82,18 @@ function attachHandlers(client) {
       };
       const set = protobuf.descriptor.FileDescriptorSet.decode(Buffer.from(ch.schema, "base64"));
       const type = protobuf.Root.fromDescriptor(set, { keepCase: true }).lookupType(ch.schemaName);
-      bySubscription.set(client.subscribe(ch.id), { topic: ch.topic, type });
+      const signal = ch.schemaName.startsWith("auv_cosim.");
+      bySubscription.set(client.subscribe(ch.id), { topic: ch.topic, type, signal });
     }
   });
   client.on("message", ({ subscriptionId, timestamp, data }) => {
     const sub = bySubscription.get(subscriptionId);
     if (!sub) return;
     report.counts[sub.topic] = (report.counts[sub.topic] ?? 0) + 1;
+    if (sub.signal) {
+      report.signalMessages += 1;
+      if (lastTime !== timestamp) report.lagging += 1;
+    }
     let msg;
     try {
       msg = sub.type.decode(new Uint8Array(data.buffer, data.byteOffset, data.byteLength));
@@ -96,8 +112,9 @@ function attachHandlers(client) {
       report.state.push([timestamp.toString(), msg.x, msg.y, msg.z]);
     }
   });
-  client.on("time", () => {
+  client.on("time", ({ timestamp }) => {
     report.serverTimes += 1;
+    lastTime = timestamp;
   });
 }
 
