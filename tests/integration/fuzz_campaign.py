@@ -7,6 +7,10 @@ real recording with one damage (byte flips, truncation, chunk records swapped, d
 or dropped, a byte of a metadata, schema, channel or attachment record changed, a metadata
 value rewritten with consistent lengths), then ``read_run`` and ``auv-cosim replay``.
 
+Live server cases (``fuzz_live.py``): hostile clients, one after the other, against one
+live server serving a synthetic run (raw bytes, random subprotocols and origins, invalid
+frames, oversized messages, clients that vanish or stop reading).
+
 Every outcome must be success or a one-line error with the documented exit status (2 for
 bad input or a damaged file, 1 for a run that failed or a verification that missed), never
 a traceback, within :data:`CASE_TIME_LIMIT_S` (a hang guard, not a speed target). A file
@@ -15,7 +19,7 @@ prefix of it: damage is either reported or harmless, never silently wrong data.
 
 Run it stand-alone for a bigger campaign::
 
-    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --seed 1
+    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --live 300 --seed 1
 """
 
 from __future__ import annotations
@@ -476,6 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", type=int, default=500)
     ap.add_argument("--recordings", type=int, default=230)
+    ap.add_argument("--live", type=int, default=300, help="live server cases")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -492,7 +497,13 @@ def main(argv: list[str] | None = None) -> int:
             os.chdir(cwd)
     _report(f"scenarios ({args.scenarios} cases, seed {args.seed}, {t1 - t0:.1f} s)", s)
     _report(f"recordings ({args.recordings} cases, seed {args.seed}, {t2 - t1:.1f} s)", r)
-    return 1 if s.bad or r.bad else 0
+    from fuzz_live import live_campaign
+
+    t3 = time.perf_counter()
+    live = live_campaign(args.live, args.seed)
+    _report(f"live server ({args.live} cases, seed {args.seed}, "
+            f"{time.perf_counter() - t3:.1f} s)", live)
+    return 1 if s.bad or r.bad or live.bad else 0
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fuzz_live import hostile_frames, live_campaign
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 from ws_client import SUBPROTOCOLS, connect_with_retry
@@ -275,35 +276,12 @@ def test_subscribe_churn_catches_up_the_churner_only_and_at_most_once_per_interv
         assert steady_reader.count(steady_subs, cid) == 1, topic  # not resent to others
 
 
-def _invalid_frames(rng: np.random.Generator, n: int) -> list[str | bytes]:
-    """Seeded invalid client messages of every kind."""
-    kinds = [
-        lambda: "not json " + str(rng.integers(1 << 30)),
-        lambda: json.dumps([1, 2, 3]),
-        lambda: json.dumps({"no": "op"}),
-        lambda: json.dumps({"op": int(rng.integers(100))}),
-        lambda: json.dumps({"op": "advertise", "channels": []}),
-        lambda: json.dumps({"op": "getParameters", "parameterNames": [], "id": "x"}),
-        lambda: json.dumps({"op": "subscribe", "subscriptions": "all"}),
-        lambda: json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": -1, "channelId": 1}, {"id": 2**40, "channelId": 1}, {"id": "a"}, 7,
-            {"id": 5, "channelId": 10**6}, {"id": True, "channelId": 1}]}),
-        lambda: json.dumps({"op": "unsubscribe", "subscriptionIds": [None, "x", 10**20]}),
-        lambda: json.dumps({"op": "unsubscribe"}),
-        lambda: "[" * int(rng.integers(2000, 60000)),  # deeper than json can parse
-        lambda: bytes([1]) + rng.bytes(int(rng.integers(0, 64))),
-        lambda: b"",
-        lambda: "\u0000\ud7ff" * 3,
-    ]
-    return [kinds[int(rng.integers(len(kinds)))]() for _ in range(n)]
-
-
 def test_invalid_message_flood_prints_one_line_and_replies_rate_limited() -> None:
     rng = np.random.default_rng(11)
     notices, buf = _notices()
     limits = Limits(messages_per_s=2000.0)
     live = LiveRecorder(port=0, limits=limits, notices=notices)
-    frames = _invalid_frames(rng, 1500)
+    frames = hostile_frames(rng, 1500)
     with contextlib.ExitStack() as stack, serving(live, hold_at=50) as url:
         watcher = _open(stack, url)
         _subscribe(watcher, _advertised(watcher), topics={"/auv/state"})
@@ -461,3 +439,15 @@ def test_cli_host_0_prints_addresses_a_viewer_can_open(host: str) -> None:
     finally:
         run.kill()
         run.communicate(timeout=30)
+
+
+def test_fuzz_live_server() -> None:
+    """The live surface of the seeded fuzz campaign (``fuzz_campaign.py --live N``)."""
+    tally = live_campaign(150, seed=12)
+    print(dict(tally.outcomes))
+    assert not tally.bad, "\n".join(tally.bad[:5])
+    assert sum(tally.outcomes.values()) == 150
+    kinds = {k.split(":")[1].strip() for k in tally.outcomes}
+    assert kinds == {"raw", "handshake", "frames", "oversized", "vanish", "stop reading"}
+    assert tally.outcomes["live: handshake: refused 403"] > 0
+    assert tally.outcomes["live: oversized: closed 1009"] > 0
