@@ -95,9 +95,14 @@ async def _viewer(url: str, stats: dict) -> None:
             stats["viewer_frames"] += 1
 
 
-async def _churn(url: str, stats: dict) -> None:
-    ws = await _open(url, stats)
-    subs = await _subscribe_all(ws)
+async def _churn(url: str, stats: dict, ready: asyncio.Event | None = None) -> None:
+    try:
+        ws = await _open(url, stats)
+        subs = await _subscribe_all(ws)
+    finally:
+        stats["churn_ready"] += 1
+        if ready is not None:
+            ready.set()
     ids = [s["id"] for s in subs]
 
     async def drain() -> None:
@@ -160,17 +165,20 @@ async def _foreign(url: str, stats: dict, stop: asyncio.Event) -> None:
 
 async def _load(url: str, viewers: int, slow: int, churn: int, flood: int, foreign: int,
                 seconds: float) -> dict:
-    stats = {k: 0 for k in ("viewer_frames", "slow_connected", "slow_closed", "churn_subscribes",
-                            "churn_frames", "churn_closed", "flood_frames", "flood_closed",
-                            "foreign_accepted", "foreign_refused")}
+    stats = {k: 0 for k in ("churn_ready", "viewer_frames", "slow_connected", "slow_closed",
+                            "churn_subscribes", "churn_frames", "churn_closed", "flood_frames",
+                            "flood_closed", "foreign_accepted", "foreign_refused")}
     stop = asyncio.Event()
 
     async def guarded(coro) -> None:  # noqa: ANN001
         with contextlib.suppress(Refused, OSError):
             await coro
 
-    tasks = [asyncio.ensure_future(guarded(_churn(url, stats))) for _ in range(churn)]
-    await asyncio.sleep(0.5)  # the churners connect first (a client limit admits them)
+    ready = asyncio.Event()
+    tasks = [asyncio.ensure_future(guarded(_churn(url, stats, ready))) for _ in range(churn)]
+    while stats["churn_ready"] < churn:  # the churners connect first (a limit admits them)
+        ready.clear()
+        await asyncio.wait_for(ready.wait(), timeout=90)
     tasks += [asyncio.ensure_future(guarded(_viewer(url, stats))) for _ in range(viewers)]
     tasks += [asyncio.ensure_future(guarded(_slow(url, stats))) for _ in range(slow)]
     tasks += [asyncio.ensure_future(guarded(_flood(url, stats))) for _ in range(flood)]
@@ -199,6 +207,8 @@ def _measure(args: argparse.Namespace, load: dict[str, int] | None) -> dict:
            str(port)]
     if args.duration is not None:
         cmd += ["--duration", str(args.duration)]
+    if args.realtime is not None:
+        cmd += ["--realtime", str(args.realtime)]
     if load and load.get("max_clients"):
         cmd += ["--max-clients", str(load["max_clients"])]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -240,6 +250,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="triangle_adaptive")
     ap.add_argument("--duration", type=float, default=None, help="simulated s (default: all)")
+    ap.add_argument("--realtime", type=float, default=None,
+                    help="pace the run (the per-viewer cost: --duration 200 --realtime 10)")
     ap.add_argument("--viewers", type=int, default=4)
     ap.add_argument("--slow", type=int, default=60)
     ap.add_argument("--churn", type=int, default=2)
@@ -257,7 +269,8 @@ def main() -> None:
         print(json.dumps(stats), flush=True)
         return
 
-    every = {"viewers": (f"{args.viewers} viewers (read all)", {"viewers": args.viewers}),
+    every = {"viewers": (f"{args.viewers} viewers (read all)",
+                         {"viewers": args.viewers, "max_clients": args.viewers}),
              "slow": (f"{args.slow} slow + {args.churn} churn",
                       {"slow": args.slow, "churn": args.churn}),
              "slow-all": (f"{args.slow} slow + {args.churn} churn, all admitted",
@@ -269,7 +282,8 @@ def main() -> None:
     loads += [every[name] for name in args.loads.split(",") if name]
     base = None
     print(f"auv-cosim run {args.scenario} --live"
-          + (f" --duration {args.duration:g}" if args.duration else ""))
+          + (f" --duration {args.duration:g}" if args.duration else "")
+          + (f" --realtime {args.realtime:g}" if args.realtime else ""))
     for label, load in loads:
         if load is not None and not any(load.values()):
             continue
@@ -280,6 +294,7 @@ def main() -> None:
                  f"x{r['rss_mb'] / base['rss_mb']:.2f} RSS")
         end = "STALLED (killed)" if r["stalled"] else f"exit {r['rc']}"
         extra = f", stderr {r['stderr_bytes']} B" if load and load.get("flood") else ""
+        r["stats"].pop("churn_ready", None)
         print(f"{label:38s} {r['wall']:6.2f} s wall {r['cpu']:6.2f} s CPU "
               f"{r['rss_mb']:7.1f} MB  ({ratio}; {end}{extra})")
         if r["stats"]:

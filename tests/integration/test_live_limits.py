@@ -451,3 +451,18 @@ def test_fuzz_live_server() -> None:
     assert kinds == {"raw", "handshake", "frames", "oversized", "vanish", "stop reading"}
     assert tally.outcomes["live: handshake: refused 403"] > 0
     assert tally.outcomes["live: oversized: closed 1009"] > 0
+
+
+def test_readme_states_the_live_bounds_the_code_uses() -> None:
+    from cosim.live import DEFAULT_MAX_CLIENTS
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("### Live view"):readme.index("### Scenarios")]
+    lim = Limits()
+    assert f"| viewers at once | {DEFAULT_MAX_CLIENTS} (a {DEFAULT_MAX_CLIENTS + 1}th" in section
+    assert f"| data waiting for one viewer | {lim.queue_bytes >> 20} MiB" in section
+    assert f"disconnected after {lim.stall_s:g} s" in section
+    assert "once per wall second" in section and lim.catch_up_s == 1.0
+    assert f"read at most {lim.messages_per_s:g} per second" in section
+    assert f"each at most {lim.max_message_bytes >> 10} KiB" in section
+    assert f"(the last {lim.history})" in section
