@@ -8,9 +8,10 @@ offered: viewers watch, they do not publish, call services or set parameters.
 
 Why not the official ``foxglove-sdk`` server (0.30.3, which the live view used before):
 measured with ``benchmarks/bench_live.py`` on a full triangle run, 60 slow clients and 2
-subscribe/unsubscribe churners took it from 3.6 s and 397 MB to 51.5 s and 1.35 GB, and 2
+subscribe/unsubscribe churners took it from 6.6 s and 380 MB to 53.8 s and 1384 MB, and 2
 clients sending invalid frames, with stderr a pipe nobody read, stalled the run for good
-after 64.5 KB of log lines. What it lacks, and what this module does instead:
+after 64.5 KB of log lines (``cosim/live/README.md`` has the figures of both servers). What
+it lacks, and what this module does instead:
 
 - its Python ``Client`` has no sink id, so ``Channel.log`` cannot address one client: the
   scene a new subscriber needs (25-50 KB of path and hull) went to every subscriber on
@@ -114,7 +115,9 @@ class Limits:
     Attributes
     ----------
     max_clients : int
-        Clients connected at once (all of them); one more is refused (HTTP 503).
+        Clients connected at once (all of them); one more is refused (HTTP 503). Each
+        costs ~3 ms of CPU per wall second and at most ~1.8 MB (its queue, a 32 KiB write
+        buffer, a 256 KiB kernel send buffer that Linux doubles, 4 incoming messages).
     queue_bytes : int
         Data waiting to be sent [B]; past it the oldest messages are dropped. About 12 s
         of a run's live topics (~80 KB/s with the scene), so a viewer that falls that far
