@@ -11,7 +11,9 @@ with stderr a pipe that nobody reads the run stalled once ~64 KB of them filled 
   and the simulation only ever enqueue (``put_nowait``; a full queue drops the line and
   counts it), so a stderr that blocks stops that thread and nothing else;
 - :meth:`Notices.close` prints what was counted and not printed, in one line, and waits
-  at most a moment for the writer.
+  at most a moment for the writer;
+- characters that are not printable (a client chose some of the text: an origin, a
+  subprotocol) are written as ``?``, so no escape sequence reaches the terminal.
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class Notices:
         ``kind`` names what was held back in the closing count. Returns whether the line
         was queued for printing.
         """
+        text = "".join(ch if ch.isprintable() else "?" for ch in text)  # a client wrote it
         with self._lock:
             if self._closed:
                 return False

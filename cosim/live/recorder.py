@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -91,7 +92,7 @@ class LiveRecorder:
             raise LiveViewError(f"port must be an integer in 0..65535, got {port!r}")
         limits = limits or Limits()
         if max_clients is not None:
-            limits = Limits(**{**limits.__dict__, "max_clients": max_clients})
+            limits = dataclasses.replace(limits, max_clients=max_clients)
         self.host = host
         self.requested_port = port
         self.realtime = realtime

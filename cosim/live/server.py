@@ -45,6 +45,7 @@ import logging
 import os
 import socket
 import struct
+import sys
 import threading
 import time
 from collections import deque
@@ -257,7 +258,7 @@ class LiveServer:
         except OSError as exc:
             self._thread.join(5)
             self._thread = self._loop = None
-            reason = os.strerror(exc.errno).lower() if exc.errno else str(exc)
+            reason = os.strerror(exc.errno).lower() if exc.errno else (str(exc) or "timed out")
             raise LiveViewError(
                 f"cannot serve the live view on {self.host}:{self.requested_port}: {reason}"
             ) from exc
@@ -304,14 +305,18 @@ class LiveServer:
 
     # ------------------------------------------------------------------ event loop
     async def _boot(self, bound: concurrent.futures.Future[int]) -> None:
-        transport_log = logging.getLogger(f"cosim.live.transport.{id(self)}")
-        transport_log.propagate = False
-        transport_log.addHandler(_NoticeHandler(self.notices))
+        host = bind_address(self.host)
+        where: dict[str, Any] = {"host": host, "port": self.requested_port}
         try:
+            if host is None:  # every interface: one socket for IPv6 and IPv4 where possible
+                family = socket.AF_INET6 if socket.has_dualstack_ipv6() else socket.AF_INET
+                where = {"sock": socket.create_server(
+                    ("::" if family == socket.AF_INET6 else "0.0.0.0", self.requested_port),
+                    family=family, dualstack_ipv6=family == socket.AF_INET6,
+                )}
             self._server = await serve(
                 self._serve_client,
-                bind_address(self.host),
-                self.requested_port,
+                **where,
                 process_request=self._admit,
                 subprotocols=[Subprotocol(p) for p in SUBPROTOCOLS],
                 compression=None,
@@ -319,7 +324,7 @@ class LiveServer:
                 close_timeout=1,
                 max_size=self.limits.max_message_bytes,
                 max_queue=4,
-                logger=transport_log,
+                logger=_NoticeLogger(self.notices),
             )
         except OSError as exc:
             bound.set_exception(exc)
@@ -566,18 +571,30 @@ class LiveServer:
                     c.ws.transport.abort()
 
 
-class _NoticeHandler(logging.Handler):
-    """The ``websockets`` library's warnings and errors, as rate-limited notices."""
+class _NoticeLogger(logging.LoggerAdapter):
+    """The ``websockets`` library's warnings and errors, as rate-limited one-line notices."""
 
     def __init__(self, notices: Notices) -> None:
-        super().__init__(logging.WARNING)
+        super().__init__(logging.getLogger("cosim.live.transport"), {})
         self._notices = notices
 
-    def emit(self, record: logging.LogRecord) -> None:
-        text = record.getMessage()
-        if record.exc_info and record.exc_info[1] is not None:
-            text += f": {type(record.exc_info[1]).__name__}: {record.exc_info[1]}"
-        self._notices.say(text[:200], key=("transport", record.msg), kind="transport notices")
+    def isEnabledFor(self, level: int) -> bool:  # noqa: N802 - the logging API's name
+        """Only warnings and errors (debug logging would cost every frame)."""
+        return level >= logging.WARNING
+
+    def log(self, level: int, msg: object, *args: object, **kwargs: Any) -> None:
+        """Say a warning or an error in one line, without its traceback."""
+        if level < logging.WARNING:
+            return
+        text = str(msg) % args if args else str(msg)
+        exc = kwargs.get("exc_info")
+        if exc is True:
+            exc = sys.exc_info()[1]
+        elif isinstance(exc, tuple):
+            exc = exc[1]
+        if isinstance(exc, BaseException):
+            text += f": {type(exc).__name__}: {exc}"
+        self._notices.say(text[:200], key=("transport", str(msg)), kind="transport notices")
 
 
 def _offered(headers: Headers) -> list[str]:

@@ -135,3 +135,11 @@ def test_notices_never_block_on_a_stuck_stream() -> None:
     assert done.wait(30), "say() or close() blocked on the stuck stream"
     assert sum(n.suppressed.values()) >= 100_000 - BURST
     gate.set()
+
+
+def test_notices_write_what_a_client_chose_without_control_characters() -> None:
+    buf = io.StringIO()
+    n = Notices("live view: ", stream=lambda: buf)
+    n.say("refused a page of http://x\x1b[2J\x9b31m\r\nforged line")
+    n.close()
+    assert buf.getvalue() == "live view: refused a page of http://x?[2J?31m??forged line\n"
