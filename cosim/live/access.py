@@ -88,11 +88,14 @@ def is_wildcard(host: str) -> bool:
 
 
 def bind_address(host: str) -> str | None:
-    """Return the host to bind: None (every interface, IPv4 and IPv6) for a wildcard."""
+    """Return the host to bind: None (every interface, IPv6 and IPv4) for a wildcard.
+
+    ``0.0.0.0`` stays IPv4 only, as the user wrote it.
+    """
     h = host.strip()
-    if h in ("0", "0.0.0.0"):
-        return "0.0.0.0"
-    if h in ("", "::", "[::]"):
+    if h == "0.0.0.0":
+        return h
+    if h in ("0", "", "::", "[::]"):
         return None
     return h[1:-1] if h.startswith("[") and h.endswith("]") else h
 

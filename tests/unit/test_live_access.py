@@ -54,7 +54,8 @@ def test_wildcard_hosts_bind_everything_and_print_connectable_urls() -> None:
         assert urls[0] == ("ws://localhost:8765", "this machine")
         assert all("0.0.0.0" not in u and "[::]" not in u and "ws://0:" not in u
                    for u, _ in urls)
-    assert bind_address("0") == "0.0.0.0" and bind_address("::") is None
+    assert bind_address("0") is None and bind_address("::") is None
+    assert bind_address("0.0.0.0") == "0.0.0.0"
     assert bind_address("[::1]") == "::1"
     assert connect_urls("127.0.0.1", 1) == [("ws://localhost:1", "this machine")]
     assert connect_urls("192.0.2.7", 9) == [("ws://192.0.2.7:9", "")]
