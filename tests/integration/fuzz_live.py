@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import logging
 import socket
 import threading
 import time
@@ -26,6 +27,12 @@ import numpy as np
 from fuzz_campaign import Tally, _guard
 
 __all__ = ["hostile_frames", "live_campaign"]
+
+#: The hostile clients' own library logs (a client that vanishes makes its reader thread
+#: complain); what is checked here is the server.
+_QUIET = logging.getLogger("fuzz_live.clients")
+_QUIET.propagate = False
+_QUIET.addHandler(logging.NullHandler())
 
 SUBPROTOCOL_OFFERS: tuple[tuple[str, ...], ...] = (
     ("foxglove.sdk.v1",), ("foxglove.websocket.v1",), ("foxglove.sdk.v1", "x.v1"), (),
@@ -129,7 +136,7 @@ def _case(kind: str, url: str, rng: np.random.Generator, channels: list[int],
         origin = ORIGINS[int(rng.integers(len(ORIGINS)))]
         try:
             with connect(url, subprotocols=list(offer) or None, origin=origin,  # type: ignore[arg-type]
-                         open_timeout=5) as ws:
+                         open_timeout=5, logger=_QUIET) as ws:
                 first = json.loads(ws.recv(timeout=5))
                 if first["op"] != "serverInfo":
                     raise AssertionError(f"first message {first['op']}")
@@ -139,7 +146,7 @@ def _case(kind: str, url: str, rng: np.random.Generator, channels: list[int],
         except InvalidHandshake as exc:  # a header our client itself will not send
             return f"handshake: not sent ({type(exc).__name__})"
     with connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=5, close_timeout=0.2,
-                 max_size=None) as ws:
+                 max_size=None, logger=_QUIET) as ws:
         if kind == "frames":
             frames: list[str | bytes] = hostile_frames(rng, int(rng.integers(1, 40)))
             frames += [_conflicting(rng, channels) for _ in range(int(rng.integers(0, 10)))]
