@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 import threading
 from pathlib import Path
 
@@ -32,8 +33,8 @@ def recorded_path(path: str | Path) -> np.ndarray | None:
                 return np.array(
                     [(p.position.x, p.position.y, p.position.z) for p in poses], dtype=np.float64
                 ).reshape(-1, 3)
-    except (OSError, McapError, DecodeError, ValueError, EOFError):
-        return None
+    except (OSError, McapError, DecodeError, ValueError, EOFError, struct.error):
+        return None  # read_run has accepted the file; without its path, the reference
     return None
 
 

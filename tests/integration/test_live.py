@@ -32,10 +32,11 @@ from websockets.sync.client import connect
 from ws_client import Session, connect_with_retry, watch
 
 from cosim.errors import LiveViewError
-from cosim.live import LIVE_RATE_HZ, LiveRecorder, serve_recording
+from cosim.live import LIVE_RATE_HZ, LiveRecorder, recorded_path, run_info_of, serve_recording
 from cosim.live.notices import Notices
 from cosim.observer import RunInfo
 from cosim.recording import McapRecorder, read_run, scene
+from cosim.recording.reader import read_run_record
 from cosim.recording.synthetic import EPOCH_NS, drive, synthetic_run_info
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -301,6 +302,22 @@ def test_replay_publishes_the_files_own_planned_path(tmp_path: Path) -> None:
     end = info.path_ned[-1]
     last = got[0].poses[-1].position
     assert [last.x, last.y, last.z] == end.tolist()  # the whole path, to its end
+
+
+def test_a_file_without_a_readable_planned_path_falls_back_to_the_reference(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "run.mcap"
+    drive([McapRecorder(path)], synthetic_run_info(50))
+    data = read_run(path)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 64)
+    assert recorded_path(bad) is None and recorded_path(tmp_path / "missing.mcap") is None
+    info = run_info_of(data, read_run_record(path), None)
+    cols = [data.fields["/auv/reference"].index(n) for n in ("x_d", "y_d", "z_d")]
+    np.testing.assert_array_equal(info.path_ned, data.signals["/auv/reference"][:, cols])
+    np.testing.assert_array_equal(recorded_path(path)[[0, -1]],
+                                  synthetic_run_info(50).path_ned[[0, -1]])
 
 
 def test_both_names_of_the_protocol_are_spoken_and_others_refused_in_one_line() -> None:
