@@ -315,6 +315,26 @@ def test_invalid_message_flood_prints_one_line_and_replies_rate_limited() -> Non
     assert watch.times, "the other client was served throughout"
 
 
+def test_a_client_s_messages_are_read_at_most_at_the_rate_limit() -> None:
+    """Faster senders wait in TCP: what the server has read never runs ahead of the budget."""
+    limits = Limits(messages_per_s=100.0)
+    live = LiveRecorder(port=0, limits=limits, notices=_notices()[0])
+    with contextlib.ExitStack() as stack, serving(live) as url:
+        ws = _open(stack, url)
+        Reader(ws)
+        t0 = time.monotonic()
+        for i in range(400):  # as fast as the socket takes them
+            ws.send(f"not json {i}")
+        seen = []
+        while live.server.stats["invalid_messages"] < 400 and time.monotonic() - t0 < 30:
+            seen.append((time.monotonic() - t0, live.server.stats["invalid_messages"]))
+            time.sleep(0.05)
+    assert live.server.stats["invalid_messages"] == 400  # all read, in the end
+    for elapsed, read in seen:  # burst (one second's worth) plus the rate since
+        assert read <= limits.messages_per_s * (1 + elapsed) + 2, (elapsed, read)
+    assert seen[-1][0] >= (400 - limits.messages_per_s) / limits.messages_per_s - 0.5
+
+
 @pytest.mark.slow
 def test_cli_run_survives_an_invalid_frame_flood_with_stderr_an_unread_pipe() -> None:
     """The foxglove-sdk server stalled here once ~64 KB of error lines filled the pipe."""
