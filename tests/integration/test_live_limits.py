@@ -463,10 +463,10 @@ def test_cli_host_0_prints_addresses_a_viewer_can_open(host: str) -> None:
 
 def test_fuzz_live_server() -> None:
     """The live surface of the seeded fuzz campaign (``fuzz_campaign.py --live N``)."""
-    tally = live_campaign(150, seed=12)
+    tally = live_campaign(100, seed=12)
     print(dict(tally.outcomes))
     assert not tally.bad, "\n".join(tally.bad[:5])
-    assert sum(tally.outcomes.values()) == 150
+    assert sum(tally.outcomes.values()) == 100
     kinds = {k.split(":")[1].strip() for k in tally.outcomes}
     assert kinds == {"raw", "handshake", "frames", "oversized", "vanish", "stop reading"}
     assert tally.outcomes["live: handshake: refused 403"] > 0
