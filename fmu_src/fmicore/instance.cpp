@@ -8,6 +8,7 @@
 
 #include "format.hpp"
 #include "limits.hpp"
+#include "registry.hpp"
 
 namespace fmicore {
 
@@ -18,7 +19,6 @@ double substeps_needed(double h, double h_max) {
 
 namespace {
 
-constexpr std::uint32_t kInstanceMagic = 0x45524f43u;     // "CORE"
 constexpr std::uint64_t kStateTag = 0x65746174534d46ULL;  // "FMState"
 constexpr std::uint32_t kBlobVersion = 1;
 
@@ -225,10 +225,13 @@ Status fail(const Instance& in, const char* fn, const std::string& what) {
     return Status::Error;
 }
 
-Instance* as_instance(void* handle) noexcept {
-    auto* in = static_cast<Instance*>(handle);
-    if (!in || in->magic != kInstanceMagic) return nullptr;
-    return in;
+Instance* as_instance(void* handle) noexcept { return find_instance(handle); }
+
+Instance::~Instance() {
+    for (StoredState* s : states) {
+        s->tag = 0;
+        delete s;
+    }
 }
 
 Status unsupported(void* handle, const char* fn, unsigned allowed, const char* why) noexcept {
@@ -236,10 +239,10 @@ Status unsupported(void* handle, const char* fn, unsigned allowed, const char* w
                    [&](Instance& in) { return fail(in, fn, std::string("not supported (") + why + ")"); });
 }
 
-std::string not_finite_text(double x) { return fmt_g(x) + " is not finite"; }
+std::string not_finite_text(double x) { return shortest(x) + " is not finite"; }
 
-Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
-                      const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
+void* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
+                  const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
     LogSink sink;  // the copy (with the name) is made inside the firewall: it may allocate
     sink.emit = sink_in.emit;
     sink.callback = sink_in.callback;
@@ -257,7 +260,6 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
             return error(std::string(token_name) + " " + (token ? token : "(null)") + " does not match this FMU's " +
                          expected + " (modelDescription.xml and binary are from different builds)");
         auto in = std::make_unique<Instance>();
-        in->magic = kInstanceMagic;
         in->version = version;
         in->sink = sink;
         in->info = &info;
@@ -272,7 +274,7 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
         }
         in->slave = create_slave();
         log(*in, Status::OK, fn);
-        return in.release();
+        return register_instance(std::move(in));
     } catch (const std::exception& e) {
         log_to(sink, Status::Fatal, std::string(fn) + ": internal error: " + e.what());
     } catch (...) {
@@ -282,16 +284,9 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
 }
 
 void free_instance(void* handle) noexcept {
-    Instance* in = as_instance(handle);
-    if (!in) return;
+    std::unique_ptr<Instance> in = unregister_instance(handle);
+    if (!in) return;  // not live: nothing to free, and no logger to tell
     log(*in, Status::OK, in->version == FmiVersion::v2 ? "fmi2FreeInstance" : "fmi3FreeInstance");
-    for (StoredState* s : in->states) {
-        s->tag = 0;
-        delete s;
-    }
-    in->states.clear();
-    in->magic = 0;
-    delete in;
 }
 
 Status set_debug_logging(Instance& in, const char* fn, bool on_flag, std::size_t n, const char* const categories[]) {
@@ -316,9 +311,9 @@ Status set_debug_logging(Instance& in, const char* fn, bool on_flag, std::size_t
 }
 
 Status setup_experiment(Instance& in, const char* fn, double start_time, bool stop_defined, double stop_time) {
-    if (!std::isfinite(start_time)) return fail(in, fn, "startTime = " + fmt_g(start_time) + " is not finite");
+    if (!std::isfinite(start_time)) return fail(in, fn, "startTime = " + shortest(start_time) + " is not finite");
     if (stop_defined) {
-        if (!std::isfinite(stop_time)) return fail(in, fn, "stopTime = " + fmt_g(stop_time) + " is not finite");
+        if (!std::isfinite(stop_time)) return fail(in, fn, "stopTime = " + shortest(stop_time) + " is not finite");
         if (stop_time < start_time)
             return fail(in, fn, "stopTime = " + shortest(stop_time) + " is before startTime = " + shortest(start_time));
     }
@@ -401,13 +396,13 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " must be finite and > 0");
     if (h > kMaxCommunicationStep)
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s exceeds the largest step of " +
-                                fmt_g(kMaxCommunicationStep) + " s (step limits: fmu_src/README.md)");
+                                shortest(kMaxCommunicationStep) + " s (see Step limits in the FMU's documentation/index.html)");
     if (!std::isfinite(t_c))
-        return fail(in, fn, "currentCommunicationPoint = " + fmt_g(t_c) + " is not finite");
+        return fail(in, fn, "currentCommunicationPoint = " + shortest(t_c) + " is not finite");
     const double tol = 1e-9 * std::fmax(1.0, std::fabs(in.time));
     if (std::fabs(t_c - in.time) > tol)
         return fail(in, fn, "currentCommunicationPoint = " + shortest(t_c) + " s does not match the FMU time " +
-                                shortest(in.time) + " s (tolerance " + fmt_g(tol) + " s)");
+                                shortest(in.time) + " s (tolerance " + shortest(tol) + " s)");
     const double t_end = t_c + h;
     if (!(t_end > t_c))
         return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s is too small to advance the time t = " +
@@ -417,11 +412,11 @@ Status do_step(Instance& in, const char* fn, double t_c, double h) {
                                 shortest(in.stop_time) + " s");
     const double h_sub = in.slave->max_substep();
     if (!(h_sub >= kMinSubstep && h_sub <= kMaxSubstep))  // validated at initialization; kept as a guard
-        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + fmt_g(kMinSubstep) +
-                                ", " + fmt_g(kMaxSubstep) + "] s");
+        return fail(in, fn, "the sub-step h_max = " + shortest(h_sub) + " s lies outside [" + shortest(kMinSubstep) +
+                                ", " + shortest(kMaxSubstep) + "] s");
     const double n = substeps_needed(h, h_sub);
     if (n > static_cast<double>(kMaxSubsteps))
-        return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s needs " + shortest(n) +
+        return fail(in, fn, "communicationStepSize h = " + shortest(h) + " s needs " + integer(n) +
                                 " sub-steps of h_max = " + shortest(h_sub) + " s, more than the limit of " +
                                 std::to_string(kMaxSubsteps) + " per call; split the step or raise h_max");
     std::string e;

@@ -71,9 +71,16 @@ Api api;
 std::string guid;
 fmi2CallbackFunctions callbacks = {logger, nullptr, nullptr, nullptr, nullptr};
 
-// value references (from VARIABLES.md / the variable table)
-constexpr fmi2ValueReference TAU = 0, CUR_SPEED = 6, CUR_DIR = 7, ETA = 8, NU = 14, NU_DOT = 20, ETA0 = 26,
-                             NU0 = 32, M = 38, I_O = 47, M_A = 56, D_0 = 92, H_MAX = 110, MUNK = 111;
+// value references, read from modelDescription.xml in main(); a block's entries follow its first
+harness::ValueReferences V;
+fmi2ValueReference TAU, CUR_SPEED, ETA, NU, NU_DOT, ETA0, NU0, M, W, I_O, M_A, D_0, H_MAX, MUNK;
+
+void load_value_references(const char* xml) {
+    V.load(xml);
+    TAU = V("tau.X"), CUR_SPEED = V("current.speed"), ETA = V("eta.x");
+    NU = V("nu.u"), NU_DOT = V("nu_dot.u"), ETA0 = V("eta0.x"), NU0 = V("nu0.u"), M = V("m"), W = V("W");
+    I_O = V("I_o[1,1]"), M_A = V("M_A[1,1]"), D_0 = V("D_0[1]"), H_MAX = V("h_max"), MUNK = V("munk");
+}
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
@@ -91,7 +98,7 @@ fmi2Component ready(double start = 0.0, bool stop = false, double stop_time = 0.
 
 std::vector<double> outputs(fmi2Component c) {
     std::vector<fmi2ValueReference> vr;
-    for (unsigned k = ETA; k < ETA0; ++k) vr.push_back(k);
+    for (const char* name : harness::kOutputNames) vr.push_back(V(name));
     std::vector<double> y(vr.size());
     CHECK(api.GetReal(c, vr.data(), vr.size(), y.data()) == fmi2OK, "GetReal outputs");
     return y;
@@ -104,7 +111,8 @@ double get1(fmi2Component c, fmi2ValueReference vr) {
 }
 
 void set_inputs(fmi2Component c, int k) {
-    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    fmi2ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const double v[8] = {300.0 + 50.0 * std::sin(0.1 * k), 100.0 * std::cos(0.07 * k), -50.0, 20.0, 300.0,
                          1500.0 * std::sin(0.05 * k), 0.3, 0.9 + 0.001 * k};
     api.SetReal(c, vr, 8, v);
@@ -250,8 +258,13 @@ void test_divergence_rollback() {
     double huge = 1e12;
     CHECK(api.SetReal(c, &vr, 1, &huge) == fmi2OK, "huge tau accepted as input");
     expect_error(api.DoStep(c, t, 0.05, fmi2True), "diverging step", "step rolled back");
-    CHECK(contains(g_last, "nu.u = ") && contains(g_last, "at t = 1.01 s"), "names component and sub-step time: %s",
-          g_last.c_str());
+    // the time of the failing sub-step (the first of 5) as the FMU computes it, read back exactly
+    // from the message (numbers are logged in their shortest round-trip form)
+    const double t_sub = t + 1.0 * 0.05 / 5.0;
+    const std::size_t at = g_last.find("at t = ");
+    CHECK(contains(g_last, "nu.u = ") && at != std::string::npos &&
+              std::strtod(g_last.c_str() + at + 7, nullptr) == t_sub,
+          "names component and sub-step time %.17g: %s", t_sub, g_last.c_str());
     CHECK(outputs(c) == before, "rolled back state differs");
     double last = 0;
     api.GetRealStatus(c, fmi2LastSuccessfulTime, &last);
@@ -275,7 +288,7 @@ void expect_exit_error(fmi2ValueReference vr, double value, const std::string& m
 
 void test_parameter_validation() {
     expect_exit_error(M, -1.0, "m = -1");
-    expect_exit_error(M + 1, -5.0, "W = -5");
+    expect_exit_error(W, -5.0, "W = -5");
     expect_exit_error(I_O + 1, 99.0, "I_o[1,2] = 99 and I_o[2,1] = 13.58");
     expect_exit_error(M_A + 5, 1.0, "M_A[1,6]");
     expect_exit_error(M_A, -1e5, "positive definite");
@@ -494,6 +507,96 @@ void test_cycles() {
     CHECK(true, "cycles");
 }
 
+// Calls on a handle that is not live (freed, freed twice, never ours): Error (or nothing, for
+// FreeInstance), no log line (a freed instance's logger is gone), no memory touched (ASan).
+void expect_dead(fmi2Component c, const char* what) {
+    const int logged = g_logged;
+    fmi2ValueReference vr = ETA;
+    double v = 0.0;
+    fmi2Boolean b = fmi2False;
+    fmi2FMUstate s = nullptr;
+    std::size_t size = 0;
+    fmi2Byte byte = 0;
+    const char* category = "logCalls";
+    const fmi2Status st[] = {
+        api.SetDebugLogging(c, fmi2True, 1, &category),
+        api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
+        api.EnterInitializationMode(c),
+        api.ExitInitializationMode(c),
+        api.Terminate(c),
+        api.Reset(c),
+        api.GetReal(c, &vr, 1, &v),
+        api.SetReal(c, &vr, 1, &v),
+        api.GetBoolean(c, &vr, 1, &b),
+        api.SetBoolean(c, &vr, 1, &b),
+        api.DoStep(c, 0.0, 0.01, fmi2True),
+        api.GetFMUstate(c, &s),
+        api.SetFMUstate(c, s),
+        api.FreeFMUstate(c, &s),
+        api.SerializedFMUstateSize(c, s, &size),
+        api.SerializeFMUstate(c, s, &byte, 1),
+        api.DeSerializeFMUstate(c, &byte, 1, &s),
+        api.GetRealStatus(c, fmi2LastSuccessfulTime, &v),
+        api.CancelStep(c),
+    };
+    int not_error = 0;
+    for (fmi2Status x : st) not_error += x != fmi2Error;
+    CHECK(not_error == 0, "%s: %d calls did not return fmi2Error", what, not_error);
+    api.FreeInstance(c);  // a second free: ignored
+    CHECK(g_logged == logged, "%s: %d log lines through a dead handle", what, g_logged - logged);
+}
+
+void test_freed_handles() {
+    // use after free and double free
+    fmi2Component a = ready();
+    double t = 0.0;
+    run(a, t, 5);
+    fmi2FMUstate sa = nullptr;
+    api.GetFMUstate(a, &sa);
+    api.FreeInstance(a);
+    expect_dead(a, "after FreeInstance");
+    // another instance created in between (the allocator would give it the freed memory):
+    // the stale handle neither reaches nor frees it
+    fmi2Component b = ready();
+    CHECK(b != a, "a freed handle was handed out again");
+    expect_dead(a, "stale handle with a new instance live");
+    t = 0.0;
+    run(b, t, 5);
+    CHECK(api.GetRealStatus(b, fmi2LastSuccessfulTime, &t) == fmi2OK && std::fabs(t - 0.05) < 1e-12,
+          "the new instance was disturbed: t = %g", t);
+    api.FreeInstance(b);
+    expect_dead(b, "second instance freed");
+    harness::for_foreign_handles(expect_dead);
+}
+
+void quiet_logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...) {}
+
+// Instances live, step and die in four threads at once; each thread also calls through its own
+// freed handles. Statuses only, a silent logger.
+void test_threads() {
+    static const fmi2CallbackFunctions quiet = {quiet_logger, nullptr, nullptr, nullptr, nullptr};
+    const int bad = harness::run_threads<fmi2Component>(
+        4, 100,
+        [](int seed, fmi2Component& c) {
+            c = api.Instantiate("t", fmi2CoSimulation, guid.c_str(), "", &quiet, fmi2False, fmi2False);
+            if (!c || api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+                api.EnterInitializationMode(c) != fmi2OK || api.ExitInitializationMode(c) != fmi2OK)
+                return 1;
+            const fmi2ValueReference vr = TAU;
+            const double tau = 100.0 * seed;
+            int n = api.SetReal(c, &vr, 1, &tau) != fmi2OK;
+            for (int i = 0; i < 10; ++i) n += api.DoStep(c, 0.01 * i, 0.01, fmi2True) != fmi2OK;
+            api.FreeInstance(c);
+            return n;
+        },
+        [](fmi2Component stale) {
+            const bool refused = api.DoStep(stale, 0.1, 0.01, fmi2True) == fmi2Error;
+            api.FreeInstance(stale);
+            return refused;
+        });
+    CHECK(bad == 0, "%d unexpected statuses in 4 threads", bad);
+}
+
 // The agreement run: default vehicle, inputs and step sizes from `in`, outputs to `out`.
 int run_schedule(const char* in_path, const char* out_path) {
     fmi2Component c = ready();
@@ -501,7 +604,8 @@ int run_schedule(const char* in_path, const char* out_path) {
         std::fprintf(stderr, "instantiate failed: %s\n", g_last.c_str());
         return 1;
     }
-    const fmi2ValueReference vr[8] = {TAU, TAU + 1, TAU + 2, TAU + 3, TAU + 4, TAU + 5, CUR_SPEED, CUR_DIR};
+    fmi2ValueReference vr[8];
+    for (int i = 0; i < 8; ++i) vr[i] = V(harness::kInputNames[i]);
     const int rc = harness::run_schedule(
         in_path, out_path,
         [&](double t, double h, const double* inputs) {
@@ -521,6 +625,7 @@ int main(int argc, char** argv) {
         return 2;
     }
     guid = harness::read_attribute(argv[2], "guid");
+    load_value_references(argv[2]);
     api.lib = open_library(argv[1]);
     if (!api.lib || guid.empty()) {
         std::fprintf(stderr, "cannot load %s (%s) or read the GUID of %s\n", argv[1], load_error().c_str(), argv[2]);
@@ -549,7 +654,9 @@ int main(int argc, char** argv) {
                  {"instantiate_checks", test_instantiate_checks}, {"unsupported", test_unsupported},
                  {"states", test_states},               {"reset_repeats", test_reset_repeats},
                  {"variable_step_size", test_variable_step_size},
-                 {"instantiate_free_1000", test_cycles}};
+                 {"instantiate_free_1000", test_cycles},
+                 {"freed_and_foreign_handles", test_freed_handles},
+                 {"threads", test_threads}};
     for (const auto& t : tests) {
         const int before = g_failures;
         t.fn();
