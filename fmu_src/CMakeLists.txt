@@ -1,8 +1,9 @@
 # AUV6DOF: a 6-DOF AUV plant as an FMI 2.0 and an FMI 3.0 Co-Simulation FMU.
 #   cmake -S fmu_src -B build && cmake --build build  ->  build/AUV6DOF.fmu, build/AUV6DOF-fmi3.fmu
 # Each archive holds binaries/<this platform>, the Windows binary when MinGW-w64 is installed
-# (win64 / x86_64-windows, built by a nested cross build with cmake/mingw-w64-x86_64.cmake),
-# sources/ and documentation/.
+# (win64 / x86_64-windows), sources/ and documentation/. -DAUV_FMU_PLATFORMS=all adds every platform
+# of cmake/platforms.cmake (Linux x86_64/aarch64 for glibc 2.17, Windows 64/32-bit, macOS
+# Intel/Apple silicon), each cross-compiled by a nested build of this tree (cmake/fmu_binaries.cmake).
 # Dependencies: Eigen >= 3.3 and the FMI 2.0 and 3.0 headers; see README.md for the hints.
 cmake_minimum_required(VERSION 3.18...4.9)
 
@@ -18,6 +19,9 @@ option(AUV_BUILD_TESTS "Build the native model tests and the dlopen harness (cte
 option(AUV_SANITIZE "Build everything with AddressSanitizer and UBSan" OFF)
 set(AUV_FMU_WIN64 AUTO CACHE STRING "binaries/win64 by MinGW-w64: AUTO (when the cross compiler is found), ON, OFF")
 set_property(CACHE AUV_FMU_WIN64 PROPERTY STRINGS AUTO ON OFF)
+set(AUV_FMU_PLATFORMS "" CACHE STRING
+    "Cross-compiled platforms of the archives (cmake/platforms.cmake): FMI 3.0 tuples, 'all' (a missing toolchain is an error), 'available' (what this machine can build), or empty: this machine's binary and x86_64-windows per AUV_FMU_WIN64")
+set(AUV_ZIG_CACHE_DIR "" CACHE PATH "zig's cache for the zig-built platforms (default: zig's own, ~/.cache/zig)")
 # Internal: the nested cross build makes only the library (and with AUV_BUILD_TESTS the harness).
 option(AUV_LIBRARY_ONLY "Build only the FMU library, no tools, no archive" OFF)
 
@@ -35,6 +39,8 @@ set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 
 include(cmake/fmi_platform.cmake)
+include(cmake/platforms.cmake)
+include(cmake/fmu_binaries.cmake)
 include(cmake/fmu_sources.cmake)
 include(cmake/fmu_archive.cmake)
 auv_fmi2_platform(AUV_FMI2_PLATFORM)
@@ -99,8 +105,17 @@ endif()
 message(STATUS "FMI 3.0 headers: ${FMI3_INCLUDE_DIR}")
 
 # ---- common compile options ---------------------------------------------------------------------
+# -ffp-contract=off: no a*b+c fused into one FMA (which aarch64 compilers do by default and x86-64
+# without FMA cannot), so every platform rounds the same operations and gives the same bits.
+# On ARM, Eigen uses FMA instructions itself when __ARM_FEATURE_FMA is defined (EIGEN_VECTORIZE_FMA,
+# its NEON pmadd); EIGEN_... has no switch for it, so the macro is undefined for the FMU's sources.
 add_library(auv_options INTERFACE)
-target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>)
+target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>
+                                             -ffp-contract=off)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
+  target_compile_options(auv_options INTERFACE "SHELL:-include ${CMAKE_CURRENT_SOURCE_DIR}/cmake/no_arm_fma.h")
+endif()
+set(AUV_FMU_FLAGS_TEXT "C++17 -O2 -ffp-contract=off -fvisibility=hidden")
 if(AUV_SANITIZE)
   target_compile_options(auv_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
                                                -fno-omit-frame-pointer -g1 -O1)
@@ -138,22 +153,22 @@ add_library(auv6dof_table STATIC ${AUV_TABLE_SOURCES})
 target_compile_definitions(auv6dof_table PRIVATE ${AUV_FMU_DEFINITIONS})
 target_link_libraries(auv6dof_table PUBLIC fmicore_info auv_model PRIVATE auv_options)
 
+# ---- the FMU libraries: built here and, for every other platform, by that platform's nested build
+# of this tree (AUV_LIBRARY_ONLY). Each one is declared with auv_fmu_library (cmake/fmu_binaries.cmake)
+# so that every platform build makes it and its archive finds it.
 add_library(AUV6DOF SHARED ${AUV_FMI2_API_SOURCES})
 target_include_directories(AUV6DOF SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
 target_link_libraries(AUV6DOF PRIVATE fmicore fmi2cs_info auv6dof_table auv_options)
 set_target_properties(AUV6DOF PROPERTIES OUTPUT_NAME AUV6DOF)
-# exports.map lists the 34 fmi2 functions: the ELF version script, or the .def derived from it
-auv_fmu_link_rules(AUV6DOF "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+# exports.map lists the 34 fmi2 functions: the ELF version script, or the .def / ld64 list derived from it
+auv_fmu_library(AUV6DOF MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 
 # the FMI 3.0 binary has the same file name (the modelIdentifier), so it is built in its own folder
 add_library(AUV6DOF_fmi3 SHARED ${AUV_FMI3_API_SOURCES})
 target_include_directories(AUV6DOF_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
 target_link_libraries(AUV6DOF_fmi3 PRIVATE fmicore auv6dof_table auv_options)
-set_target_properties(AUV6DOF_fmi3 PROPERTIES OUTPUT_NAME AUV6DOF
-                      LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3"
-                      RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3"
-                      ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3")
-auv_fmu_link_rules(AUV6DOF_fmi3 "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map")
+set_target_properties(AUV6DOF_fmi3 PROPERTIES OUTPUT_NAME AUV6DOF)
+auv_fmu_library(AUV6DOF_fmi3 MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map" SUBDIR fmi3)
 
 # the native harnesses (one source each for the .so and, cross-compiled, the .dll)
 function(auv_harness name source include_dir)
@@ -184,39 +199,10 @@ target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi2cs_inf
 add_executable(auv6dof_documentation tools/documentation.cpp tools/markdown_html.cpp)
 target_link_libraries(auv6dof_documentation PRIVATE auv6dof_table auv_options)
 
-# ---- the Windows binaries: a nested build of this same tree with the MinGW-w64 toolchain ---------
-set(_win64_dll "")
-if(NOT WIN32 AND NOT AUV_SANITIZE AND NOT AUV_FMU_WIN64 STREQUAL "OFF")
-  find_program(AUV_MINGW_CXX NAMES x86_64-w64-mingw32-g++-posix x86_64-w64-mingw32-g++ x86_64-w64-mingw32-g++-win32)
-  if(AUV_MINGW_CXX)
-    include(ExternalProject)
-    set(_win64_dir "${CMAKE_CURRENT_BINARY_DIR}/win64")
-    set(_win64_dll "${_win64_dir}/AUV6DOF.dll")
-    set(_win64_dll3 "${_win64_dir}/fmi3/AUV6DOF.dll")
-    set(_build_type "${CMAKE_BUILD_TYPE}")
-    if(NOT _build_type)
-      set(_build_type Release)
-    endif()
-    ExternalProject_Add(auv6dof_win64
-      SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}"
-      BINARY_DIR "${_win64_dir}"
-      CMAKE_ARGS "-DCMAKE_TOOLCHAIN_FILE=${CMAKE_CURRENT_SOURCE_DIR}/cmake/mingw-w64-x86_64.cmake"
-                 "-DAUV_MINGW_CXX=${AUV_MINGW_CXX}" "-DCMAKE_BUILD_TYPE=${_build_type}"
-                 -DAUV_LIBRARY_ONLY=ON "-DAUV_WERROR=${AUV_WERROR}" "-DAUV_BUILD_TESTS=${AUV_BUILD_TESTS}"
-                 "-DEigen3_DIR=${Eigen3_DIR}" "-DFMI2_INCLUDE_DIR=${FMI2_INCLUDE_DIR}"
-                 "-DFMI3_INCLUDE_DIR=${FMI3_INCLUDE_DIR}"
-      INSTALL_COMMAND ""
-      BUILD_ALWAYS ON
-      BUILD_BYPRODUCTS "${_win64_dll}" "${_win64_dll3}")
-    message(STATUS "AUV6DOF.fmu, AUV6DOF-fmi3.fmu: binaries/win64, binaries/x86_64-windows by ${AUV_MINGW_CXX}")
-  elseif(AUV_FMU_WIN64 STREQUAL "ON")
-    message(FATAL_ERROR "AUV_FMU_WIN64=ON but no x86_64-w64-mingw32-g++: apt-get install g++-mingw-w64-x86-64")
-  else()
-    message(NOTICE "AUV6DOF.fmu, AUV6DOF-fmi3.fmu: no MinGW-w64 cross compiler found, the FMUs hold "
-                   "${AUV_FMI2_PLATFORM} / ${AUV_FMI3_PLATFORM} and sources/ only (for the Windows binaries: "
-                   "apt-get install g++-mingw-w64-x86-64)")
-  endif()
-endif()
+# ---- the other platforms: one nested build of this same tree per platform (cmake/fmu_binaries.cmake) --
+auv_select_platforms()
+auv_add_platform_builds()
+set(_win64_dir "${CMAKE_CURRENT_BINARY_DIR}/platforms/x86_64-windows")
 
 # ---- what both archives' sources/ take from Eigen ---------------------------------------------
 get_target_property(_eigen_include Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
@@ -246,26 +232,12 @@ message(STATUS "FMUs: sources/ with ${_n_eigen} Eigen ${Eigen3_VERSION} headers,
 find_package(Python3 COMPONENTS Interpreter QUIET)
 set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF.fmu")
 set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF-fmi3.fmu")
-set(_binaries2 "${AUV_FMI2_PLATFORM}|$<TARGET_FILE:AUV6DOF>")
-set(_binaries3 "${AUV_FMI3_PLATFORM}|$<TARGET_FILE:AUV6DOF_fmi3>")
-set(_depends2 AUV6DOF)
-set(_depends3 AUV6DOF_fmi3)
-if(_win64_dll)
-  list(APPEND _binaries2 "win64|${_win64_dll}")
-  list(APPEND _binaries3 "x86_64-windows|${_win64_dll3}")
-  list(APPEND _depends2 auv6dof_win64 "${_win64_dll}")
-  list(APPEND _depends3 auv6dof_win64 "${_win64_dll3}")
-endif()
-auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
+auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "" LIBRARY AUV6DOF
   SOURCES ${AUV_FMU_SOURCES}
-  FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-  BINARIES ${_binaries2}
-  DEPENDS ${_depends2})
-auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
+  FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h)
+auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3" LIBRARY AUV6DOF_fmi3
   SOURCES ${AUV_FMI3_SOURCES}
-  FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-  BINARIES ${_binaries3}
-  DEPENDS ${_depends3})
+  FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h)
 
 if(SKBUILD)
   install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
@@ -305,13 +277,13 @@ if(AUV_BUILD_TESTS)
 
   # the same harnesses, cross-compiled, drive the .dll files under wine
   find_program(AUV_WINE NAMES wine wine64)
-  if(_win64_dll AND AUV_WINE)
+  if("x86_64-windows" IN_LIST AUV_CROSS_PLATFORMS AND AUV_WINE)
     set(_wine_env "WINEDEBUG=-all;WINEARCH=win64;WINEPREFIX=${CMAKE_CURRENT_BINARY_DIR}/wineprefix")
     add_test(NAME fmi2_harness_win64
-             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi2_harness.exe" "${_win64_dll}"
+             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi2_harness.exe" "${_win64_dir}/AUV6DOF.dll"
                      "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
     add_test(NAME fmi3_harness_win64
-             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi3_harness.exe" "${_win64_dll3}"
+             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi3_harness.exe" "${_win64_dir}/fmi3/AUV6DOF.dll"
                      "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
     # one wine prefix: the second test waits for the first (which creates it)
     set_tests_properties(fmi2_harness_win64 fmi3_harness_win64 PROPERTIES ENVIRONMENT "${_wine_env}"

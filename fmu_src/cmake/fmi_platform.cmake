@@ -2,7 +2,9 @@
 #
 #   auv_fmi2_platform(<var>)                   win64 | win32 | linux64 | linux32 | darwin64 (FMI 2.0 §2.3)
 #   auv_fmi3_platform(<var>)                   <arch>-<os> platform tuple (FMI 3.0 §2.5.1.1), e.g. x86_64-linux
-#   auv_fmi2_exports_def(<map> <name> <file> <var>)  a .def file with the global names of an ELF version script
+#   auv_exports_from_map(<map> <var>)          the global names of an ELF version script
+#   auv_fmi2_exports_def(<map> <name> <file> <var>)  a .def file with those names (Windows)
+#   auv_darwin_exports_list(<map> <file>)      an -exported_symbols_list file with them (ld64)
 #   auv_fmu_link_rules(<target> <map>)         export exactly the names of <map>, no runtime DLL/.so needed
 
 function(auv_fmi2_platform out)
@@ -46,10 +48,11 @@ function(auv_fmi3_platform out)
   set(${out} "${_arch}-${_os}" PARENT_SCOPE)
 endfunction()
 
-# The export list exists once, as the ELF version script; the Windows .def is derived from it.
-function(auv_fmi2_exports_def map library file out)
+# The export list exists once, as the ELF version script; the Windows .def and the ld64 export
+# list are derived from it.
+function(auv_exports_from_map map out)
   file(STRINGS "${map}" _lines)
-  set(_def "; generated from ${map}: the FMI functions the DLL exports, nothing else\nLIBRARY ${library}\nEXPORTS\n")
+  set(_names "")
   set(_in_global FALSE)
   foreach(_line IN LISTS _lines)
     if(_line MATCHES "^[ \t]*global:")
@@ -57,11 +60,30 @@ function(auv_fmi2_exports_def map library file out)
     elseif(_line MATCHES "^[ \t]*local:")
       set(_in_global FALSE)
     elseif(_in_global AND _line MATCHES "^[ \t]*([A-Za-z_][A-Za-z0-9_]*)[ \t]*;")
-      string(APPEND _def "    ${CMAKE_MATCH_1}\n")
+      list(APPEND _names "${CMAKE_MATCH_1}")
     endif()
+  endforeach()
+  set(${out} "${_names}" PARENT_SCOPE)
+endfunction()
+
+function(auv_fmi2_exports_def map library file out)
+  auv_exports_from_map("${map}" _names)
+  set(_def "; generated from ${map}: the FMI functions the DLL exports, nothing else\nLIBRARY ${library}\nEXPORTS\n")
+  foreach(_name IN LISTS _names)
+    string(APPEND _def "    ${_name}\n")
   endforeach()
   file(CONFIGURE OUTPUT "${file}" CONTENT "${_def}" @ONLY)
   set(${out} "${file}" PARENT_SCOPE)
+endfunction()
+
+# ld64's -exported_symbols_list: one C name per line, with Mach-O's leading underscore.
+function(auv_darwin_exports_list map file)
+  auv_exports_from_map("${map}" _names)
+  set(_list "")
+  foreach(_name IN LISTS _names)
+    string(APPEND _list "_${_name}\n")
+  endforeach()
+  file(CONFIGURE OUTPUT "${file}" CONTENT "${_list}" @ONLY)
 endfunction()
 
 function(auv_fmu_link_rules target map)
@@ -80,11 +102,30 @@ function(auv_fmu_link_rules target map)
                                             -Wl,--no-insert-timestamp)
     endif()
   elseif(APPLE)
-    # not built by this project's CI; visibility=hidden leaves the FMI2_Export functions exported
+    # ld64 (Apple's toolchain): export exactly the names of the map. zig's Mach-O linker ignores
+    # this list (it honours hidden visibility only), so for zig the libc++abi operators new/delete,
+    # the one part of the static C++ runtime with default visibility, are replaced by hidden ones.
+    set(_list "${CMAKE_CURRENT_BINARY_DIR}/${target}.exported_symbols")
+    auv_darwin_exports_list("${map}" "${_list}")
+    target_link_options(${target} PRIVATE "LINKER:-exported_symbols_list,${_list}")
+    set_property(TARGET ${target} APPEND PROPERTY LINK_DEPENDS "${_list}")
+    if(AUV_ZIG_TOOLCHAIN)
+      set(_hidden "${PROJECT_SOURCE_DIR}/cmake/hidden_new_delete.cpp")
+      target_sources(${target} PRIVATE "${_hidden}")
+      set_source_files_properties("${_hidden}" PROPERTIES COMPILE_OPTIONS "-fvisibility-global-new-delete=force-hidden")
+    endif()
   else()
-    target_link_options(${target} PRIVATE "-Wl,--version-script=${map}")
+    target_link_options(${target} PRIVATE "LINKER:--version-script=${map}")
+    if(AUV_ZIG_TOOLCHAIN)
+      # zig links its libc++ statically by itself, with that runtime's debug information (13 MB of
+      # the 14 MB): leave it out. elf_finalize.cpp: the static destructors on dlclose (see there).
+      target_link_options(${target} PRIVATE "LINKER:--strip-debug")
+      target_sources(${target} PRIVATE "${PROJECT_SOURCE_DIR}/cmake/elf_finalize.cpp")
+    elseif(NOT AUV_SANITIZE)
+      target_link_options(${target} PRIVATE -static-libstdc++ -static-libgcc)
+    endif()
     if(NOT AUV_SANITIZE)
-      target_link_options(${target} PRIVATE -static-libstdc++ -static-libgcc -Wl,--no-undefined)
+      target_link_options(${target} PRIVATE "LINKER:--no-undefined")
     endif()
   endif()
 endfunction()

@@ -3,21 +3,25 @@
 #
 #   auv_fmu_archive(<target>
 #     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>
+#     LIBRARY <target>                               its FMU library (auv_fmu_library): binaries/ gets
+#                                                    it for every platform the build makes
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
-#     BINARIES <platform>|<file>|<target>...         one per binaries/<platform>/ that was built
-#     DEPENDS <targets or files>...)
+#     [BINARIES <platform>|<file>...]                further binaries/<platform>/ entries
+#     [DEPENDS <targets or files>...])
 #
 # What goes in: modelDescription.xml (auv6dof_model_description; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
 # the FMI headers, the Eigen headers they include with Eigen's licence, buildDescription.xml),
-# documentation/index.html (auv6dof_documentation) and documentation/licenses/license.txt.
+# documentation/index.html (auv6dof_documentation), documentation/platforms.html (how each binary
+# was built and is checked, cmake/platform_table.cmake) and documentation/licenses/license.txt.
+# Every archive is listed in <build>/fmu_archives.txt (what `auv-cosim export-fmu` copies).
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
 # Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for both FMUs).
 
 function(auv_fmu_archive target)
-  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX" "SOURCES;FMI_HEADERS;BINARIES;DEPENDS")
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX;LIBRARY" "SOURCES;FMI_HEADERS;BINARIES;DEPENDS")
   set(_bin "${CMAKE_CURRENT_BINARY_DIR}")
   set(_src "${CMAKE_CURRENT_SOURCE_DIR}")
   if(A_FMI_VERSION STREQUAL "3.0")
@@ -93,7 +97,21 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
   string(APPEND _manifest "modelDescription.xml|${_xml}\n")
   string(APPEND _manifest "documentation/index.html|${_html}\n")
 
-  # binaries/
+  # binaries/: the library for every platform of the build, and documentation/platforms.html
+  set(_rows "${_bin}/platforms${A_SUFFIX}.rows")
+  set(_platforms_html "${_bin}/platforms${A_SUFFIX}.html")
+  auv_fmu_binaries(${A_LIBRARY} ${A_FMI_VERSION} _library_binaries _library_depends "${_rows}")
+  list(PREPEND A_BINARIES ${_library_binaries})
+  list(APPEND A_DEPENDS ${_library_depends})
+  add_custom_command(
+    OUTPUT "${_platforms_html}"
+    COMMAND "${CMAKE_COMMAND}" "-DROWS=${_rows}" "-DOUTPUT=${_platforms_html}" "-DFMU=${_name}"
+            "-DFMI_VERSION=${A_FMI_VERSION}" "-DFLAGS=${AUV_FMU_FLAGS_TEXT}"
+            -P "${_src}/cmake/platform_table.cmake"
+    DEPENDS ${_library_depends} "${_rows}" "${_src}/cmake/platform_table.cmake" "${_src}/cmake/platforms.cmake"
+    COMMENT "Writing documentation/platforms.html of ${_name}"
+    VERBATIM)
+  string(APPEND _manifest "documentation/platforms.html|${_platforms_html}\n")
   set(_platforms "")
   foreach(_entry IN LISTS A_BINARIES)
     string(REPLACE "|" ";" _parts "${_entry}")
@@ -119,9 +137,13 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     OUTPUT "${A_OUTPUT}"
     COMMAND "${CMAKE_COMMAND}" "-DMANIFEST=${_manifest_file}" "-DSTAGE=${_bin}/fmu_stage${A_SUFFIX}"
             "-DOUTPUT=${A_OUTPUT}" ${_python} -P "${_src}/cmake/package_fmu.cmake"
-    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" ${_inputs} "${_manifest_file}" "${_build_description}"
+    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" "${_platforms_html}" ${_inputs} "${_manifest_file}" "${_build_description}"
             "${_src}/cmake/package_fmu.cmake" "${_src}/cmake/zip_fmu.py"
     COMMENT "Packaging ${_name} (${_platform_text}, sources, documentation)"
     VERBATIM)
   add_custom_target(${target} ALL DEPENDS "${A_OUTPUT}")
+  set_property(GLOBAL APPEND PROPERTY AUV_FMU_ARCHIVES "${A_OUTPUT}")
+  get_property(_archives GLOBAL PROPERTY AUV_FMU_ARCHIVES)
+  string(REPLACE ";" "\n" _archives "${_archives}")
+  file(WRITE "${CMAKE_BINARY_DIR}/fmu_archives.txt" "${_archives}\n")
 endfunction()
