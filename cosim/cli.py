@@ -52,6 +52,7 @@ examples:
   auv-cosim paper --out-dir results --jobs 2
   auv-cosim paper --out-dir /tmp/quick --quick
   auv-cosim sweep results/robustness/study.toml --out-dir /tmp/robustness --workers 2
+  auv-cosim export-fmu --all-platforms --out dist
 
 exit status: 0 ok, 1 run failed or verification missed, 2 bad input,
 130/143 interrupted by SIGINT/SIGTERM (the recording is still complete)
@@ -144,6 +145,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="re-drive the FMU open loop with the recorded tau and current")
     _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
+
+    from cosim import export_fmu
+
+    export_fmu.add_parser(sub)
     return p
 
 

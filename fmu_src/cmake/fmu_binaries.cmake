@@ -10,7 +10,8 @@
 #       platform build makes it and auv_fmu_binaries can find it.
 #   auv_select_platforms()
 #       Reads AUV_FMU_PLATFORMS (and AUV_FMU_WIN64) and sets AUV_CROSS_PLATFORMS (the cross-compiled
-#       tuples) and AUV_NATIVE_IN_ARCHIVES; writes <build>/fmu_platforms.txt, one line per platform:
+#       tuples) and AUV_NATIVE_IN_ARCHIVES (when it is false, this machine's own FMU libraries are
+#       left out of `all`); writes <build>/fmu_platforms.txt, one line per platform:
 #       "<tuple>|native|<compiler>", "<tuple>|built|<toolchain>" or "<tuple>|missing|<what, package>".
 #   auv_add_platform_builds()
 #       The nested builds (ExternalProject auv_platform_<tuple>) and the llvm-lipo steps.
@@ -100,6 +101,10 @@ function(auv_select_platforms)
   set(_native TRUE)
   if(AUV_FMI3_PLATFORM IN_LIST _cross)
     set(_native FALSE)  # the cross build of this machine's own platform (e.g. glibc 2.17) replaces it
+    if(NOT AUV_BUILD_TESTS)  # then nothing needs this machine's own FMU libraries
+      get_property(_libraries GLOBAL PROPERTY AUV_FMU_LIBRARIES)
+      set_target_properties(${_libraries} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    endif()
   else()
     string(PREPEND _report "${AUV_FMI3_PLATFORM}|native|${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}\n")
   endif()

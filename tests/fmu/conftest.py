@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -50,8 +52,8 @@ def make_slave(fmu_dir: Path) -> Iterator[Callable[..., Slave]]:
 def test_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """fmu_src/ built with warnings as errors and the native tests, once per session.
 
-    The FMU, ctest's tests, the harness, and (with MinGW-w64) win64/AUV6DOF.dll and
-    win64/fmi2_harness.exe.
+    The FMU, ctest's tests, the harness, and (with MinGW-w64) the nested Windows build's
+    platforms/x86_64-windows/AUV6DOF.dll and fmi2_harness.exe.
     """
     folder = tmp_path_factory.mktemp("fmu_build")
     configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON")
@@ -132,3 +134,39 @@ def make_kind_slave(kind: FmuKind,
     yield factory
     for slave in reversed(made):
         slave.free()
+
+
+@pytest.fixture(scope="session")
+def exported_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The archives of ``auv-cosim export-fmu --all-platforms`` (the platform tests' subject).
+
+    ``$AUV_EXPORTED_FMUS`` names a folder that command wrote (``.ci/run`` runs it once); else the
+    command runs now (minutes: six platforms, the first time with zig's runtime builds).
+    """
+    given = os.environ.get("AUV_EXPORTED_FMUS")
+    if given:
+        folder = Path(given)
+        assert (folder / "AUV6DOF.fmu").is_file() and (folder / "AUV6DOF-fmi3.fmu").is_file(), (
+            f"AUV_EXPORTED_FMUS={given}: no AUV6DOF.fmu and AUV6DOF-fmi3.fmu there")
+        return folder
+    folder = tmp_path_factory.mktemp("exported")
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "export-fmu", "--all-platforms",
+                           "--out", str(folder), "-D", "AUV_WERROR=ON"],
+                          capture_output=True, text=True, timeout=3600)
+    assert proc.returncode == 0, f"export-fmu failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+    return folder
+
+
+@pytest.fixture(scope="session")
+def exported_fmu(kind: FmuKind, exported_dir: Path) -> Path:
+    """That version's all-platform archive."""
+    return exported_dir / kind.file_name
+
+
+@pytest.fixture(scope="session")
+def exported_unzipped(kind: FmuKind, exported_fmu: Path,
+                      tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """That archive extracted."""
+    target = tmp_path_factory.mktemp(f"exported_fmi{kind.version[0]}")
+    extract(str(exported_fmu), unzipdir=str(target))
+    return target

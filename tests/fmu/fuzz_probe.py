@@ -1,6 +1,9 @@
 """Seeded FMU fuzzer: random FMI call sequences with random and hostile arguments.
 
-Usage: ``python fuzz_probe.py FMU_DIR FMI_VERSION SEED N_CASES N_CALLS`` (an extracted FMU).
+Usage: ``python fuzz_probe.py FMU_DIR FMI_VERSION SEED N_CASES N_CALLS [LIBRARY DRIVER...]``
+(an extracted FMU). With LIBRARY and a DRIVER command the calls go to that library through the
+``fmi_wire`` driver (``fmi_wire.py``), e.g. ``qemu-aarch64 -L /usr/aarch64-linux-gnu fmi_wire``
+for the aarch64-linux binary; without them through fmpy to the FMU's binary of this machine.
 Runs in its own process (the test gives it a timeout, so a crash or a hang fails the test without
 taking pytest down). Every case makes a fresh instance and a shadow instance and then makes
 N_CALLS random calls: set/get of random (also unknown) value references with hostile values,
@@ -140,9 +143,14 @@ def main() -> None:
     fmu_dir, version, seed, n_cases, n_calls = sys.argv[1], sys.argv[2], *map(int, sys.argv[3:6])
     cls = Slave if version == "2.0" else Slave3
     made: list = []
+    session = None
+    if len(sys.argv) > 7:  # LIBRARY DRIVER...: through the wire driver
+        from fmi_wire import WireSession, WireSlave
+
+        session = WireSession(sys.argv[7:], version, sys.argv[6])
 
     def make(name: str):
-        s = cls(fmu_dir, instance_name=name)
+        s = cls(fmu_dir, instance_name=name) if session is None else WireSlave(session, fmu_dir, name)
         made.append(s)
         return s
 
@@ -152,6 +160,8 @@ def main() -> None:
     calls = 0
     for _ in range(n_cases):
         calls += run_case(make, rng, n_calls, outcomes, failures)
+    if session is not None and session.close() != 0:
+        failures.append("the fmi_wire driver exited with an error")
     print(json.dumps({"version": version, "seed": seed, "cases": n_cases, "calls": calls,
                       "outcomes": dict(sorted(outcomes.items())), "failures": failures[:20],
                       "n_failures": len(failures)}))

@@ -35,11 +35,12 @@ class FmuKind:
     file_name: str                #: the archive in the build folder
     linux: str                    #: platform folder of the Linux binary
     windows: str                  #: platform folder of the Windows binary
-    harness: str                  #: the native harness (``<harness>``, ``win64/<harness>.exe``)
+    harness: str                  #: the native harness (``<harness>``, ``platforms/x86_64-windows/<harness>.exe``)
     suffix: str                   #: of the build folder's modelDescription/index/buildDescription
     fmi_headers: tuple[str, ...]  #: the FMI headers sources/ holds
     api_source: str               #: the FMI entry points, relative to sources/
     harness_tests: tuple[str, ...]  #: the harness's named checks ("ok   <name>")
+    all_platforms: tuple[str, ...]  #: the binaries/ folders of the archive ``export-fmu --all-platforms`` writes
 
     @property
     def binaries(self) -> dict[str, str]:
@@ -47,9 +48,17 @@ class FmuKind:
         return {self.linux: "AUV6DOF.so", self.windows: "AUV6DOF.dll"}
 
     @property
-    def windows_library(self) -> str:
-        """The nested MinGW-w64 build's DLL, relative to the build folder."""
-        return "win64/AUV6DOF.dll" if self.version == "2.0" else "win64/fmi3/AUV6DOF.dll"
+    def library_subdir(self) -> str:
+        """Where a build puts this version's library, relative to a (platform's) build folder."""
+        return "" if self.version == "2.0" else "fmi3/"
+
+    def binary_name(self, folder: str) -> str:
+        """The file a binaries/<folder> holds: AUV6DOF.so, .dll or .dylib."""
+        if folder.startswith("win") or folder.endswith("windows"):
+            return "AUV6DOF.dll"
+        if "darwin" in folder:
+            return "AUV6DOF.dylib"
+        return "AUV6DOF.so"
 
 
 FMU_KINDS = {
@@ -58,13 +67,16 @@ FMU_KINDS = {
                    "fmi2cs/fmi2_api.cpp",
                    ("normal_run", "state_machine", "set_real_checks", "do_step_checks",
                     "divergence_rollback", "parameter_validation", "instantiate_checks",
-                    "unsupported", "states", "instantiate_free_1000")),
+                    "unsupported", "states", "instantiate_free_1000"),
+                   ("linux64", "win64", "win32", "darwin64")),
     "3.0": FmuKind("3.0", "AUV6DOF-fmi3.fmu", "x86_64-linux", "x86_64-windows", "fmi3_harness",
                    "-fmi3", ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
                    "fmi3cs/fmi3_api.cpp",
                    ("normal_run", "state_machine", "set_checks", "step_checks_and_limits",
                     "instantiate_checks", "unsupported", "states", "variable_step_size",
-                    "instantiate_free_1000")),
+                    "instantiate_free_1000"),
+                   ("x86_64-linux", "aarch64-linux", "x86_64-windows", "x86-windows", "x86_64-darwin",
+                    "aarch64-darwin")),
 }
 #: DLLs a Windows FMU binary may import: the system's own (C runtime included), nothing of MinGW.
 WINDOWS_SYSTEM_DLLS = ("kernel32.dll", "msvcrt.dll", "ucrtbase.dll", "api-ms-win-", "user32.dll",

@@ -56,7 +56,7 @@ def dll(kind: FmuKind, kind_fmu_dir: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def harness_exe(kind: FmuKind, test_build: Path) -> Path:
-    exe = test_build / "win64" / f"{kind.harness}.exe"
+    exe = test_build / "platforms" / "x86_64-windows" / f"{kind.harness}.exe"
     assert exe.is_file(), f"the build made no {exe} ({MINGW_HINT})"
     return exe
 

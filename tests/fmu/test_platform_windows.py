@@ -1,0 +1,129 @@
+"""The Windows binaries of the all-platform archives: 64-bit as the installed one, 32-bit under wine.
+
+- ``win64`` / ``x86_64-windows``: the same MinGW-w64 build as the FMU ``pip install .`` makes, so
+  the DLL must be the installed one byte for byte (the DLLs carry no link time); everything
+  ``test_fmu_win64.py`` checks of that one (imports, exports, the harness and a 60 s run under
+  wine) then holds for it.
+- ``win32`` / ``x86-windows`` (MinGW-w64 i686): statically, a PE32 i386 DLL (``pei-i386``) that
+  imports only Windows system DLLs and exports exactly the FMI functions with undecorated names
+  (cdecl: no ``_name`` or ``name@N`` forms, which 32-bit importers would not find). Dynamically,
+  under 32-bit wine (Debian's ``wine32``, run through wine's WoW64 in a 64-bit prefix): the C++
+  harness of the version, cross-compiled by MinGW-w64 i686, passes every check, and its 60 s
+  ``--schedule`` run agrees with x86_64-linux. The DLL keeps its doubles in SSE2 registers (as
+  x86-64 does) and so rounds the same operations; msvcrt's 32-bit libm differs from glibc's in
+  the last bit of some sin/cos/atan2, as the 64-bit one does (``test_fmu_win64.py``), hence the
+  same bound: 1e-14 of each output's range, most rows bit-identical.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmi3_harness import FMI3_CS_FUNCTIONS
+from fmi_harness import FMI2_CS_FUNCTIONS, OUTPUTS, run_open_loop
+from native_build import (
+    WINDOWS_SYSTEM_DLLS,
+    FmuKind,
+    read_outputs,
+    schedule_60s,
+    tool,
+    wine_env,
+    write_schedule,
+)
+from platform_tools import MINGW_I686_HINT, cross_compile, pe_exports, pe_format, pe_imports
+
+pytestmark = pytest.mark.slow
+
+WIN32 = {"2.0": "win32", "3.0": "x86-windows"}
+WIN64 = {"2.0": "win64", "3.0": "x86_64-windows"}
+
+
+@pytest.fixture(scope="session")
+def win32_dll(kind: FmuKind, exported_unzipped: Path) -> Path:
+    return exported_unzipped / "binaries" / WIN32[kind.version] / "AUV6DOF.dll"
+
+
+@pytest.fixture(scope="session")
+def win32_harness(kind: FmuKind, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    source = "harness.cpp" if kind.version == "2.0" else "harness_fmi3.cpp"
+    folder = tmp_path_factory.mktemp(f"win32_harness_{kind.version[0]}")
+    return cross_compile("i686-w64-mingw32-g++-posix", MINGW_I686_HINT, source,
+                         folder / f"{kind.harness}.exe", "-msse2", "-mfpmath=sse", "-static")
+
+
+def _objdump32() -> str:
+    return tool("i686-w64-mingw32-objdump", MINGW_I686_HINT)
+
+
+def test_win64_dll_is_the_installed_one(kind: FmuKind, exported_fmu: Path,
+                                        kind_fmu_file: Path) -> None:
+    name = f"binaries/{WIN64[kind.version]}/AUV6DOF.dll"
+    with zipfile.ZipFile(exported_fmu) as a, zipfile.ZipFile(kind_fmu_file) as b:
+        assert a.read(name) == b.read(name)
+
+
+def test_win32_dll_is_pe32_i386_importing_only_system_dlls(win32_dll: Path) -> None:
+    assert pe_format(_objdump32(), win32_dll) == "pei-i386"
+    imports = pe_imports(_objdump32(), win32_dll)
+    print("imports:", imports)
+    assert imports
+    assert [n for n in imports if not n.lower().startswith(WINDOWS_SYSTEM_DLLS)] == []
+
+
+def test_win32_dll_exports_exactly_the_fmi_functions_undecorated(kind: FmuKind,
+                                                                 win32_dll: Path) -> None:
+    names = pe_exports(_objdump32(), win32_dll)
+    expected = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
+    assert len(names) == len(set(names)) == len(expected), names
+    assert set(names) == expected, sorted(set(names) ^ expected)
+    assert not any(n.startswith("_") or "@" in n for n in names)
+
+
+def _wine(exe: Path, *args: str, prefix: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([tool("wine", "apt-get install wine wine32:i386"), str(exe), *args],
+                          capture_output=True, text=True, env=wine_env(prefix), timeout=900)
+
+
+def test_win32_harness_under_wine_passes_every_check(kind: FmuKind, win32_harness: Path,
+                                                     win32_dll: Path, exported_unzipped: Path,
+                                                     wine_prefix: Path) -> None:
+    proc = _wine(win32_harness, str(win32_dll), str(exported_unzipped / "modelDescription.xml"),
+                 prefix=wine_prefix)
+    print(proc.stdout[-2000:])
+    assert proc.returncode == 0, (proc.stdout[-4000:] + proc.stderr[-3000:] +
+                                  "\n(32-bit wine: dpkg --add-architecture i386 && apt-get "
+                                  "install wine32:i386)")
+    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M), proc.stdout[-3000:]
+    for name in kind.harness_tests:
+        assert f"ok   {name}" in proc.stdout, name
+
+
+def test_win32_dll_under_wine_agrees_with_linux(kind: FmuKind, win32_harness: Path, win32_dll: Path,
+                                                exported_unzipped: Path, make_kind_slave,
+                                                wine_prefix: Path, tmp_path: Path) -> None:
+    steps = schedule_60s()
+    write_schedule(tmp_path / "in.txt", steps)
+    proc = _wine(win32_harness, str(win32_dll), str(exported_unzipped / "modelDescription.xml"),
+                 "--schedule", str(tmp_path / "in.txt"), str(tmp_path / "out.txt"),
+                 prefix=wine_prefix)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    y_win = read_outputs(tmp_path / "out.txt")[1:]
+    slave = make_kind_slave("linux")
+    slave.initialize()
+    run = run_open_loop(slave, steps)
+    y_lin = np.hstack([run["eta"][1:], run["nu"][1:], run["nu_dot"]])
+    scale = np.maximum(np.abs(y_lin).max(axis=0), 1e-300)
+    rel = np.abs(y_win - y_lin).max(axis=0) / scale
+    same_rows = int(np.all(y_win == y_lin, axis=1).sum())
+    print(f"FMI {kind.version}: wine/{WIN32[kind.version]} vs fmpy/{kind.linux} over {len(steps)} "
+          f"steps: {same_rows} rows bit-identical, max relative difference {rel.max():.3g} "
+          f"({OUTPUTS[int(rel.argmax())]})")
+    assert np.isfinite(y_win).all()
+    assert rel.max() <= 1e-14, dict(zip(OUTPUTS, rel, strict=True))
+    assert same_rows >= 0.5 * len(steps), f"only {same_rows} of {len(steps)} rows bit-identical"
+    assert abs(y_lin[-1, 0]) > 10.0
