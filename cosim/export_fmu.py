@@ -64,14 +64,15 @@ class PlatformStatus:
 
 
 def source_dir() -> Path:
-    """The ``fmu_src/`` tree of the imported :mod:`cosim`: a checkout's, else the installed copy.
+    """Find the ``fmu_src/`` tree of the imported :mod:`cosim` (a checkout's, else the installed).
 
     ``pip install .`` installs the tree as ``cosim/fmu_src`` (so an installed package exports
     from the sources it was built from); a source checkout has it beside ``cosim/``.
     """
     package = Path(__file__).resolve().parent
     for candidate in (package.parent / "fmu_src", package / "fmu_src"):
-        if (candidate / "CMakeLists.txt").is_file() and (candidate / "cmake" / "platforms.cmake").is_file():
+        if (candidate / "CMakeLists.txt").is_file() and \
+                (candidate / "cmake" / "platforms.cmake").is_file():
             return candidate
     raise ExportInputError(
         f"no fmu_src/ beside {package} nor installed in it: run from a checkout of the project "
@@ -93,7 +94,7 @@ def _cmake() -> str:
 
 
 def _eigen_prefix() -> str | None:
-    """The cmeel-eigen prefix of this interpreter, if installed (else CMake searches itself)."""
+    """Return this interpreter's cmeel-eigen prefix, if installed (else CMake searches itself)."""
     try:
         proc = subprocess.run([sys.executable, "-m", "cmeel", "cmake"], capture_output=True,
                               text=True, timeout=60)
@@ -104,7 +105,7 @@ def _eigen_prefix() -> str | None:
 
 
 def read_platforms(build: Path) -> list[PlatformStatus]:
-    """The platforms a configured build makes or misses (``<build>/fmu_platforms.txt``)."""
+    """Read the platforms a configured build makes or misses (``<build>/fmu_platforms.txt``)."""
     rows = []
     for line in (build / "fmu_platforms.txt").read_text().splitlines():
         if line.strip():
@@ -125,7 +126,8 @@ def _run_logged(cmd: list[str], log: Path, what: str) -> None:
         f.flush()
         proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT)
     if proc.returncode != 0:
-        raise ExportError(f"{what} failed (exit {proc.returncode}); the log is {log}:\n{_tail(log)}")
+        raise ExportError(f"{what} failed (exit {proc.returncode}); the log is {log}:\n"
+                          f"{_tail(log)}")
 
 
 def export_fmus(out: Path, all_platforms: bool = False, build_dir: Path | None = None,

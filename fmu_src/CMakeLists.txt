@@ -158,32 +158,20 @@ target_link_libraries(auv6dof_table PUBLIC fmicore_info auv_model PRIVATE auv_op
 # ---- the FMU libraries: built here and, for every other platform, by that platform's nested build
 # of this tree (AUV_LIBRARY_ONLY). Each one is declared with auv_fmu_library (cmake/fmu_binaries.cmake)
 # so that every platform build makes it and its archive finds it.
-# what both FMI versions' libraries compile (the binding): compiled once, for every platform
-set(_fmi2_only "")
-set(_both "")
-foreach(_f IN LISTS AUV_FMI2_API_SOURCES)
-  if(_f IN_LIST AUV_FMI3_API_SOURCES)
-    list(APPEND _both ${_f})
-  else()
-    list(APPEND _fmi2_only ${_f})
-  endif()
-endforeach()
-set(_fmi3_only ${AUV_FMI3_API_SOURCES})
-list(REMOVE_ITEM _fmi3_only ${_both})
-add_library(auv6dof_binding OBJECT ${_both})  # objects: fmicore refers back to them
-target_link_libraries(auv6dof_binding PUBLIC fmicore auv6dof_table PRIVATE auv_options)
-
-add_library(AUV6DOF SHARED ${_fmi2_only})
+# (the binding, plant_slave.cpp, is in both libraries' sources: as an object library shared by the
+# two it would be linked first by Ninja and after the API by Make, and the binaries would differ
+# between the generators; compiled twice, every generator gives the same bytes)
+add_library(AUV6DOF SHARED ${AUV_FMI2_API_SOURCES})
 target_include_directories(AUV6DOF SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
-target_link_libraries(AUV6DOF PRIVATE auv6dof_binding fmicore fmi2cs_info auv6dof_table auv_options)
+target_link_libraries(AUV6DOF PRIVATE fmicore fmi2cs_info auv6dof_table auv_options)
 set_target_properties(AUV6DOF PROPERTIES OUTPUT_NAME AUV6DOF)
 # exports.map lists the 34 fmi2 functions: the ELF version script, or the .def / ld64 list derived from it
 auv_fmu_library(AUV6DOF MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 
 # the FMI 3.0 binary has the same file name (the modelIdentifier), so it is built in its own folder
-add_library(AUV6DOF_fmi3 SHARED ${_fmi3_only})
+add_library(AUV6DOF_fmi3 SHARED ${AUV_FMI3_API_SOURCES})
 target_include_directories(AUV6DOF_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
-target_link_libraries(AUV6DOF_fmi3 PRIVATE auv6dof_binding fmicore auv6dof_table auv_options)
+target_link_libraries(AUV6DOF_fmi3 PRIVATE fmicore auv6dof_table auv_options)
 set_target_properties(AUV6DOF_fmi3 PROPERTIES OUTPUT_NAME AUV6DOF)
 auv_fmu_library(AUV6DOF_fmi3 MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map" SUBDIR fmi3)
 

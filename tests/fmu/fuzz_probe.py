@@ -150,7 +150,8 @@ def main() -> None:
         session = WireSession(sys.argv[7:], version, sys.argv[6])
 
     def make(name: str):
-        s = cls(fmu_dir, instance_name=name) if session is None else WireSlave(session, fmu_dir, name)
+        s = (cls(fmu_dir, instance_name=name) if session is None
+             else WireSlave(session, fmu_dir, name))
         made.append(s)
         return s
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -35,12 +36,12 @@ class FmuKind:
     file_name: str                #: the archive in the build folder
     linux: str                    #: platform folder of the Linux binary
     windows: str                  #: platform folder of the Windows binary
-    harness: str                  #: the native harness (``<harness>``, ``platforms/x86_64-windows/<harness>.exe``)
+    harness: str                  #: the native harness (also ``platforms/x86_64-windows/<h>.exe``)
     suffix: str                   #: of the build folder's modelDescription/index/buildDescription
     fmi_headers: tuple[str, ...]  #: the FMI headers sources/ holds
     api_source: str               #: the FMI entry points, relative to sources/
     harness_tests: tuple[str, ...]  #: the harness's named checks ("ok   <name>")
-    all_platforms: tuple[str, ...]  #: the binaries/ folders of the archive ``export-fmu --all-platforms`` writes
+    all_platforms: tuple[str, ...]  #: the binaries/ folders ``export-fmu --all-platforms`` writes
 
     @property
     def binaries(self) -> dict[str, str]:
@@ -75,8 +76,8 @@ FMU_KINDS = {
                    ("normal_run", "state_machine", "set_checks", "step_checks_and_limits",
                     "instantiate_checks", "unsupported", "states", "variable_step_size",
                     "instantiate_free_1000"),
-                   ("x86_64-linux", "aarch64-linux", "x86_64-windows", "x86-windows", "x86_64-darwin",
-                    "aarch64-darwin")),
+                   ("x86_64-linux", "aarch64-linux", "x86_64-windows", "x86-windows",
+                    "x86_64-darwin", "aarch64-darwin")),
 }
 #: DLLs a Windows FMU binary may import: the system's own (C runtime included), nothing of MinGW.
 WINDOWS_SYSTEM_DLLS = ("kernel32.dll", "msvcrt.dll", "ucrtbase.dll", "api-ms-win-", "user32.dll",
@@ -129,6 +130,55 @@ def wine_env(prefix: Path) -> dict[str, str]:
     env["WINEARCH"] = "win64"  # a 64-bit prefix is all the DLL needs
     env["WINEDLLOVERRIDES"] = "mscoree,mshtml="  # no Mono/Gecko installer dialogs on first run
     return env
+
+
+def wine(exe: Path, *args: str, prefix: Path) -> subprocess.CompletedProcess[str]:
+    """Run a Windows program under wine in ``prefix`` (created on first use: the timeout leaves
+    room for that); 32-bit programs run through wine's WoW64 (Debian ``wine32:i386``)."""
+    exe_wine = tool("wine", "apt-get install wine wine64 wine32:i386")
+    return subprocess.run([exe_wine, str(exe), *args], capture_output=True, text=True,
+                          env=wine_env(prefix), timeout=900)
+
+
+def assert_harness_passed(proc: subprocess.CompletedProcess[str], kind: FmuKind) -> None:
+    """A C++ harness run (``fmu_src/tests/harness*.cpp``) that passed every one of its checks."""
+    print(proc.stdout[-1500:])
+    assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-3000:]
+    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M), proc.stdout[-3000:]
+    assert "FAIL" not in proc.stdout
+    for name in kind.harness_tests:
+        assert f"ok   {name}" in proc.stdout, name
+
+
+def assert_wine_run_agrees_with_linux(kind: FmuKind, harness: Path, dll: Path, unzipped: Path,
+                                      linux_slave, prefix: Path, work: Path) -> None:
+    """The harness's 60 s ``--schedule`` run of a DLL under wine against the Linux binary under
+    fmpy (``linux_slave``, a fresh instance): within 1e-14 of each output's range, at least half
+    the rows bit-identical (msvcrt's libm differs from glibc's in the last bit of some
+    sin/cos/atan2; a code-generation or ABI difference would show at 1e-8 or in every row)."""
+    from fmi_harness import OUTPUTS, run_open_loop
+
+    steps = schedule_60s()
+    write_schedule(work / "in.txt", steps)
+    proc = wine(harness, str(dll), str(unzipped / "modelDescription.xml"), "--schedule",
+                str(work / "in.txt"), str(work / "out.txt"), prefix=prefix)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    y_win = read_outputs(work / "out.txt")
+    linux_slave.initialize()
+    run = run_open_loop(linux_slave, steps)
+    y_lin = np.hstack([run["eta"][1:], run["nu"][1:], run["nu_dot"]])
+    assert y_win.shape == (len(steps) + 1, 18)
+    y_win = y_win[1:]  # after every step (t0 has no nu_dot from run_open_loop)
+    scale = np.maximum(np.abs(y_lin).max(axis=0), 1e-300)
+    rel = np.abs(y_win - y_lin).max(axis=0) / scale
+    same_rows = int(np.all(y_win == y_lin, axis=1).sum())
+    print(f"FMI {kind.version}: wine/{dll.parent.name} vs fmpy/{kind.linux} over {len(steps)} "
+          f"steps: {same_rows} rows bit-identical, max relative difference {rel.max():.3g} "
+          f"({OUTPUTS[int(rel.argmax())]})")
+    assert np.isfinite(y_win).all()
+    assert rel.max() <= 1e-14, dict(zip(OUTPUTS, rel, strict=True))
+    assert same_rows >= 0.5 * len(steps), f"only {same_rows} of {len(steps)} rows bit-identical"
+    assert abs(y_lin[-1, 0]) > 10.0, "the run should have moved the vehicle"
 
 
 def _hex(x: float) -> str:

@@ -32,8 +32,8 @@ FMI_HEADERS = Path(fmpy.__file__).with_name("c-code")
 #: The manylinux2014 baseline (CentOS 7): the newest glibc symbol version a Linux binary may need.
 GLIBC_MAX = (2, 17)
 #: What a Linux FMU binary may need: glibc's own libraries, nothing of a C++ runtime.
-GLIBC_LIBRARIES = frozenset({"libc.so.6", "libm.so.6", "libdl.so.2", "libpthread.so.0", "librt.so.1",
-                             "ld-linux-x86-64.so.2", "ld-linux-aarch64.so.1"})
+GLIBC_LIBRARIES = frozenset({"libc.so.6", "libm.so.6", "libdl.so.2", "libpthread.so.0",
+                             "librt.so.1", "ld-linux-x86-64.so.2", "ld-linux-aarch64.so.1"})
 AARCH64_SYSROOT = Path("/usr/aarch64-linux-gnu")  # Debian's libc6-arm64-cross
 AARCH64_HINT = "apt-get install qemu-user g++-aarch64-linux-gnu libc6-arm64-cross"
 MINGW_I686_HINT = "apt-get install g++-mingw-w64-i686-posix"

@@ -60,13 +60,15 @@ def test_without_all_platforms_it_writes_what_this_machine_builds(tmp_path: Path
     print(proc.stdout, proc.stderr)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for platform in ZIG_PLATFORMS:
-        assert re.search(rf"without {platform}: no zig \(pip install ziglang", proc.stdout), platform
-    assert "without x86-windows: no i686-w64-mingw32-g++ (apt-get install g++-mingw-w64-i686-posix)" \
-        in proc.stdout
+        assert re.search(rf"without {platform}: no zig \(pip install ziglang", proc.stdout), \
+            platform
+    assert ("without x86-windows: no i686-w64-mingw32-g++ "
+            "(apt-get install g++-mingw-w64-i686-posix)") in proc.stdout
     assert "x86_64-linux is this machine's own build" in proc.stdout
     written = sorted(p.name for p in out.iterdir())
     assert written == ["AUV6DOF-fmi3.fmu", "AUV6DOF.fmu"]
-    expected = {"AUV6DOF.fmu": ["linux64", "win64"], "AUV6DOF-fmi3.fmu": ["x86_64-linux", "x86_64-windows"]}
+    expected = {"AUV6DOF.fmu": ["linux64", "win64"],
+                "AUV6DOF-fmi3.fmu": ["x86_64-linux", "x86_64-windows"]}
     for name, folders in expected.items():
         with zipfile.ZipFile(out / name) as z:
             found = sorted({n.split("/")[1] for n in z.namelist() if n.startswith("binaries/")})

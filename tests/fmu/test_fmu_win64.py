@@ -22,22 +22,20 @@ code-generation or ABI difference (which would show at 1e-8 or worse, or in ever
 from __future__ import annotations
 
 import re
-import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
 from fmi3_harness import FMI3_CS_FUNCTIONS
-from fmi_harness import FMI2_CS_FUNCTIONS, OUTPUTS, run_open_loop
+from fmi_harness import FMI2_CS_FUNCTIONS
 from native_build import (
     WINDOWS_SYSTEM_DLLS,
     FmuKind,
-    read_outputs,
-    schedule_60s,
+    assert_harness_passed,
+    assert_wine_run_agrees_with_linux,
     tool,
-    wine_env,
-    write_schedule,
+    wine,
 )
+from platform_tools import pe_exports, pe_imports
 
 pytestmark = pytest.mark.slow
 
@@ -61,17 +59,8 @@ def harness_exe(kind: FmuKind, test_build: Path) -> Path:
     return exe
 
 
-def wine(exe: Path, *args: str, prefix: Path) -> subprocess.CompletedProcess[str]:
-    # the first call creates the prefix (a few seconds); the timeout leaves room for that
-    return subprocess.run([tool("wine", "apt-get install wine64"), str(exe), *args],
-                          capture_output=True, text=True, env=wine_env(prefix), timeout=600)
-
-
 def test_dll_imports_only_windows_system_dlls(dll: Path) -> None:
-    objdump = tool("x86_64-w64-mingw32-objdump", MINGW_HINT)
-    dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True,
-                          check=True).stdout
-    imports = re.findall(r"DLL Name: (\S+)", dump)
+    imports = pe_imports(tool("x86_64-w64-mingw32-objdump", MINGW_HINT), dll)
     print("imports:", imports)
     assert imports, "no import table found"
     foreign = [name for name in imports if not name.lower().startswith(WINDOWS_SYSTEM_DLLS)]
@@ -80,12 +69,7 @@ def test_dll_imports_only_windows_system_dlls(dll: Path) -> None:
 
 
 def test_dll_exports_exactly_the_fmi_functions(kind: FmuKind, dll: Path) -> None:
-    objdump = tool("x86_64-w64-mingw32-objdump", MINGW_HINT)
-    dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True,
-                          check=True).stdout
-    table = dump.split("[Ordinal/Name Pointer] Table", 1)
-    assert len(table) == 2, "no export name table found"
-    names = re.findall(r"^\s*\[\s*\d+\]\s+(\S+)\s*$", table[1].split("\n\n", 1)[0], re.M)
+    names = pe_exports(tool("x86_64-w64-mingw32-objdump", MINGW_HINT), dll)
     expected = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
     assert len(names) == len(set(names)) == len(expected), names
     assert set(names) == expected, sorted(set(names) ^ expected)
@@ -93,41 +77,12 @@ def test_dll_exports_exactly_the_fmi_functions(kind: FmuKind, dll: Path) -> None
 
 def test_harness_under_wine_passes_every_check(kind: FmuKind, harness_exe: Path, dll: Path,
                                                kind_fmu_dir: Path, wine_prefix: Path) -> None:
-    proc = wine(harness_exe, str(dll), str(kind_fmu_dir / "modelDescription.xml"),
-                prefix=wine_prefix)
-    print(proc.stdout[-3000:])
-    assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-3000:]
-    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M), proc.stdout[-3000:]
-    assert "FAIL" not in proc.stdout
-    for name in kind.harness_tests:
-        assert f"ok   {name}" in proc.stdout, name
+    assert_harness_passed(wine(harness_exe, str(dll), str(kind_fmu_dir / "modelDescription.xml"),
+                               prefix=wine_prefix), kind)
 
 
 def test_dll_under_wine_agrees_with_linux_under_fmpy(kind: FmuKind, harness_exe: Path, dll: Path,
                                                      kind_fmu_dir: Path, make_kind_slave,
                                                      wine_prefix: Path, tmp_path: Path) -> None:
-    steps = schedule_60s()
-    write_schedule(tmp_path / "in.txt", steps)
-    proc = wine(harness_exe, str(dll), str(kind_fmu_dir / "modelDescription.xml"), "--schedule",
-                str(tmp_path / "in.txt"), str(tmp_path / "out.txt"), prefix=wine_prefix)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    y_win = read_outputs(tmp_path / "out.txt")
-
-    slave = make_kind_slave("linux")
-    slave.initialize()
-    run = run_open_loop(slave, steps)
-    y_lin = np.hstack([run["eta"][1:], run["nu"][1:], run["nu_dot"]])
-    assert y_win.shape == (len(steps) + 1, 18)
-    y_win = y_win[1:]  # after every step (t0 has no nu_dot from run_open_loop)
-
-    scale = np.maximum(np.abs(y_lin).max(axis=0), 1e-300)
-    rel = np.abs(y_win - y_lin).max(axis=0) / scale
-    same_rows = int(np.all(y_win == y_lin, axis=1).sum())
-    print(f"FMI {kind.version}: wine/{kind.windows} vs fmpy/{kind.linux} over {len(steps)} steps: "
-          f"{same_rows} rows bit-identical, "
-          f"max relative difference {rel.max():.3g} "
-          f"({OUTPUTS[int(rel.argmax())]})")
-    assert np.isfinite(y_win).all()
-    assert rel.max() <= 1e-14, dict(zip(OUTPUTS, rel, strict=True))
-    assert same_rows >= 0.5 * len(steps), f"only {same_rows} of {len(steps)} rows bit-identical"
-    assert abs(y_lin[-1, 0]) > 10.0, "the run should have moved the vehicle"
+    assert_wine_run_agrees_with_linux(kind, harness_exe, dll, kind_fmu_dir,
+                                      make_kind_slave("linux"), wine_prefix, tmp_path)

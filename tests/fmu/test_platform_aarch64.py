@@ -20,14 +20,19 @@ an independent toolchain from the zig that built the FMU, and run by ``qemu-aarc
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from native_build import FMU_KINDS, read_outputs, schedule_60s, write_schedule
+from native_build import (
+    FMU_KINDS,
+    assert_harness_passed,
+    read_outputs,
+    schedule_60s,
+    write_schedule,
+)
 from platform_tools import AARCH64_HINT, cross_compile, qemu_aarch64, run_driver
 from test_fmu_fuzz import N_CALLS, N_CASES, SEED
 
@@ -49,7 +54,8 @@ def aarch64_dir(exported_dir: Path, tmp_path_factory: pytest.TempPathFactory) ->
 @pytest.fixture(scope="module")
 def drivers(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("aarch64_drivers")
-    return {name: cross_compile("aarch64-linux-gnu-g++", AARCH64_HINT, source, folder / name, "-ldl")
+    return {name: cross_compile("aarch64-linux-gnu-g++", AARCH64_HINT, source, folder / name,
+                                "-ldl")
             for name, source in (("harness", "harness_fmi3.cpp"), ("wire", "fmi_wire.cpp"))}
 
 
@@ -62,38 +68,38 @@ def test_drivers_are_aarch64_programs(drivers: dict[str, Path]) -> None:
         assert exe.read_bytes()[18:20] == (183).to_bytes(2, "little"), f"{exe} is not EM_AARCH64"
 
 
-def test_harness_under_qemu_passes_every_check(aarch64_dir: Path, drivers: dict[str, Path]) -> None:
-    proc = run_driver([*qemu_aarch64(), str(drivers["harness"]), str(_library(aarch64_dir, "aarch64-linux")),
+def test_harness_under_qemu_passes_every_check(aarch64_dir: Path,
+                                               drivers: dict[str, Path]) -> None:
+    proc = run_driver([*qemu_aarch64(), str(drivers["harness"]),
+                       str(_library(aarch64_dir, "aarch64-linux")),
                        str(aarch64_dir / "modelDescription.xml")])
-    print(proc.stdout[-1500:])
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M), proc.stdout[-3000:]
-    for name in KIND.harness_tests:
-        assert f"ok   {name}" in proc.stdout, name
+    assert_harness_passed(proc, KIND)
 
 
 def test_aarch64_equals_x86_64_bit_for_bit(aarch64_dir: Path, drivers: dict[str, Path],
                                            test_build: Path, tmp_path: Path) -> None:
     write_schedule(tmp_path / "in.txt", schedule_60s())
     md = str(aarch64_dir / "modelDescription.xml")
-    arm = run_driver([*qemu_aarch64(), str(drivers["harness"]), str(_library(aarch64_dir, "aarch64-linux")),
-                      md, "--schedule", str(tmp_path / "in.txt"), str(tmp_path / "arm.txt")])
+    arm = run_driver([*qemu_aarch64(), str(drivers["harness"]),
+                      str(_library(aarch64_dir, "aarch64-linux")), md, "--schedule",
+                      str(tmp_path / "in.txt"), str(tmp_path / "arm.txt")])
     assert arm.returncode == 0, arm.stdout[-2000:] + arm.stderr[-2000:]
-    x86 = run_driver([str(test_build / KIND.harness), str(_library(aarch64_dir, "x86_64-linux")), md,
-                      "--schedule", str(tmp_path / "in.txt"), str(tmp_path / "x86.txt")])
+    x86 = run_driver([str(test_build / KIND.harness), str(_library(aarch64_dir, "x86_64-linux")),
+                      md, "--schedule", str(tmp_path / "in.txt"), str(tmp_path / "x86.txt")])
     assert x86.returncode == 0, x86.stdout[-2000:] + x86.stderr[-2000:]
     y_arm, y_x86 = read_outputs(tmp_path / "arm.txt"), read_outputs(tmp_path / "x86.txt")
     same = int(np.all(y_arm == y_x86, axis=1).sum())
-    print(f"aarch64-linux vs x86_64-linux over 6000 steps: {same} of {len(y_x86)} rows bit-identical")
+    print(f"aarch64-linux vs x86_64-linux over 6000 steps: {same} of {len(y_x86)} rows "
+          "bit-identical")
     assert y_arm.shape == (6001, 18)
     assert np.array_equal(y_arm, y_x86)
     assert abs(y_x86[-1, 0]) > 10.0
 
 
 def _fuzz(unzipped: Path, *driver: str) -> dict:
-    proc = subprocess.run([sys.executable, str(PROBE), str(unzipped), KIND.version, str(SEED[KIND.version]),
-                           str(N_CASES), str(N_CALLS), *driver], capture_output=True, text=True,
-                          timeout=1800)
+    proc = subprocess.run([sys.executable, str(PROBE), str(unzipped), KIND.version,
+                           str(SEED[KIND.version]), str(N_CASES), str(N_CALLS), *driver],
+                          capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, f"fuzz probe died ({proc.returncode}):\n{proc.stderr[-4000:]}"
     return json.loads(proc.stdout.strip().splitlines()[-1])
 

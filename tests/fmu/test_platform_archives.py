@@ -41,7 +41,8 @@ def test_same_description_sources_and_documentation_as_the_installed_fmu(
         ours = {n for n in a.namelist() if not n.startswith("binaries/")}
         theirs = {n for n in b.namelist() if not n.startswith("binaries/")}
         assert ours == theirs
-        differ = sorted(n for n in ours if n != "documentation/platforms.html" and a.read(n) != b.read(n))
+        differ = sorted(n for n in ours
+                        if n != "documentation/platforms.html" and a.read(n) != b.read(n))
     assert differ == [], f"the exported and the installed FMU differ in {differ}"
 
 
@@ -92,6 +93,7 @@ def test_platform_table_describes_every_binary(kind: FmuKind, exported_fmu: Path
     rows = {r[0]: r for r in parser.rows if r}
     assert sorted(rows) == sorted(digests)
     for name, (_, platform, built_by, minimum, checked, size, sha) in rows.items():
+        assert platform, name
         assert sha == digests[name] and int(size) == sizes[name], name
         assert built_by and minimum and checked, name
         toolchain = "MinGW-w64" if "/win" in name or "windows" in name else "zig"

@@ -67,15 +67,17 @@ def test_each_slice_is_a_signed_dylib_for_macos_11_linking_only_libsystem(
 
 
 def test_exports_exactly_the_fmi_functions(kind: FmuKind, exported_unzipped: Path) -> None:
-    expected = {f"_{n}" for n in (FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS)}
+    functions = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
+    expected = {f"_{n}" for n in functions}
     nm = llvm_tool("llvm-nm")
     for folder, dylib, archs in _dylibs(kind, exported_unzipped):
         for arch in archs:
             info = macho_info(dylib, arch)
             assert info.exported - LINKER_HEADER_SYMBOLS == expected, (
                 folder, arch, sorted((info.exported - LINKER_HEADER_SYMBOLS) ^ expected))
-            lines = run([nm, "-g", "--defined-only", f"--arch={arch}", str(dylib)]).stdout.split("\n")
-            symbols = {line.split()[-1]: line.split()[-2] for line in lines if len(line.split()) >= 3}
+            out = run([nm, "-g", "--defined-only", f"--arch={arch}", str(dylib)]).stdout
+            symbols = {line.split()[-1]: line.split()[-2] for line in out.splitlines()
+                       if len(line.split()) >= 3}
             assert set(symbols) == info.exported, (folder, arch)
             assert {symbols[n] for n in expected} == {"T"}, "the FMI functions are code"
             assert {symbols[n] for n in set(symbols) - expected} <= {"D", "S", "s", "d"}, (

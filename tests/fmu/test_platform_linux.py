@@ -21,7 +21,13 @@ import pytest
 from fmi3_harness import FMI3_CS_FUNCTIONS
 from fmi_harness import FMI2_CS_FUNCTIONS
 from fmpy import simulate_fmu
-from native_build import FmuKind, read_outputs, schedule_60s, write_schedule
+from native_build import (
+    FmuKind,
+    assert_harness_passed,
+    read_outputs,
+    schedule_60s,
+    write_schedule,
+)
 from platform_tools import GLIBC_LIBRARIES, GLIBC_MAX, elf_info, run_driver
 
 pytestmark = pytest.mark.slow
@@ -31,7 +37,8 @@ MACHINE = {"linux64": "EM_X86_64", "x86_64-linux": "EM_X86_64", "aarch64-linux":
 
 
 def _linux_binaries(kind: FmuKind, unzipped: Path) -> list[tuple[str, Path]]:
-    return [(folder, unzipped / "binaries" / folder / "AUV6DOF.so") for folder in LINUX[kind.version]]
+    return [(folder, unzipped / "binaries" / folder / "AUV6DOF.so")
+            for folder in LINUX[kind.version]]
 
 
 def _version_text(v: tuple[int, ...]) -> str:
@@ -81,12 +88,8 @@ def test_native_harness_passes_every_check_on_the_exported_binary(
         kind: FmuKind, exported_unzipped: Path, test_build: Path) -> None:
     harness = test_build / kind.harness
     so = exported_unzipped / "binaries" / kind.linux / "AUV6DOF.so"
-    proc = run_driver([str(harness), str(so), str(exported_unzipped / "modelDescription.xml")])
-    print(proc.stdout[-1500:])
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M)
-    for name in kind.harness_tests:
-        assert f"ok   {name}" in proc.stdout, name
+    assert_harness_passed(
+        run_driver([str(harness), str(so), str(exported_unzipped / "modelDescription.xml")]), kind)
 
 
 def test_exported_x86_64_equals_the_host_build_bit_for_bit(

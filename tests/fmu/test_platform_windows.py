@@ -1,4 +1,4 @@
-"""The Windows binaries of the all-platform archives: 64-bit as the installed one, 32-bit under wine.
+"""The Windows binaries of the all-platform archives: 64-bit as installed, 32-bit under wine.
 
 - ``win64`` / ``x86_64-windows``: the same MinGW-w64 build as the FMU ``pip install .`` makes, so
   the DLL must be the installed one byte for byte (the DLLs carry no link time); everything
@@ -17,23 +17,19 @@
 
 from __future__ import annotations
 
-import re
-import subprocess
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 from fmi3_harness import FMI3_CS_FUNCTIONS
-from fmi_harness import FMI2_CS_FUNCTIONS, OUTPUTS, run_open_loop
+from fmi_harness import FMI2_CS_FUNCTIONS
 from native_build import (
     WINDOWS_SYSTEM_DLLS,
     FmuKind,
-    read_outputs,
-    schedule_60s,
+    assert_harness_passed,
+    assert_wine_run_agrees_with_linux,
     tool,
-    wine_env,
-    write_schedule,
+    wine,
 )
 from platform_tools import MINGW_I686_HINT, cross_compile, pe_exports, pe_format, pe_imports
 
@@ -84,46 +80,18 @@ def test_win32_dll_exports_exactly_the_fmi_functions_undecorated(kind: FmuKind,
     assert not any(n.startswith("_") or "@" in n for n in names)
 
 
-def _wine(exe: Path, *args: str, prefix: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([tool("wine", "apt-get install wine wine32:i386"), str(exe), *args],
-                          capture_output=True, text=True, env=wine_env(prefix), timeout=900)
-
-
 def test_win32_harness_under_wine_passes_every_check(kind: FmuKind, win32_harness: Path,
                                                      win32_dll: Path, exported_unzipped: Path,
                                                      wine_prefix: Path) -> None:
-    proc = _wine(win32_harness, str(win32_dll), str(exported_unzipped / "modelDescription.xml"),
-                 prefix=wine_prefix)
-    print(proc.stdout[-2000:])
-    assert proc.returncode == 0, (proc.stdout[-4000:] + proc.stderr[-3000:] +
-                                  "\n(32-bit wine: dpkg --add-architecture i386 && apt-get "
-                                  "install wine32:i386)")
-    assert re.search(r"^\d+ checks, 0 failures$", proc.stdout, re.M), proc.stdout[-3000:]
-    for name in kind.harness_tests:
-        assert f"ok   {name}" in proc.stdout, name
+    proc = wine(win32_harness, str(win32_dll), str(exported_unzipped / "modelDescription.xml"),
+                prefix=wine_prefix)
+    if proc.returncode != 0 and "wine32" not in proc.stderr:
+        print("32-bit wine: dpkg --add-architecture i386 && apt-get install wine32:i386")
+    assert_harness_passed(proc, kind)
 
 
 def test_win32_dll_under_wine_agrees_with_linux(kind: FmuKind, win32_harness: Path, win32_dll: Path,
                                                 exported_unzipped: Path, make_kind_slave,
                                                 wine_prefix: Path, tmp_path: Path) -> None:
-    steps = schedule_60s()
-    write_schedule(tmp_path / "in.txt", steps)
-    proc = _wine(win32_harness, str(win32_dll), str(exported_unzipped / "modelDescription.xml"),
-                 "--schedule", str(tmp_path / "in.txt"), str(tmp_path / "out.txt"),
-                 prefix=wine_prefix)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    y_win = read_outputs(tmp_path / "out.txt")[1:]
-    slave = make_kind_slave("linux")
-    slave.initialize()
-    run = run_open_loop(slave, steps)
-    y_lin = np.hstack([run["eta"][1:], run["nu"][1:], run["nu_dot"]])
-    scale = np.maximum(np.abs(y_lin).max(axis=0), 1e-300)
-    rel = np.abs(y_win - y_lin).max(axis=0) / scale
-    same_rows = int(np.all(y_win == y_lin, axis=1).sum())
-    print(f"FMI {kind.version}: wine/{WIN32[kind.version]} vs fmpy/{kind.linux} over {len(steps)} "
-          f"steps: {same_rows} rows bit-identical, max relative difference {rel.max():.3g} "
-          f"({OUTPUTS[int(rel.argmax())]})")
-    assert np.isfinite(y_win).all()
-    assert rel.max() <= 1e-14, dict(zip(OUTPUTS, rel, strict=True))
-    assert same_rows >= 0.5 * len(steps), f"only {same_rows} of {len(steps)} rows bit-identical"
-    assert abs(y_lin[-1, 0]) > 10.0
+    assert_wine_run_agrees_with_linux(kind, win32_harness, win32_dll, exported_unzipped,
+                                      make_kind_slave("linux"), wine_prefix, tmp_path)
