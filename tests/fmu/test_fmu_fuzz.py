@@ -31,6 +31,11 @@ def test_fuzzed_call_sequences_hold_the_contract(version, fmu_dir, fmu3_dir):
     assert proc.returncode == 0, f"fuzz probe died ({proc.returncode}):\n{proc.stderr[-4000:]}"
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     print(json.dumps(result, indent=1))
+    assert_contract_held(result)
+
+
+def assert_contract_held(result: dict) -> None:
+    """The probe's checks all held, and it reached every kind of call, accepted and refused."""
     assert result["n_failures"] == 0, result["failures"]
     assert result["cases"] == N_CASES and result["calls"] > N_CASES * N_CALLS // 2
     outcomes = result["outcomes"]

@@ -34,7 +34,7 @@ from native_build import (
     write_schedule,
 )
 from platform_tools import AARCH64_HINT, cross_compile, qemu_aarch64, run_driver
-from test_fmu_fuzz import N_CALLS, N_CASES, SEED
+from test_fmu_fuzz import N_CALLS, N_CASES, SEED, assert_contract_held
 
 pytestmark = pytest.mark.slow
 
@@ -109,12 +109,7 @@ def test_fuzz_under_qemu_holds_the_contract_like_x86_64(aarch64_dir: Path,
     arm = _fuzz(aarch64_dir, str(_library(aarch64_dir, "aarch64-linux")), *qemu_aarch64(),
                 str(drivers["wire"]))
     print(json.dumps(arm, indent=1))
-    assert arm["n_failures"] == 0, arm["failures"]
-    assert arm["cases"] == N_CASES and arm["calls"] > N_CASES * N_CALLS // 2
-    outcomes = arm["outcomes"]
-    for kind in ("set", "step", "enter", "exit", "terminate"):
-        assert outcomes.get(f"{kind}:OK", 0) > 0 and outcomes.get(f"{kind}:Error", 0) > 0, kind
-    assert outcomes.get("step:OK", 0) >= 200
+    assert_contract_held(arm)
     # the x86_64-linux binary of the same archive under the same fuzz (through fmpy)
     x86 = _fuzz(aarch64_dir)
     assert x86["n_failures"] == 0, x86["failures"]
