@@ -3,22 +3,26 @@
 #
 #   auv_fmu_archive(<target>
 #     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>
+#     LIBRARY <target>                               its FMU library (auv_fmu_library): binaries/ gets
+#                                                    it for every platform the build makes
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
-#     BINARIES <platform>|<file>|<target>...         one per binaries/<platform>/ that was built
+#     [BINARIES <platform>|<file>...]                further binaries/<platform>/ entries
 #     README <file.md>  DOC_SECTIONS <title>...      the README and its "## " sections on the page
 #     DOC_LINKS <target>=<href>...                   what a README link to a repository file
 #                                                    stands for on the page (e.g. VARIABLES.md=#variable-table)
 #     DOCUMENTS <path>|<file>|<title>...             more files for documentation/<path>, linked
-#                                                    from the page (e.g. platforms.html|<file>|Platforms)
-#     DEPENDS <targets or files>...)
+#                                                    from the page
+#     [DEPENDS <targets or files>...])
 #
 # What goes in: modelDescription.xml (auv6dof_model_description; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
 # the FMI headers, the Eigen headers they include with Eigen's licence, buildDescription.xml),
 # documentation/index.html (tools/documentation.py: markdown-it-py renders the README's top and
 # DOC_SECTIONS, the variable table comes from the modelDescription.xml just written),
-# documentation/licenses/license.txt and the DOCUMENTS.
+# documentation/platforms.html (how each binary was built and is checked, cmake/platform_table.cmake),
+# documentation/licenses/license.txt and the DOCUMENTS, each linked from the page.
+# Every archive is listed in <build>/fmu_archives.txt (what `auv-cosim export-fmu` copies).
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
 # Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for both FMUs).
@@ -40,7 +44,7 @@ function(auv_require_markdown_renderer)
 endfunction()
 
 function(auv_fmu_archive target)
-  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX;README"
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX;LIBRARY;README"
                         "SOURCES;FMI_HEADERS;BINARIES;DOC_SECTIONS;DOC_LINKS;DOCUMENTS;DEPENDS")
   auv_require_markdown_renderer()
   set(_bin "${CMAKE_CURRENT_BINARY_DIR}")
@@ -100,7 +104,22 @@ Files that carry a different notice in their header (BSD) are licensed as that n
 
 sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Association, 2-Clause BSD licence (see their headers).
 " @ONLY)
-  set(_documents "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
+  # the library for every platform of the build (binaries/, below), and documentation/platforms.html
+  set(_rows "${_bin}/platforms${A_SUFFIX}.rows")
+  set(_platforms_html "${_bin}/platforms${A_SUFFIX}.html")
+  auv_fmu_binaries(${A_LIBRARY} ${A_FMI_VERSION} _library_binaries _library_depends "${_rows}")
+  list(PREPEND A_BINARIES ${_library_binaries})
+  list(APPEND A_DEPENDS ${_library_depends})
+  add_custom_command(
+    OUTPUT "${_platforms_html}"
+    COMMAND "${CMAKE_COMMAND}" "-DROWS=${_rows}" "-DOUTPUT=${_platforms_html}" "-DFMU=${_name}"
+            "-DFMI_VERSION=${A_FMI_VERSION}" "-DFLAGS=${AUV_FMU_FLAGS_TEXT}"
+            -P "${_src}/cmake/platform_table.cmake"
+    DEPENDS ${_library_depends} "${_rows}" "${_src}/cmake/platform_table.cmake" "${_src}/cmake/platforms.cmake"
+    COMMENT "Writing documentation/platforms.html of ${_name}"
+    VERBATIM)
+  set(_documents "platforms.html|${_platforms_html}|Platforms: how each binary was built and checked"
+                 "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
   set(_doc_args "")
   set(_doc_files "")
   foreach(_entry IN LISTS _documents)
@@ -135,7 +154,7 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
   string(APPEND _manifest "modelDescription.xml|${_xml}\n")
   string(APPEND _manifest "documentation/index.html|${_html}\n")
 
-  # binaries/
+  # binaries/: the library for every platform of the build
   set(_platforms "")
   foreach(_entry IN LISTS A_BINARIES)
     string(REPLACE "|" ";" _parts "${_entry}")
@@ -166,4 +185,8 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     COMMENT "Packaging ${_name} (${_platform_text}, sources, documentation)"
     VERBATIM)
   add_custom_target(${target} ALL DEPENDS "${A_OUTPUT}")
+  set_property(GLOBAL APPEND PROPERTY AUV_FMU_ARCHIVES "${A_OUTPUT}")
+  get_property(_archives GLOBAL PROPERTY AUV_FMU_ARCHIVES)
+  string(REPLACE ";" "\n" _archives "${_archives}")
+  file(WRITE "${CMAKE_BINARY_DIR}/fmu_archives.txt" "${_archives}\n")
 endfunction()
