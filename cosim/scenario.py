@@ -503,17 +503,10 @@ def load_scenario(path: str | Path, *, duration: float | None = None) -> Scenari
         A missing or unreadable file, invalid TOML, or any invalid value (see
         :func:`scenario_from_dict`).
     """
+    from cosim.files import read_regular
+
     p = Path(path)
-    try:
-        size = p.stat().st_size
-        if size > MAX_SCENARIO_BYTES:
-            raise ScenarioError(f"scenario file {str(p)!r} is {size} bytes; the limit is "
-                                f"{MAX_SCENARIO_BYTES} (MAX_SCENARIO_BYTES)")
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file {str(p)!r} not found") from None
-    except OSError as exc:
-        raise ScenarioError(f"scenario file {str(p)!r}: {exc.strerror or exc}") from None
+    raw = read_regular(p, "scenario file", ScenarioError, limit=MAX_SCENARIO_BYTES)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
