@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cosim.errors import (
+    BadFMUError,
     CosimError,
     FMUError,
     FMUFileError,
@@ -29,6 +30,7 @@ from cosim.errors import (
     RecordingError,
     RecordingWriteError,
     ScenarioError,
+    VerifyError,
 )
 
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
@@ -172,6 +174,10 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", metavar="PNG", help="write a figure of the run")
     rp.add_argument("--verify", action="store_true",
                     help="re-drive the FMU open loop with the recorded tau and current")
+    rp.add_argument("--fmu", metavar="FMU",
+                    help="with --verify: the plant FMU to re-drive (a file, or 2.0 / 3.0 for "
+                         "the installed one; default: the installed one of the recording's "
+                         "FMI version); an FMU a recording names is never loaded by itself")
     _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
 
@@ -494,6 +500,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.recording)
     if not path.is_file():
         raise _UserError(f"recording {str(path)!r} not found")
+    if args.fmu is not None and not args.verify:
+        raise _UserError("--fmu needs --verify")
+    if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
+        raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     live = _live_recorder(args)
     data = read_run(path)
     if data.t.size == 0:
@@ -520,11 +530,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if args.verify:
         from cosim.verify import TOLERANCE, verify_run
 
-        v = verify_run(data)
+        v = verify_run(data, args.fmu)
         ok = v.max_deviation < TOLERANCE
+        where = (f"worst: {v.worst_field}, t = {v.worst_t:.6g} s" if v.max_deviation != 0.0
+                 else "every field of every sample equal")
         print(
             f"verify: re-driven {v.n_steps} steps open loop; max deviation of the recorded "
-            f"motion {v.max_deviation:.3g} (worst: {v.worst_field}, t = {v.worst_t:.6g} s); "
+            f"motion {v.max_deviation:.3g} ({where}); "
             f"{'OK' if ok else 'FAILED'} (tolerance {TOLERANCE:g})"
         )
         if v.same_fmu is False:
@@ -566,7 +578,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except (ScenarioError, RecordingError, FMUFileError, LiveViewError, _UserError) as exc:
+    except (ScenarioError, RecordingError, FMUFileError, BadFMUError, LiveViewError, VerifyError,
+            _UserError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except FMUError as exc:

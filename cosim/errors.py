@@ -31,3 +31,11 @@ class RecordingWriteError(RecordingError):
 
 class LiveViewError(CosimError, OSError):
     """The live view's WebSocket server could not start (e.g. its port is in use)."""
+
+
+class VerifyError(CosimError, ValueError):
+    """``replay --verify`` cannot run as asked (the recording names another FMU): bad input."""
+
+
+class BadFMUError(FMUError, ValueError):
+    """A file given as an FMU is not a readable FMU archive within the bounds: bad input."""

@@ -3,12 +3,20 @@
 The plant is deterministic, so feeding it the recorded inputs from the recorded initial
 state must reproduce the recorded motion (every ``/auv/state`` field) to rounding:
 :data:`TOLERANCE` is 1e-9 (absolute, SI units), and exact equality is expected.
+
+Which FMU is loaded is the caller's word only: the one passed as ``fmu`` or the installed one.
+A recording is a file someone may hand over, and loading an FMU runs its native code, so a
+path read from the recording is never opened. When the recording says it was made with
+another FMU (its ``fmu.sha256``, or a ``plant.fmu`` path with no digest) and no FMU was named,
+:class:`~cosim.errors.VerifyError` says which FMU the recording asks for and how to pass it.
+The recorded plant parameters and variable names are values, checked before use.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +32,7 @@ from cosim.channels import (
     STATE_TOPIC,
     channels_for,
 )
-from cosim.errors import RecordingError
+from cosim.errors import RecordingError, VerifyError
 from cosim.observer import RunData
 from cosim.plant_fmu import PlantFMU
 
@@ -73,10 +81,11 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     data : RunData
         A recording read back (or a live run).
     fmu : str or Path, optional
-        The FMU; default: the one the run was recorded with (the ``plant`` metadata) if that
-        file exists, else the installed one of the FMI version the run was recorded with
-        (:func:`cosim.fmu_path`, the ``fmu.fmi_version`` metadata; 2.0 if absent). The
-        recorded plant parameters and variable names are applied either way.
+        The FMU file to load, or ``"2.0"`` / ``"3.0"`` for the installed one of that FMI
+        version; default: the installed one of the FMI version the run was recorded with
+        (:func:`cosim.fmu_path`, the ``fmu.fmi_version`` metadata; 2.0 if absent). Never a
+        path read from the recording. The recorded plant parameters and variable names are
+        applied either way.
 
     Returns
     -------
@@ -85,7 +94,11 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     Raises
     ------
     RecordingError
-        If the recording lacks the channels or the step size needed.
+        If the recording lacks the channels or the step size needed, was recorded with
+        ``every`` > 1, or its plant settings are not tables of the right types.
+    VerifyError
+        If no ``fmu`` is given and the recording was made with another FMU than the
+        installed one (the message names it and says to pass it).
     """
     try:
         state = data.signals[STATE_TOPIC]
@@ -105,16 +118,16 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     t = np.asarray(data.t, float)
     k = np.rint((t - t0) / h).astype(np.int64)
     n = t.size
-    worst = (0.0, fields[0], float(t[0]) if n else 0.0)
+    stride = np.diff(k)
+    if n > 1 and stride[0] > 1 and (stride == stride[0]).all():
+        raise RecordingError(
+            f"cannot verify: the file holds every {int(stride[0])}th sample only (recorded "
+            "with --every); --verify re-drives every step and needs a file recorded with "
+            "--every 1"
+        )
     steps = 0
-    parameters, variables, recorded_fmu = _plant_settings(data)
-    if fmu is None and recorded_fmu and Path(recorded_fmu).is_file():
-        fmu = recorded_fmu
-    if fmu is None:
-        from cosim import FMU_FILES, fmu_path
-
-        version = data.metadata.get("fmu", {}).get("fmi_version", "2.0")
-        fmu = fmu_path(version if version in FMU_FILES else "2.0")
+    parameters, variables = _plant_settings(data)
+    fmu = _chosen_fmu(data, fmu)
     with PlantFMU(fmu, parameters=parameters, variables=variables) as plant:
         if channels_for(plant.output_names)[0].fields != tuple(fields):
             raise RecordingError(f"cannot verify: the outputs of {plant.path.name} are not the "
@@ -144,8 +157,41 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
     return Verification(worst[0], worst[1], worst[2], steps, same)
 
 
-def _plant_settings(data: RunData) -> tuple[dict, dict, str]:
-    """Return the recorded (parameters, variables, FMU path) of the run's plant."""
+def _sha256_of(path: Path) -> str:
+    import hashlib
+
+    with path.open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def _chosen_fmu(data: RunData, fmu: str | Path | None) -> Path:
+    """Return the FMU file to load: the caller's, or the installed one it may stand for.
+
+    Refuses (before anything is loaded) an implicit choice the recording disagrees with.
+    """
+    from cosim import FMU_FILES, fmu_path
+
+    recorded = data.metadata.get("fmu", {})
+    if fmu is not None:  # the user's word: a differing build only gets a note (same_fmu)
+        return fmu_path(str(fmu)) if str(fmu) in FMU_FILES else Path(fmu)
+    version = str(recorded.get("fmi_version", "2.0"))
+    path = fmu_path(version if version in FMU_FILES else "2.0")
+    want_sha = str(recorded.get("sha256", ""))
+    want_path = str(data.metadata.get("plant", {}).get("fmu", ""))
+    differs = (want_sha != _sha256_of(path)) if want_sha else bool(want_path)
+    if differs:
+        name = want_path or str(recorded.get("file", "")) or "another FMU"
+        digest = f" (SHA-256 {want_sha[:16]}...)" if want_sha else ""
+        raise VerifyError(
+            f"cannot verify: the recording was made with the FMU {name!r}{digest}, not the "
+            f"installed {path.name}; an FMU named by a recording is never loaded: pass the "
+            "one to re-drive with --fmu PATH"
+        )
+    return path
+
+
+def _plant_settings(data: RunData) -> tuple[dict[str, Any], dict[str, str]]:
+    """Return the recorded (parameters, variables) of the run's plant, checked for type."""
     import json
 
     rec = data.metadata.get("plant", {})
@@ -154,4 +200,12 @@ def _plant_settings(data: RunData) -> tuple[dict, dict, str]:
         variables = json.loads(rec.get("variables", "{}"))
     except ValueError:
         raise RecordingError("cannot verify: the recording's plant metadata is not JSON") from None
-    return dict(parameters), dict(variables), str(rec.get("fmu", ""))
+    if not isinstance(parameters, dict) or not all(
+            isinstance(v, int | float) for v in parameters.values()):  # bool is an int
+        raise RecordingError("cannot verify: the recording's plant.parameters is not a table "
+                             "of numbers and booleans")
+    if not isinstance(variables, dict) or not all(
+            isinstance(v, str) for v in variables.values()):
+        raise RecordingError("cannot verify: the recording's plant.variables is not a table "
+                             "of names")
+    return parameters, variables

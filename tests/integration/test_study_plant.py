@@ -14,6 +14,7 @@ import pytest
 
 from cosim import ScenarioError
 from cosim.channels import INPUT_NAMES, bundled_outputs
+from cosim.errors import VerifyError
 from cosim.recording import read_run
 from cosim.run import run_scenario
 from cosim.scenario import load_scenario, scenario_from_dict, scenario_to_toml
@@ -146,7 +147,10 @@ def test_a_foreign_named_fmu_mapped_in_plant_variables_runs_identically(
     assert b.status == "completed"
     for topic in a.data.signals:
         assert np.array_equal(a.data.signals[topic], b.data.signals[topic]), topic
-    v = verify_run(read_run(tmp_path / "foreign.mcap"))
+    # verify loads only the FMU it is given, never the one the recording names
+    with pytest.raises(VerifyError, match="was made with the FMU .*AUV6DOF_renamed.fmu"):
+        verify_run(read_run(tmp_path / "foreign.mcap"))
+    v = verify_run(read_run(tmp_path / "foreign.mcap"), tmp_path / "plants" / fmu.name)
     assert v.max_deviation == 0.0 and v.same_fmu is True
     # the scenario written back reads back the same
     assert load_scenario_text(scenario_to_toml(foreign), tmp_path) == foreign
