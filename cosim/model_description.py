@@ -12,7 +12,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import FMUError, ScenarioError
+from cosim.errors import BadFMUError, ScenarioError
 
 __all__ = ["INTEGER_TYPES", "REAL_TYPES", "fmi_version_of", "fmu_variables"]
 
@@ -27,6 +27,9 @@ def _describe(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
     """Return the FMU's model variables by name (cached per file version)."""
     from fmpy import read_model_description
 
+    from cosim.fmu_archive import check_fmu_archive
+
+    check_fmu_archive(path)  # a BadFMUError is a ValueError
     try:
         md = read_model_description(path)
     except Exception as exc:  # fmpy raises bare Exception for bad archives
@@ -42,9 +45,11 @@ def fmu_variables(path: str | Path, key: str = "plant.fmu") -> dict[str, Any]:
     ScenarioError
         If the file is no readable FMU (the message starts with ``key``).
     """
-    st = Path(path).stat()
     try:
+        st = Path(path).stat()
         return _describe(str(path), st.st_mtime_ns, st.st_size)
+    except OSError as exc:
+        raise ScenarioError(f"{key}: cannot read {path}: {exc.strerror or exc}") from None
     except ValueError as exc:
         raise ScenarioError(f"{key}: {exc}") from None
 
@@ -56,16 +61,19 @@ def fmi_version_of(path: str | Path) -> str:
 
     Raises
     ------
-    FMUError
-        If the file is no readable FMU archive.
+    BadFMUError
+        If the file is no readable FMU archive (:func:`cosim.fmu_archive.check_fmu_archive`).
     """
     import xml.etree.ElementTree as ET
     import zipfile
 
+    from cosim.fmu_archive import check_fmu_archive
+
+    check_fmu_archive(path)
     try:
         with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
             for _, elem in ET.iterparse(f, events=("start",)):
                 return str(elem.get("fmiVersion", ""))
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError) as exc:
-        raise FMUError(f"cannot read {path}: {exc}") from exc
-    raise FMUError(f"cannot read {path}: empty modelDescription.xml")
+        raise BadFMUError(f"cannot read {path}: {exc}") from exc
+    raise BadFMUError(f"cannot read {path}: empty modelDescription.xml")

@@ -24,7 +24,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cosim.channels import INPUT_NAMES, MEASURED_OUTPUTS, START_NAMES, output_signals
-from cosim.errors import FMUError
+from cosim.errors import BadFMUError, FMUError
+from cosim.fmu_archive import check_fmu_archive
 from cosim.model_description import fmi_version_of
 
 __all__ = ["PlantFMU", "fmi_version_of"]
@@ -89,7 +90,7 @@ class PlantFMU:
             if path is not None and Path(path).is_file():
                 version = fmi_version_of(path)
                 if version not in variants:
-                    raise FMUError(
+                    raise BadFMUError(
                         f"{path} is an FMI {version or '?'} FMU; FMI "
                         f"{' and '.join(sorted(variants))} are supported"
                     )
@@ -189,13 +190,15 @@ class PlantFMU:
                 return True
             return not name.startswith(not_loaded)
 
+        check_fmu_archive(self.path)  # the bounds, before anything is unpacked
         self._unzip_dir = tempfile.mkdtemp(prefix="auv6dof_")
         unzip = Path(self._unzip_dir)
         try:
             extract(str(self.path), self._unzip_dir, include=needed)
             xml = unzip / "modelDescription.xml"
             if not xml.is_file():
-                raise FMUError(f"cannot read {self.path}: the archive has no modelDescription.xml")
+                raise BadFMUError(f"cannot read {self.path}: the archive has no "
+                                  "modelDescription.xml")
             self.model_description_xml = xml.read_bytes()
             self.model_description = read_model_description(self._unzip_dir)
             if not found:
@@ -203,20 +206,21 @@ class PlantFMU:
         except FMUError:
             raise
         except Exception as exc:  # fmpy raises bare Exception for bad archives
-            raise FMUError(f"cannot read {self.path}: {exc}") from exc
+            raise BadFMUError(f"cannot read {self.path}: {exc}") from exc
         md = self.model_description
         if md.fmiVersion != self.fmi_version or md.coSimulation is None:
-            raise FMUError(f"{self.path} is not an FMI {self.fmi_version} Co-Simulation FMU")
+            raise BadFMUError(f"{self.path} is not an FMI {self.fmi_version} Co-Simulation FMU")
         self.guid = md.guid  # FMI 3.0: the instantiationToken
-        self.sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
+        with self.path.open("rb") as f:
+            self.sha256 = hashlib.file_digest(f, "sha256").hexdigest()
         by_name = {v.name: v for v in md.modelVariables}
         vrs = {n: v.valueReference for n, v in by_name.items()}
         fmi_name = self.variables.get
         missing = [n for n in MEASURED_OUTPUTS + INPUT_NAMES + START_NAMES
                    if fmi_name(n, n) not in vrs]
         if missing:
-            raise FMUError(f"{self.path} lacks the variables {', '.join(missing)} (plant.md §3); "
-                           "map foreign names with `variables`")
+            raise BadFMUError(f"{self.path} lacks the variables {', '.join(missing)} "
+                              "(plant.md §3); map foreign names with `variables`")
         # every output the model description declares is read (and recorded)
         self.output_names = output_signals(md.modelVariables, self.variables)
         self._allocate_outputs(len(self.output_names))
@@ -235,8 +239,8 @@ class PlantFMU:
                 modelIdentifier=md.coSimulation.modelIdentifier,
                 instanceName=self.instance_name,
             )
-        except Exception as exc:
-            raise FMUError(f"cannot load {self.path}: {exc}") from exc
+        except Exception as exc:  # no binary for this platform, a library that fails to load
+            raise BadFMUError(f"cannot load {self.path}: {' '.join(str(exc).split())}") from exc
         self._callbacks = self._make_callbacks()
         # the per-step path calls the FMU's functions directly (fmpy loaded them with their
         # argtypes); skipping its Python wrapper (_call) saves ~0.3 us per call: 4.5 -> 3.6 us
