@@ -36,6 +36,7 @@ __all__ = [
     "OP_HEADER",
     "OP_MESSAGE",
     "OP_MESSAGE_INDEX",
+    "MAX_CHUNK_BYTES",
     "OP_METADATA",
     "OP_METADATA_INDEX",
     "OP_SCHEMA",
@@ -74,6 +75,11 @@ __all__ = [
 MAGIC = b"\x89MCAP0\r\n"
 
 # opcodes
+#: Most bytes one chunk may unpack to, for the reader (a chunk is decompressed whole) and so
+#: for the writer's ``chunk_size``. :class:`~cosim.recording.McapRecorder` closes chunks at
+#: 4 MiB by default; other MCAP writers use 1 to 8 MiB.
+MAX_CHUNK_BYTES = 32 << 20
+
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 7, 8, 9, 10
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15

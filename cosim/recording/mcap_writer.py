@@ -10,10 +10,12 @@ channels, then zstd-compressed chunks with their message indexes) and one
 data end record, the summary section, footer and closing magic.
 
 Integrity: MCAP gives chunks, attachments and the summary section a CRC but not the
-schema, channel and metadata records before the chunks, so the summary record carries
-``records_sha256`` (:data:`DIGEST_KEY`): the SHA-256 of every schema, channel and metadata
-record (opcode, length and content) written before it, followed by the summary record's
-own content without that entry. :func:`cosim.recording.read_run` recomputes it.
+schema, channel and metadata records, so the summary record carries ``describing_sha256``
+(:data:`DIGEST_KEY`): the SHA-256 of every record that says what the data is (schema,
+channel, metadata and attachment records: opcode, length and content, in file order; this
+writer puts none of them inside chunks) written before it, followed by the summary
+record's own content without that entry. :func:`cosim.recording.read_run` recomputes it.
+It detects damage and splices; it does not authenticate (anyone can recompute it).
 
 Crash safety: everything before the first chunk is flushed at ``start``; the open
 chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
@@ -62,7 +64,7 @@ from cosim.recording.display import DisplaySchedule
 from cosim.recording.frames import FrameTemplates
 from cosim.recording.mcap_blocks import MAX_BLOCK_NS, BlockWriter
 from cosim.recording.mcap_format import McapFile, OpenChunk
-from cosim.recording.mcap_records import MESSAGE_SEQ_TIMES, string, string_map
+from cosim.recording.mcap_records import MAX_CHUNK_BYTES, MESSAGE_SEQ_TIMES, string, string_map
 from cosim.recording.memory import check_block
 from cosim.recording.plan import (
     DIGEST_KEY,
@@ -209,6 +211,10 @@ class McapRecorder:
                 raise RecordingError(
                     f"McapRecorder: {name} must be a finite number > 0, got {value!r}"
                 )
+        if chunk_size + _CHUNK_SLACK > MAX_CHUNK_BYTES:
+            raise RecordingError(f"McapRecorder: chunk_size must be at most "
+                                 f"{MAX_CHUNK_BYTES - _CHUNK_SLACK} (the reader's "
+                                 f"MAX_CHUNK_BYTES), got {chunk_size!r}")
         self.path = Path(path)
         self.chunk_size = int(chunk_size)
         self.flush_interval_s = float(flush_interval_s)

@@ -26,6 +26,7 @@ from cosim.recording.schemas import FixedLayout, file_descriptor_set, signal_mes
 
 __all__ = [
     "DIGEST_KEY",
+    "LEGACY_DIGEST_KEY",
     "FIELDS_KEY",
     "RESERVED_RECORDS",
     "RUN_RECORD",
@@ -44,9 +45,12 @@ RUN_RECORD = "auv_cosim.run"
 SUMMARY_RECORD = "auv_cosim.summary"
 #: The records above, which a run's own metadata may not use.
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
-#: Summary record key: SHA-256 of the records MCAP gives no CRC (see
-#: :mod:`cosim.recording.mcap_writer`).
-DIGEST_KEY = "records_sha256"
+#: Summary record key: SHA-256 of every record that says what the data is (schemas,
+#: channels, metadata, attachments, wherever they sit; see :mod:`cosim.recording.mcap_writer`).
+DIGEST_KEY = "describing_sha256"
+#: The key of earlier files: the schema, channel and metadata records outside chunks only
+#: (such files are still read and checked against it).
+LEGACY_DIGEST_KEY = "records_sha256"
 
 
 @dataclass(frozen=True)

@@ -36,11 +36,13 @@ from google.protobuf.message import DecodeError
 
 from cosim.channels import LOG_TOPIC
 from cosim.errors import RecordingError
+from cosim.files import open_regular
 from cosim.observer import Event, RunData
 from cosim.recording import mcap_records as records
 from cosim.recording import varint
 from cosim.recording.mcap_records import (
     MAGIC,
+    MAX_CHUNK_BYTES,
     MESSAGE,
     OP_ATTACHMENT,
     OP_CHANNEL,
@@ -48,6 +50,7 @@ from cosim.recording.mcap_records import (
     OP_DATA_END,
     OP_FOOTER,
     OP_MESSAGE,
+    OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_SCHEMA,
     RECORD_HEAD,
@@ -56,13 +59,23 @@ from cosim.recording.mcap_records import (
 from cosim.recording.plan import (
     DIGEST_KEY,
     FIELDS_KEY,
+    LEGACY_DIGEST_KEY,
     RESERVED_RECORDS,
     RUN_RECORD,
     SUMMARY_RECORD,
 )
 from cosim.recording.scene import LOG_LEVELS
 
-__all__ = ["read_run", "read_run_record"]
+__all__ = ["MAX_RATIO", "read_run", "read_run_record"]
+
+#: Most bytes all chunks of a file may unpack to together, as a multiple of the file's size
+#: (and at least :data:`~cosim.recording.mcap_records.MAX_CHUNK_BYTES`, one chunk). A real
+#: run's chunks unpack 2.35 : 1, a run whose 82 signals never change 25 : 1
+#: (``McapRecorder`` on 20,000 constant rows); zstd reaches about 30,000 : 1 on a crafted
+#: block, which let a 190 KB file unpack to 5.8 GB. So reading a file costs at most about
+#: 100 times its size in decompressed bytes, and a chunk that would exceed that is refused
+#: before it is decompressed.
+MAX_RATIO = 100
 
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 
@@ -78,13 +91,31 @@ class _Walker:
         #: names of the metadata records, in file order
         self.metadata_names: list[str] = []
         self.attachments: dict[str, bytes] = {}
-        #: damage found in records the reader can step over (a bad attachment)
-        self.damaged: list[str] = []
         #: channels whose messages are kept (signals and the log)
         self.wanted: set[int] = set()
         self._dctx = zstandard.ZstdDecompressor()
+        #: SHA-256 of every describing record (schema, channel, metadata, attachment: whole
+        #: records, in file order, inside chunks too), the run summary record excepted
+        self.digest = hashlib.sha256()
+        #: :attr:`digest` as it was when the run summary record came (None before)
+        self.digest_at_summary: Any = None
+        #: the whole schema and channel records by id (the summary section's copies must match)
+        self.raw_schemas: dict[int, bytes] = {}
+        self.raw_channels: dict[int, bytes] = {}
+        #: the limit of all chunks' uncompressed bytes together (set by read_run from the file)
+        self.budget = MAX_CHUNK_BYTES
 
-    def record(self, op: int, body: memoryview) -> None:
+    def describing(self, op: int, whole: memoryview | bytes, ident: int) -> None:
+        """Hash a describing record; refuse a schema or channel id defined twice differently."""
+        self.digest.update(whole)
+        if op in (OP_SCHEMA, OP_CHANNEL):
+            seen = self.raw_schemas if op == OP_SCHEMA else self.raw_channels
+            kind = "schema" if op == OP_SCHEMA else "channel"
+            if ident in seen and seen[ident] != bytes(whole):
+                raise RecordDecodeError(f"{kind} {ident} is defined twice, differently")
+            seen[ident] = bytes(whole)
+
+    def record(self, op: int, body: memoryview, whole: memoryview | bytes = b"") -> None:
         if op == OP_MESSAGE:
             try:
                 cid, _seq, log_time, _pub = MESSAGE.unpack_from(body, 0)
@@ -96,29 +127,48 @@ class _Walker:
             self.chunk(body)
         elif op == OP_SCHEMA:
             sid, name, _enc, schema = records.parse_schema(body)
+            self.describing(op, whole, sid)
             self.schemas[sid] = (name, schema)
         elif op == OP_CHANNEL:
             cid, sid, topic, _enc, meta = records.parse_channel(body)
+            self.describing(op, whole, cid)
             self.channels[cid] = (topic, sid, meta)
             if FIELDS_KEY in meta or topic == LOG_TOPIC:
                 self.wanted.add(cid)
                 self.messages.setdefault(cid, [])
         elif op == OP_METADATA:
             name, meta = records.parse_metadata(body)
+            if name in self.metadata:
+                raise RecordDecodeError(f"a second metadata record {name!r}")
+            if name == SUMMARY_RECORD:
+                self.digest_at_summary = self.digest.copy()
+            else:
+                self.describing(op, whole, 0)
             self.metadata[name] = meta
             self.metadata_names.append(name)
         elif op == OP_ATTACHMENT:
             name, _media, content, crc_good = records.parse_attachment(body)
-            if crc_good:
-                self.attachments[name] = bytes(content)
-            else:
-                self.damaged.append(f"attachment {name!r} fails its CRC")
+            if not crc_good:
+                raise RecordDecodeError(f"attachment {name!r} fails its CRC")
+            if name in self.attachments:
+                raise RecordDecodeError(f"a second attachment {name!r}")
+            self.describing(op, whole, 0)
+            self.attachments[name] = bytes(content)
 
     def chunk(self, body: memoryview) -> None:
         _t0, _t1, size, crc, compression, data = records.parse_chunk(body)
+        if size > MAX_CHUNK_BYTES:
+            raise RecordDecodeError(
+                f"the chunk claims {size} bytes uncompressed; the limit is {MAX_CHUNK_BYTES} "
+                "(cosim.recording.mcap_records.MAX_CHUNK_BYTES)")
+        if size > self.budget:
+            raise RecordDecodeError(
+                f"the chunks unpack to more than {MAX_RATIO} times the file's size "
+                "(cosim.recording.reader.MAX_RATIO): not a recording, a decompression bomb")
+        self.budget -= size
         if compression == "zstd":
-            try:
-                raw = self._dctx.decompress(bytes(data), max_output_size=size)
+            try:  # at most size + 1 bytes, whatever the frame header claims
+                raw = self._dctx.stream_reader(bytes(data)).read(size + 1)
             except zstandard.ZstdError as exc:
                 raise RecordDecodeError(f"zstd: {exc}") from exc
         elif compression == "":
@@ -127,8 +177,6 @@ class _Walker:
             raise RecordDecodeError(f"unsupported chunk compression {compression!r}")
         if len(raw) != size or (crc and zlib.crc32(raw) != crc):
             raise RecordDecodeError("chunk CRC or size mismatch")
-        # parse everything first so that a damaged chunk contributes nothing
-        inner: list[tuple[int, memoryview]] = []
         found: list[tuple[int, int, bytes]] = []
         view = memoryview(raw)
         wanted = self.wanted
@@ -148,14 +196,12 @@ class _Walker:
                 cid, _seq, log_time, _pub = unpack_msg(raw, pos + head)
                 if cid in wanted:
                     found.append((cid, log_time, raw[pos + msg_head : stop]))
+            elif op in (OP_SCHEMA, OP_CHANNEL):  # MCAP allows only these and messages here
+                self.record(op, view[pos + head : stop], view[pos:stop])
+                wanted = self.wanted
             else:
-                inner.append((op, view[pos + head : stop]))
-                if op == OP_CHANNEL:  # a channel inside the chunk, before its messages
-                    self.record(op, inner.pop()[1])
-                    wanted = self.wanted
+                raise RecordDecodeError(f"a record of opcode {op} inside a chunk")
             pos = stop
-        for op, rec in inner:
-            self.record(op, rec)
         messages = self.messages
         for cid, log_time, payload in found:
             messages[cid].append((log_time, payload))
@@ -260,6 +306,16 @@ def _message_class(name: str, data: bytes):  # noqa: ANN202
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
 
 
+def _check_summary_copy(path: Path, walker: _Walker, op: int, whole: memoryview, pos: int) -> None:
+    """Refuse a summary-section schema or channel that is not the data section's record."""
+    seen, kind = ((walker.raw_schemas, "schema") if op == OP_SCHEMA
+                  else (walker.raw_channels, "channel"))
+    ident = int.from_bytes(whole[RECORD_HEAD.size : RECORD_HEAD.size + 2], "little")
+    if seen.get(ident) != bytes(whole):
+        raise _damaged(path, f"the summary section's {kind} {ident} at byte {pos} is not the "
+                             f"data section's (what other MCAP readers decode with was altered)")
+
+
 def _damaged(path: Path, what: str) -> RecordingError:
     return RecordingError(f"{path}: damaged recording: {what}")
 
@@ -269,25 +325,27 @@ _SUMMARY_KEYS = ("status", "message", "samples", "events", "last_k")
 
 
 def _check_metadata(
-    path: Path, walker: _Walker, summary: dict[str, str] | None, digest: Any
+    path: Path, walker: _Walker, summary: dict[str, str] | None, legacy: Any
 ) -> None:
     """Refuse metadata that disagrees with the summary's digest or the attachments.
 
-    ``digest`` is the SHA-256 object fed with every schema, channel and metadata record
-    before the summary record (None if there is no summary record).
+    ``legacy`` is the SHA-256 object of the files written before :data:`DIGEST_KEY` existed
+    (schema, channel and metadata records outside chunks, up to the summary record).
     """
     if summary is not None:
-        keys = set(summary) - {DIGEST_KEY}
-        if keys != set(_SUMMARY_KEYS):
+        keys = set(summary) - {DIGEST_KEY, LEGACY_DIGEST_KEY}
+        if keys != set(_SUMMARY_KEYS) or (DIGEST_KEY in summary and LEGACY_DIGEST_KEY in summary):
             raise _damaged(path, f"the {SUMMARY_RECORD!r} record has keys {sorted(summary)}")
-        if DIGEST_KEY in summary:
-            rest = {k: v for k, v in summary.items() if k != DIGEST_KEY}
+        for key, digest in ((DIGEST_KEY, walker.digest_at_summary), (LEGACY_DIGEST_KEY, legacy)):
+            if key not in summary:
+                continue
+            rest = {k: v for k, v in summary.items() if k != key}
             digest.update(records.string(SUMMARY_RECORD) + records.string_map(rest))
-            if digest.hexdigest() != summary[DIGEST_KEY]:
+            if digest.hexdigest() != summary[key]:
                 raise _damaged(
                     path,
-                    f"the schema, channel and metadata records do not match the {DIGEST_KEY} "
-                    "of the summary record (one of them was altered)",
+                    f"the schema, channel, metadata and attachment records do not match the {key} "
+                    "of the summary record (one was altered, added or spliced in)",
                 )
     meta, att = walker.metadata, walker.attachments
     toml = meta.get("scenario", {}).get("toml")
@@ -345,22 +403,28 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
         (with ``recover=False``) incomplete. The message names the file.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise RecordingError(f"cannot read recording {path}: {exc.strerror}") from exc
+    with open_regular(path, "recording", RecordingError) as f:
+        try:
+            magic = f.read(len(MAGIC))  # the magic first: a file that is no MCAP is not read
+            data = magic
+            if magic == MAGIC:
+                f.seek(0)
+                data = f.read()
+        except OSError as exc:
+            raise RecordingError(f"cannot read recording {path}: {exc.strerror}") from exc
     if not data:
         raise RecordingError(f"{path}: empty file, not an MCAP recording")
-    if not data.startswith(MAGIC):
+    if magic != MAGIC:
         raise RecordingError(f"{path}: not an MCAP file (bad magic bytes)")
     walker = _Walker()
+    walker.budget = max(MAX_CHUNK_BYTES, MAX_RATIO * len(data))
     view = memoryview(data)
     pos = len(MAGIC)
     complete = False
     problem = ""
     in_summary = False  # after the data end record: copies and indexes for other readers
-    digest = hashlib.sha256()  # of the CRC-less records, up to the run summary record
-    digest_before_summary: Any = None
+    legacy = hashlib.sha256()  # LEGACY_DIGEST_KEY: the CRC-less records outside chunks
+    legacy_at_summary: Any = None
     head = RECORD_HEAD.size
     while True:
         if pos + head > len(data):
@@ -388,17 +452,21 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
             break
         if op == OP_DATA_END:
             in_summary = True
-        elif not in_summary:
+        elif in_summary:
+            if op in (OP_SCHEMA, OP_CHANNEL):  # what indexed readers (Foxglove) decode with
+                _check_summary_copy(path, walker, op, view[pos:end], pos)
+        else:
+            if walker.digest_at_summary is not None and op != OP_MESSAGE_INDEX:
+                raise _damaged(path, f"a record of opcode {op} at byte {pos} after the "
+                                     f"{SUMMARY_RECORD!r} record (spliced in)")
             try:
-                walker.record(op, view[pos + head : end])
-            except RecordDecodeError as exc:
-                problem = f"damaged record at byte {pos}: {exc}"
-                break
-            if op == OP_METADATA and walker.metadata_names[-1] == SUMMARY_RECORD:
-                if digest_before_summary is None:
-                    digest_before_summary = digest.copy()
+                walker.record(op, view[pos + head : end], view[pos:end])
+            except RecordDecodeError as exc:  # a whole record that is bad: damage, not a kill
+                raise _damaged(path, f"the record at byte {pos} (opcode {op}): {exc}") from None
+            if walker.digest_at_summary is not None and legacy_at_summary is None:
+                legacy_at_summary = legacy.copy()
             elif op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA):
-                digest.update(view[pos:end])
+                legacy.update(view[pos:end])
         pos = end
     if problem and not recover:
         raise RecordingError(
@@ -407,12 +475,10 @@ def read_run(path: str | Path, *, recover: bool = True) -> RunData:
     run = walker.metadata.get(RUN_RECORD)
     if run is None:
         raise RecordingError(f"{path}: not an auv-cosim recording (no {RUN_RECORD!r} metadata)")
-    if walker.damaged:
-        raise _damaged(path, "; ".join(walker.damaged))
     summary = walker.metadata.get(SUMMARY_RECORD)
     if complete and summary is None:
         raise _damaged(path, f"a complete file without its {SUMMARY_RECORD!r} record")
-    _check_metadata(path, walker, summary, digest_before_summary)
+    _check_metadata(path, walker, summary, legacy_at_summary)
     try:
         t0, dt = float(run["t0"]), float(run["dt"])
         epoch_ns = int(run["epoch_ns"])

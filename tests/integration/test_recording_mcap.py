@@ -408,19 +408,23 @@ def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path, in_thr
     assert rec._out is None  # closed all the same
 
 
-def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
+def test_a_chunk_damaged_mid_file_is_damage_not_a_file_cut_short(
     recording: tuple[Path, RunData], tmp_path: Path
 ) -> None:
-    path, live = recording
+    """A whole chunk that fails its CRC is not what a killed writer leaves (that is a file
+    that ends early): the file is refused as damaged, also with ``recover``."""
+    path, _live = recording
     bad = tmp_path / "damaged.mcap"
     damage_chunk(path, bad, 2)
-    with pytest.raises(RecordingError, match="damaged.mcap.*CRC"):
-        read_run(bad, recover=False)
-    back = read_run(bad)
-    assert back.status == "truncated" and "CRC" in back.message
-    n = len(back.t)
-    assert 0 < n < len(live.t)
-    assert back.signals["/auv/state"].tobytes() == live.signals["/auv/state"][:n].tobytes()
+    for recover in (False, True):
+        with pytest.raises(RecordingError, match="damaged.mcap: damaged recording: the record "
+                                                 "at byte [0-9]+ .*CRC"):
+            read_run(bad, recover=recover)
+    # the same chunk cut off at the end of the file is what a kill leaves: truncated
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    assert read_run(cut).status == "truncated"
 
 
 class _FillsUp:
