@@ -23,6 +23,7 @@ from controllers.protocol import Controller
 from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
+from cosim.errors import RecordingError
 from cosim.limits import check_run_size
 from cosim.master import Master
 from cosim.observer import Recorder, RunData
@@ -204,7 +205,11 @@ def run_scenario(
         if out_path is not None:
             from cosim.recording import McapRecorder
 
-            out_path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                out_path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:  # a path through an existing file, no permission
+                raise RecordingError(f"cannot write the recording {out_path}: the folder "
+                                     f"{out_path.parent}: {exc.strerror or exc}") from None
             recs.append(McapRecorder(out_path, every=record_every))
         master = Master(plant, stop, compiled=compiled)
         outcome = master.run(

@@ -20,7 +20,10 @@ chunk and when it closes is the recorder's business (:mod:`cosim.recording.mcap_
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
+import itertools
+import os
 import queue
 import threading
 import zlib
@@ -35,7 +38,21 @@ from cosim.errors import RecordingError, RecordingWriteError
 from cosim.recording import mcap_records as records
 from cosim.recording.mcap_records import MESSAGE, MESSAGE_RECORD_HEAD, OP_MESSAGE
 
-__all__ = ["COMPRESSION", "BufferPool", "ClosedChunk", "IndexPart", "McapFile", "OpenChunk"]
+__all__ = ["COMPRESSION", "BufferPool", "ClosedChunk", "IndexPart", "McapFile", "OpenChunk",
+           "partial_path"]
+
+_PARTIAL_SERIAL = itertools.count()
+
+
+def partial_path(path: Path) -> Path:
+    """Return the name a recording of ``path`` is written under until it is closed.
+
+    ``runs/x.mcap`` -> ``runs/x.partial-<pid>-<n>.mcap``: next to it (the rename stays on one
+    file system), unique per process and writer, still ``.mcap`` (a viewer opens the file a
+    killed run leaves).
+    """
+    return path.with_name(f"{path.stem}.partial-{os.getpid()}-{next(_PARTIAL_SERIAL)}"
+                          f"{path.suffix}")
 
 #: The chunks' compression (the MCAP name).
 COMPRESSION = "zstd"
@@ -368,6 +385,8 @@ class McapFile:
         compress_in_thread: bool,
     ) -> None:
         self.path = path
+        #: the file being written until :meth:`close` renames it to :attr:`path`
+        self.partial: Path | None = None
         if isinstance(compression, int):
             self._zstd = zstandard.ZstdCompressor(level=compression)
         else:
@@ -390,14 +409,30 @@ class McapFile:
         self._metadata_index: list[bytes] = []
         self._attachment_index: list[bytes] = []
         self.n_chunks = 0
-        #: SHA-256 over the records MCAP gives no CRC (metadata, schemas, channels), in file order
+        #: SHA-256 over the records that say what the data is (metadata, attachments, schemas,
+        #: channels), in file order
         self.digest = hashlib.sha256()
 
     def open(self) -> None:
-        """Create the file (and its folder) and write the magic."""
+        """Create the file under its partial name (:func:`partial_path`) and write the magic.
+
+        :meth:`close` renames it to :attr:`path`: another writer of the same path never
+        writes into this file, and the path only ever holds a whole recording (the last
+        one to close wins). A writer killed before it leaves the partial file, readable
+        up to its last complete chunk.
+        """
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            if self.path.is_dir():
+                raise IsADirectoryError(errno.EISDIR, "it is a directory")
+            if self.path.exists() and not self.path.is_file():
+                # a FIFO or a device (/dev/null): a stream, written as it is
+                self.file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            else:
+                self.partial = partial_path(self.path)
+                fd = os.open(self.partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL
+                             | getattr(os, "O_BINARY", 0), 0o666)
+                self.file = os.fdopen(fd, "wb")
         except OSError as exc:
             raise RecordingError(f"cannot open recording {self.path}: {exc.strerror}") from exc
         self.write(records.MAGIC)
@@ -428,6 +463,7 @@ class McapFile:
     def add_attachment(self, name: str, media: str, data: bytes, t_ns: int) -> None:
         """Write an attachment record of media type ``media``."""
         record = records.attachment(name, media, data, t_ns)
+        self.digest.update(record)
         at = self.write(record)
         self._attachment_index.append(
             records.attachment_index(at, len(record), t_ns, len(data), name, media)
@@ -589,3 +625,10 @@ class McapFile:
             file, self.file = self.file, None
             with contextlib.suppress(OSError):
                 file.close()
+        if self.partial is not None:
+            partial, self.partial = self.partial, None
+            try:
+                os.replace(partial, self.path)
+            except OSError as exc:
+                raise RecordingWriteError(f"the recording stays at {partial}: renaming it to "
+                                          f"{self.path} failed: {exc.strerror}") from exc

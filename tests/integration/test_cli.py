@@ -145,9 +145,14 @@ def test_signal_leaves_a_complete_interrupted_recording(fmu_file: Path, tmp_path
         env=env,
     )
     try:
-        # wait until the run is under way: the recording exists and has grown
+        # wait until the run is under way: the recording (under its partial name until
+        # the run ends) exists and has grown
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
+
+        def written() -> int:
+            return sum(p.stat().st_size for p in tmp_path.glob("long.partial-*.mcap"))
+
+        while time.monotonic() < deadline and written() < 20_000:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
         proc.send_signal(signum)
@@ -158,6 +163,7 @@ def test_signal_leaves_a_complete_interrupted_recording(fmu_file: Path, tmp_path
     assert proc.returncode == 128 + signum, stderr
     assert "Traceback" not in stderr
     assert "status: interrupted" in stdout
+    assert not list(tmp_path.glob("long.partial-*"))  # renamed into place
     data = read_run(out)
     assert data.status == "interrupted"  # the summary was written: not a recovered file
     assert 0 < data.t.size < 300_001
@@ -259,5 +265,6 @@ def test_every_kth_sample_file_replays_but_does_not_verify(fmu_file: Path, tmp_p
     assert r.returncode == 0, r.stderr
     assert read_run(out).t.size == 41  # samples 0, 5, ..., 200
     r = cli("replay", str(out), "--verify")
-    assert r.returncode == 2 and "not consecutive" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "every 5th sample only (recorded with --every)" in r.stderr
     assert cli("run", str(scen), "--every", "0").returncode == 2

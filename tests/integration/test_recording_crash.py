@@ -1,4 +1,8 @@
-"""A writer killed with SIGKILL leaves complete chunks that read_run recovers."""
+"""A writer killed with SIGKILL leaves complete chunks that read_run recovers.
+
+The recorder writes ``NAME.partial-<pid>-<n>.mcap`` and renames it to ``NAME.mcap`` when it
+closes, so a killed writer leaves the partial file (and no ``NAME.mcap``).
+"""
 
 from __future__ import annotations
 
@@ -46,8 +50,9 @@ def test_sigkill_mid_run_leaves_recoverable_chunks(tmp_path: Path) -> None:
                 break
         else:
             raise AssertionError(f"writer ended early with status {proc.wait()}")
+        (partial,) = tmp_path.glob(f"killed.partial-{proc.pid}-*.mcap")
         deadline = time.monotonic() + 60.0  # a safety net, not a speed assertion
-        while path.stat().st_size < 300_000 and time.monotonic() < deadline:
+        while partial.stat().st_size < 300_000 and time.monotonic() < deadline:
             time.sleep(0.01)
         proc.send_signal(signal.SIGKILL)
     finally:
@@ -56,10 +61,11 @@ def test_sigkill_mid_run_leaves_recoverable_chunks(tmp_path: Path) -> None:
         if proc.stdout is not None:
             proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
+    assert not path.exists()  # only a closed recording is renamed into place
 
-    back = read_run(path)
+    back = read_run(partial)
     assert back.status == "truncated"
-    assert "killed.mcap" in back.message
+    assert partial.name in back.message
     n = len(back.t)
     assert n >= 2000
     assert np.all(np.diff(back.t) > 0)
