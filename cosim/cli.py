@@ -498,8 +498,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from cosim.recording import read_run
 
     path = Path(args.recording)
-    if not path.is_file():
-        raise _UserError(f"recording {str(path)!r} not found")
+    if args.plot:
+        _check_plot_path(Path(args.plot))
     if args.fmu is not None and not args.verify:
         raise _UserError("--fmu needs --verify")
     if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
@@ -543,6 +543,23 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             print("verify: note: this FMU file differs from the one the run was recorded with")
         rc = 0 if ok else 1
     return rc
+
+
+def _check_plot_path(png: Path) -> None:
+    """Refuse a --plot file matplotlib cannot write (its type, a folder that is a file)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    types = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    kind = png.suffix.lower().lstrip(".")
+    if kind not in types:
+        raise _UserError(f"--plot: {str(png)!r} is not a figure file matplotlib writes "
+                         f"(the name must end in one of .{', .'.join(sorted(types))})")
+    for parent in png.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise _UserError(f"--plot: {str(png)!r}: {str(parent)!r} is a file, not a folder")
+            break
 
 
 #: The commands that step controllers (and so compile their kernels or not: controllers.jit).
