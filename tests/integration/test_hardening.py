@@ -320,8 +320,11 @@ def test_fuzz_recordings(recordings: list[Path], tmp_path: Path) -> None:
 
 def test_readme_states_the_bounds_the_code_uses() -> None:
     from controllers._validate import MAX_RULE_STORAGE_BYTES
+    from cosim import fmu_archive
     from cosim.current import MAX_SPEED_KN
+    from cosim.recording.mcap_records import MAX_CHUNK_BYTES
     from cosim.recording.memory import MAX_MEMORY_BYTES
+    from cosim.recording.reader import MAX_RATIO
     from cosim.scenario import MAX_SCENARIO_BYTES
     from cosim.trajectories import MAX_EXTENT_M, MAX_WAYPOINTS
 
@@ -334,6 +337,13 @@ def test_readme_states_the_bounds_the_code_uses() -> None:
         "cosim.trajectories.MAX_WAYPOINTS": f"{MAX_WAYPOINTS:,}",
         "cosim.scenario.MAX_SCENARIO_BYTES": f"{MAX_SCENARIO_BYTES // 2**20} MiB",
         "cosim.current.MAX_SPEED_KN": f"{MAX_SPEED_KN:g} kn",
+        "cosim.fmu_archive.MAX_ENTRIES": f"{fmu_archive.MAX_ENTRIES:,}",
+        "cosim.fmu_archive.MAX_UNCOMPRESSED_BYTES":
+            f"{fmu_archive.MAX_UNCOMPRESSED_BYTES // 2**30} GiB",
+        "cosim.fmu_archive.MAX_MODEL_DESCRIPTION_BYTES":
+            f"{fmu_archive.MAX_MODEL_DESCRIPTION_BYTES // 2**20} MiB",
+        "cosim.recording.mcap_records.MAX_CHUNK_BYTES": f"{MAX_CHUNK_BYTES // 2**20} MiB",
+        "cosim.recording.reader.MAX_RATIO": f"{MAX_RATIO} × its size",
     }
     for name, value in rows.items():
         assert f"| {value} | `{name}` |" in readme, name
