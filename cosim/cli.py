@@ -366,6 +366,7 @@ def _summary(data: RunData, metrics: Metrics) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from cosim.plant_spec import check_with_fmu
     from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
@@ -377,6 +378,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
+    check_with_fmu(scenario.plant, args.fmu)  # the FMU's own rules, before anything runs
     if args.duration is not None:
         _warn_past_path_end(scenario, args.duration)
     if args.every < 1:
@@ -435,6 +437,7 @@ def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from cosim.paper import paper_tasks, recorded_samples, run_paper
+    from cosim.plant_spec import check_with_fmu
     from cosim.recording.size import estimated_bytes
 
     if args.jobs is not None and args.jobs < 1:
@@ -442,6 +445,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     _, _, _, tasks = paper_tasks(out_dir, quick=args.quick, main_only=args.main_only,
                                  record=args.record)
+    for task in tasks:  # every run's parameters, asked of the FMU before the first starts
+        check_with_fmu(task.scenario.plant)
     print(f"paper: {len(tasks)} runs", file=sys.stderr, flush=True)
     if args.record != "none":
         _check_space(out_dir, estimated_bytes(recorded_samples(tasks)), "paper",

@@ -10,6 +10,7 @@ h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2 with this vehicle's mass matrix
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,7 +30,8 @@ from cosim.checks import error, integer, real, string
 from cosim.errors import FMUError, ScenarioError
 from cosim.model_description import INTEGER_TYPES, REAL_TYPES, fmu_variables
 
-__all__ = ["PlantSpec", "did_you_mean", "stability_limit", "vehicle_mass_matrix"]
+__all__ = ["PlantSpec", "check_with_fmu", "did_you_mean", "stability_limit",
+           "vehicle_mass_matrix"]
 
 
 def did_you_mean(name: str, names: Any) -> str:
@@ -183,8 +185,13 @@ def vehicle_mass_matrix(fmu: str | Path | None = None,
     I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
     M_A = np.array([[p[f"M_A[{i},{j}]"] for j in range(1, 7)] for i in range(1, 7)])
     S = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
-    M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
-    return M_RB + M_A
+    with np.errstate(over="ignore", invalid="ignore"):
+        M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
+        M = M_RB + M_A
+    if not np.isfinite(M).all():  # e.g. r_g.x = 1e308: m · r_g overflows
+        raise ScenarioError("plant.parameters: the vehicle's mass matrix M = M_RB + M_A is not "
+                            "finite with these m, r_g, I_o and M_A (a product overflows)")
+    return M
 
 
 def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, float]:
@@ -198,5 +205,69 @@ def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, f
     """
     plant = plant if plant is not None else PlantSpec()
     M = vehicle_mass_matrix(plant.path, plant.parameters)
-    h_max = float(spec.max_step(M))
+    try:
+        h_max = float(spec.max_step(M))
+    except np.linalg.LinAlgError:
+        raise ScenarioError("plant.parameters: the vehicle's mass matrix M = M_RB + M_A is "
+                            "singular with these m, r_g, I_o and M_A") from None
     return h_max, (2.0 / h_max if h_max > 0.0 else math.inf)
+
+
+# -- the FMU's own rules -------------------------------------------------------------------
+
+
+def check_with_fmu(plant: PlantSpec, fmu: str | Path | None = None) -> None:
+    """Ask the FMU whether it takes the plant's parameters, before any run starts.
+
+    The FMU knows its own rules (m > 0, a symmetric inertia tensor, h_max in its range, ...):
+    an instance is created with the parameters, enters and leaves Initialization Mode at
+    rest and is freed (a few milliseconds; the answer is cached per FMU file version and
+    parameter set, so a study asks once per distinct set).
+
+    Parameters
+    ----------
+    plant : PlantSpec
+        The scenario's ``[plant]`` table.
+    fmu : str or Path, optional
+        The FMU the run will use instead of ``plant.fmu`` (``run --fmu``; "2.0"/"3.0" for
+        the installed ones).
+
+    Raises
+    ------
+    ScenarioError
+        ``plant.parameters: the FMU refuses them: <the FMU's message>``.
+    """
+    from cosim import FMU_FILES, fmu_path
+
+    if not plant.parameters:
+        return  # the FMU's own start values
+    path = Path(fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES
+                else fmu if fmu is not None else plant.path)
+    st = path.stat()
+    message = _fmu_verdict(str(path), st.st_mtime_ns, st.st_size,
+                           tuple(sorted(plant.parameters.items())),
+                           tuple(sorted(plant.variables.items())))
+    if message:
+        raise ScenarioError(f"plant.parameters: {path.name} refuses them: {message}")
+
+
+@functools.lru_cache(maxsize=256)
+def _fmu_verdict(path: str, mtime_ns: int, size: int, parameters: tuple[tuple[str, Any], ...],
+                 variables: tuple[tuple[str, str], ...]) -> str:
+    """Return '' if the FMU initializes with the parameters, else its message (one line)."""
+    from cosim.errors import BadFMUError
+    from cosim.plant_fmu import PlantFMU
+
+    zeros = np.zeros(6)
+    try:
+        with PlantFMU(path, instance_name="parameter_check", parameters=dict(parameters),
+                      variables=dict(variables)) as fmu:
+            fmu.initialize(0.0, zeros, zeros)
+    except BadFMUError:
+        raise
+    except FMUError as exc:
+        text = " ".join(str(exc).split())
+        # the FMU's own words are the useful part: "invalid parameter: m = -7000 kg ..."
+        at = text.rfind("invalid parameter")
+        return text[at:] if at >= 0 else text
+    return ""
