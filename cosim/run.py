@@ -212,6 +212,12 @@ def run_scenario(
                                      f"{out_path.parent}: {exc.strerror or exc}") from None
             recs.append(McapRecorder(out_path, every=record_every))
         master = Master(plant, stop, compiled=compiled)
+        # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
+        # short runs) would print "overflow encountered" where the compiled ones say nothing;
+        # a value that overflows is caught where it matters (the FMU refuses a NaN input,
+        # the run fails with one line), so the warnings only add noise before that line
+        stack.enter_context(np.errstate(over="ignore", invalid="ignore", divide="ignore",
+                                        under="ignore"))
         outcome = master.run(
             controller=ctrl,
             trajectory=traj,
