@@ -5,7 +5,14 @@ type swaps, extreme numbers, deep nesting, ragged or string lists), written as T
 ``load_scenario`` and ``auv-cosim run --duration 0.02`` (in process). Recording cases: a
 real recording with one damage (byte flips, truncation, chunk records swapped, duplicated
 or dropped, a byte of a metadata, schema, channel or attachment record changed, a metadata
-value rewritten with consistent lengths), then ``read_run`` and ``auv-cosim replay``.
+value rewritten with consistent lengths, a describing record spliced in anywhere (outside
+or inside a chunk, after the run summary), a chunk that claims a huge size or is a zstd
+bomb; half of the splices with the footer's summary CRC cleared, so the reader's own checks
+decide), then ``read_run`` and ``auv-cosim replay``. FMU archive cases: the bundled FMU
+with one damage (byte flips, truncation, an entry's declared size rewritten, thousands of
+entries added, an entry dropped, ``modelDescription.xml`` edited: attributes removed or
+changed, text cut, deep nesting), then the scenario's view of it (``fmu_variables``) and
+``auv-cosim run --fmu CASE.fmu --duration 0.02``.
 
 Live server cases (``fuzz_live.py``): hostile clients, one after the other, against one
 live server serving a synthetic run (raw bytes, random subprotocols and origins, invalid
@@ -19,7 +26,8 @@ prefix of it: damage is either reported or harmless, never silently wrong data.
 
 Run it stand-alone for a bigger campaign::
 
-    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --live 300 --seed 1
+    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --fmus 200 \
+        --live 300 --seed 1
 """
 
 from __future__ import annotations
@@ -350,7 +358,10 @@ def damage(data: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
     by_op = {op: [r for r in recs if r[0] == op] for op in (3, 4, 9, 12)}
     kind = str(rng.choice(["flip", "flip", "truncate", "chunk_swap", "chunk_dup", "chunk_drop",
                            "meta_byte", "meta_rewrite", "schema_channel_byte",
-                           "attachment_byte"]))
+                           "attachment_byte", "splice", "splice", "chunk_claim", "zstd_bomb"]))
+    if kind in ("splice", "chunk_claim", "zstd_bomb"):
+        bad, what = _splice_or_bomb(kind, data, recs, rng)
+        return bad, f"{kind}:{what}"
     b = bytearray(data)
 
     def flip_in(start: int, end: int) -> None:
@@ -385,6 +396,63 @@ def damage(data: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
         _, s, e = by_op[9][int(rng.integers(0, len(by_op[9])))]
         flip_in(s + 9, e)
     return bytes(b), kind
+
+
+def _describing_record(data: bytes, recs: list[tuple[int, int, int]],
+                       rng: np.random.Generator) -> tuple[bytes, str]:
+    """A schema, channel, metadata or attachment record: a copy, an edit or a new one."""
+    from cosim.recording import mcap_records as R
+
+    pick = int(rng.integers(0, 5))
+    if pick == 0:  # a copy of an existing describing record (a repeat)
+        pool = [r for r in recs if r[0] in (3, 4, 9, 12)]
+        _, s, e = pool[int(rng.integers(0, len(pool)))]
+        return data[s:e], "repeat"
+    if pick == 1:
+        name = str(rng.choice(["scenario", "run", "notes", "fmu", "plant"]))
+        return R.metadata(name, {"name": "another_run", "toml": 'name = "x"'}), f"meta_{name}"
+    if pick == 2:  # a channel of an existing id with other field names
+        return R.channel(int(rng.integers(1, 9)), 1, "/auv/state", "protobuf",
+                         {"auv_cosim.fields": '["y", "x"]'}), "channel"
+    if pick == 3:
+        return R.schema(int(rng.integers(1, 9)), "auv_cosim.Other", "protobuf", b""), "schema"
+    return R.attachment("scenario.toml", "application/toml", b'name = "x"\n', 0), "attachment"
+
+
+def _splice_or_bomb(kind: str, data: bytes, recs: list[tuple[int, int, int]],
+                    rng: np.random.Generator) -> tuple[bytes, str]:
+    """Splice a describing record in, or add a chunk that claims too much; see :func:`damage`."""
+    import zlib
+
+    import zstandard
+
+    from cosim.recording import mcap_records as R
+
+    data_end = next((s for op, s, _ in recs if op == 15), len(data) - 8)
+    where = [e for op, _, e in recs if e <= data_end]  # record boundaries of the data section
+    at = where[int(rng.integers(0, len(where)))]
+    if kind == "splice":
+        rec, what = _describing_record(data, recs, rng)
+        if rec[0] in (3, 4) and rng.integers(0, 2):  # MCAP allows these inside chunks
+            rec, what = R.chunk_head(0, 0, len(rec), zlib.crc32(rec), "", len(rec)) + rec, \
+                what + "_in_chunk"
+    elif kind == "chunk_claim":
+        raw = bytes(int(rng.integers(10, 2000)))
+        body = zstandard.ZstdCompressor().compress(raw)
+        claimed = int(rng.choice([1 << 40, 1 << 62, R.MAX_CHUNK_BYTES + 1, 2 * len(raw)]))
+        rec, what = R.chunk_head(0, 0, claimed, zlib.crc32(raw), "zstd", len(body)) + body, \
+            f"claims_{claimed}"
+    else:
+        msg = R.record(R.OP_MESSAGE, R.MESSAGE.pack(1, 0, 0, 0) + b"\x09" + bytes(8))
+        raw = msg * int(rng.integers(1 << 15, 1 << 19))
+        body = zstandard.ZstdCompressor(level=3).compress(raw)
+        one = R.chunk_head(0, 0, len(raw), zlib.crc32(raw), "zstd", len(body)) + body
+        rec, what = one * int(rng.integers(1, 40)), f"{len(raw) >> 20}MiB"
+    out = data[:at] + rec + data[at:]
+    if rng.integers(0, 2):  # the footer's summary CRC cleared ("not computed")
+        out = out[:-12] + b"\0\0\0\0" + out[-8:]
+        what += "+no_summary_crc"
+    return out, what
 
 
 def same_prefix(back: Any, orig: Any) -> str:
@@ -452,6 +520,144 @@ def recording_campaign(n: int, seed: int, originals: list[Path], workdir: Path,
     return tally
 
 
+# -- FMU archive damage ----------------------------------------------------------------------
+
+
+def _zip_entries(data: bytes) -> list[tuple[int, int]]:
+    """(central directory entry offset, its local header offset) of every entry of a ZIP."""
+    end = data.rfind(b"PK\x05\x06")
+    if end < 0:
+        return []
+    n, _size, cd = struct.unpack_from("<HII", data, end + 10)
+    out, pos = [], cd
+    for _ in range(n):
+        if data[pos : pos + 4] != b"PK\x01\x02":
+            break
+        name_len, extra_len, comment_len = struct.unpack_from("<HHH", data, pos + 28)
+        (local,) = struct.unpack_from("<I", data, pos + 42)
+        out.append((pos, local))
+        pos += 46 + name_len + extra_len + comment_len
+    return out
+
+
+def _edit_model_description(xml: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
+    import re
+
+    attrs = [m.span() for m in re.finditer(rb' [A-Za-z]+="[^"]*"', xml)]
+    pick = int(rng.integers(0, 6))
+    if pick == 0 and attrs:  # an attribute removed
+        a, b = attrs[int(rng.integers(0, len(attrs)))]
+        return xml[:a] + xml[b:], "attr_removed"
+    if pick == 1 and attrs:  # an attribute's value changed
+        a, b = attrs[int(rng.integers(0, len(attrs)))]
+        name = xml[a:b].split(b"=")[0]
+        value = rng.choice([b"", b"-1", b"99999999", b"3.0", b"1e308", b"nan", b"x" * 300])
+        return xml[:a] + name + b'="' + value + b'"' + xml[b:], "attr_changed"
+    if pick == 2:
+        return xml[: int(rng.integers(0, len(xml)))], "cut"
+    if pick == 3:
+        depth = int(rng.choice([100, 5000, 100_000]))
+        at = xml.find(b"<ModelVariables>")
+        return xml[:at] + b"<a>" * depth + b"</a>" * depth + xml[at:], f"nested_{depth}"
+    if pick == 4:
+        return xml.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"').replace(
+            b'fmiVersion="3.0"', b'fmiVersion="2.0"'), "fmi_version"
+    return xml.replace(b"valueReference=\"1\"", b"valueReference=\"4000000000\""), "value_ref"
+
+
+def damage_fmu(data: bytes, rng: np.random.Generator) -> tuple[bytes, str]:
+    """Return a damaged copy of an FMU archive and the kind of damage."""
+    import io
+    import zipfile
+
+    kind = str(rng.choice(["flip", "truncate", "declared_size", "many_entries", "drop_entry",
+                           "model_description", "model_description", "not_zip"]))
+    b = bytearray(data)
+    entries = _zip_entries(data)
+    if kind == "flip":
+        for _ in range(int(rng.integers(1, 5))):
+            b[int(rng.integers(0, len(b)))] ^= int(rng.integers(1, 256))
+    elif kind == "truncate":
+        del b[int(rng.integers(0, len(b))) :]
+    elif kind == "declared_size" and entries:
+        cd, local = entries[int(rng.integers(0, len(entries)))]
+        size = int(rng.choice([0, 1, 1 << 20, 1 << 31, (1 << 32) - 1]))
+        struct.pack_into("<I", b, cd + 24, size)  # uncompressed size, central directory
+        if rng.integers(0, 2):
+            struct.pack_into("<I", b, local + 22, size)  # and the local header
+    else:
+        src = zipfile.ZipFile(io.BytesIO(data))
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+            infos = src.infolist()
+            drop = infos[int(rng.integers(0, len(infos)))].filename \
+                if kind == "drop_entry" else ""
+            if kind == "drop_entry" and rng.integers(0, 2):
+                drop = str(rng.choice(["modelDescription.xml"] + [
+                    i.filename for i in infos if i.filename.startswith("binaries/")]))
+            for info in infos:
+                if info.filename == drop:
+                    continue
+                content = src.read(info)
+                if kind == "model_description" and info.filename == "modelDescription.xml":
+                    content, sub = _edit_model_description(content, rng)
+                    kind = f"model_description:{sub}"
+                dst.writestr(info, content)
+            if kind == "many_entries":
+                for i in range(int(rng.choice([100, 10_001, 12_000]))):
+                    dst.writestr(f"resources/{i}", b"")
+        b = bytearray(out.getvalue())
+        if kind == "not_zip":
+            b = bytearray(rng.integers(0, 256, int(rng.integers(0, 4000)), dtype=np.uint8))
+    return bytes(b), kind
+
+
+def fmu_campaign(n: int, seed: int, workdir: Path, run_every: int = 1) -> Tally:
+    """Damage the bundled FMUs ``n`` times; check ``fmu_variables`` and ``run --fmu``.
+
+    Every outcome is the FMU accepted (a flip in a padding byte) or a one-line refusal:
+    ``ScenarioError`` naming ``plant.fmu``, exit 2 from ``run`` for a file that is no FMU (1
+    only for a run the FMU itself fails), never a traceback or a hang.
+    """
+    from cosim import fmu_path
+    from cosim.errors import ScenarioError
+    from cosim.model_description import fmu_variables
+
+    rng = np.random.default_rng(seed)
+    sources = [fmu_path(v).read_bytes() for v in ("2.0", "3.0")]
+    scenario = workdir / "fmu_case.toml"
+    scenario.write_text(SCENARIOS[0].read_text())
+    tally = Tally()
+    for i in range(n):
+        bad, kind = damage_fmu(sources[i % 2], rng)
+        path = workdir / f"case{i}.fmu"
+        path.write_bytes(bad)
+        label = f"FMU case {i} ({kind})"
+
+        def describe(path: Path = path, label: str = label, kind: str = kind) -> str:
+            try:
+                fmu_variables(path)
+            except ScenarioError as exc:
+                if "\n" in str(exc) or not str(exc).startswith("plant.fmu: "):
+                    tally.bad.append(f"{label}: not a one-line plant.fmu message: {exc}")
+                return f"fmu_variables: refused ({kind.split(':')[0]})"
+            return f"fmu_variables: ok ({kind.split(':')[0]})"
+
+        _guard(tally, label, describe)
+        if i % run_every:
+            continue
+
+        def run(path: Path = path, label: str = label) -> str:
+            rc, _out, err = _cli(["run", str(scenario), "--fmu", str(path), "--duration", "0.02"])
+            if rc not in (0, 1, 2) or (rc and not _one_line_error(err)):
+                tally.bad.append(f"{label}: run exit {rc}, stderr {err!r}")
+            return f"run --fmu: exit {rc}"
+
+        _guard(tally, label, run)
+        path.unlink()
+    return tally
+
+
 def make_recordings(workdir: Path) -> list[Path]:
     """Record a 30 s adaptive run twice: 256 kB chunks (~8) and 64 kB chunks (~30)."""
     from cosim.recording import McapRecorder
@@ -480,6 +686,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", type=int, default=500)
     ap.add_argument("--recordings", type=int, default=230)
+    ap.add_argument("--fmus", type=int, default=200, help="FMU archive cases")
     ap.add_argument("--live", type=int, default=300, help="live server cases")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
@@ -493,17 +700,20 @@ def main(argv: list[str] | None = None) -> int:
             t1 = time.perf_counter()
             r = recording_campaign(args.recordings, args.seed, make_recordings(work), work)
             t2 = time.perf_counter()
+            f = fmu_campaign(args.fmus, args.seed, work)
+            t2b = time.perf_counter()
         finally:
             os.chdir(cwd)
     _report(f"scenarios ({args.scenarios} cases, seed {args.seed}, {t1 - t0:.1f} s)", s)
     _report(f"recordings ({args.recordings} cases, seed {args.seed}, {t2 - t1:.1f} s)", r)
+    _report(f"FMU archives ({args.fmus} cases, seed {args.seed}, {t2b - t2:.1f} s)", f)
     from fuzz_live import live_campaign
 
     t3 = time.perf_counter()
     live = live_campaign(args.live, args.seed)
     _report(f"live server ({args.live} cases, seed {args.seed}, "
             f"{time.perf_counter() - t3:.1f} s)", live)
-    return 1 if s.bad or r.bad or live.bad else 0
+    return 1 if s.bad or r.bad or f.bad or live.bad else 0
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from fuzz_campaign import (
     _cli,
+    fmu_campaign,
     make_recordings,
     recording_campaign,
     records,
@@ -316,6 +317,15 @@ def test_fuzz_recordings(recordings: list[Path], tmp_path: Path) -> None:
     assert not tally.bad, "\n".join(tally.bad[:5])
     refused = sum(v for k, v in tally.outcomes.items() if "refused" in k)
     assert refused > 20 and tally.outcomes["replay: exit 2"] > 0
+    assert any("splice" in k for k in tally.outcomes) and any("bomb" in k for k in tally.outcomes)
+
+
+def test_fuzz_fmu_archives(tmp_path: Path) -> None:
+    tally = fmu_campaign(30, seed=12, workdir=tmp_path)
+    print(dict(tally.outcomes))
+    assert not tally.bad, "\n".join(tally.bad[:5])
+    assert sum(tally.outcomes.values()) == 60
+    assert tally.outcomes["run --fmu: exit 2"] > 10
 
 
 def test_readme_states_the_bounds_the_code_uses() -> None:
