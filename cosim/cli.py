@@ -347,13 +347,36 @@ def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
                          f"{free / 1e9:.1f} GB free on {out_dir}; {fix}")
 
 
+def _duration_s(data: RunData, metrics: Metrics) -> float:
+    """Return the simulated time of the run: its planned steps when it completed.
+
+    A file written with ``--every K`` holds the samples at multiples of K only, so its last
+    sample can lie up to K - 1 steps before the run's end (1549.70 s of a 1549.77 s run).
+    """
+    run = getattr(data, "metadata", {}).get("run", {})
+    if data.status == "completed":
+        try:
+            return float(int(run["n_steps"]) * float(run["dt"]))
+        except (KeyError, ValueError):
+            pass
+    return metrics.duration_s
+
+
+def _fmu_line(data: RunData) -> str:
+    """``fmu: PATH (FMI 2.0)`` from the run's ``fmu`` metadata (a recording's: for reading only)."""
+    fmu = getattr(data, "metadata", {}).get("fmu", {})
+    where = fmu.get("path") or fmu.get("file") or "?"
+    return f"fmu: {where} (FMI {fmu.get('fmi_version', '?')})"
+
+
 def _summary(data: RunData, metrics: Metrics) -> str:
     d = data
     m = metrics
     lines = [
         f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
         f"status: {d.status}" + (f" ({_one_line(d.message)})" if d.message else ""),
-        f"duration: {_num(m.duration_s, 2)} s, samples: {m.n_samples}",
+        _fmu_line(d),
+        f"duration: {_num(_duration_s(d, m), 2)} s, samples: {m.n_samples}",
         f"position error: RMS {_num(m.rms_m)} m, max {_num(m.max_m)} m, "
         f"min {_num(m.min_m)} m (t >= {m.min_from_s:g} s)",
     ]

@@ -112,6 +112,7 @@ def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: s
         "fmu": {
             "guid": plant.guid,
             "file": plant.path.name,
+            "path": str(plant.path),  # what the run loaded (shown, never loaded from a file)
             "sha256": plant.sha256,
             "fmi_version": plant.fmi_version,
         },
