@@ -51,7 +51,10 @@ __all__ = [  # and CHANNELS, read when first asked for (module __getattr__)
     "START_NAMES",
     "STATE_FIELDS_PREFIX",
     "STATE_TOPIC",
+    "TF_LEVEL_TOPIC",
+    "TF_STATIC_TOPIC",
     "TF_TOPIC",
+    "TF_TOPICS",
     "RowLayout",
     "StepRows",
     "bundled_channels",
@@ -204,12 +207,18 @@ def __getattr__(name: str) -> tuple[Channel, ...]:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-#: Foxglove display topics written beside the signal channels.
-TF_TOPIC = "/tf"
+#: Foxglove display topics written beside the signal channels. Each transform has a topic
+#: of its own (``foxglove.FrameTransform``, one parent -> child pair per topic): a viewer
+#: that seeks shows the last message of each topic (Lichtblick's backfill), and that must
+#: give every frame, not only whichever transform came last on a shared topic.
+TF_TOPIC = "/tf"  # ned -> auv: the vehicle's pose
+TF_LEVEL_TOPIC = "/tf_level"  # world -> auv_level: the level frame that follows the vehicle
+TF_STATIC_TOPIC = "/tf_static"  # world -> ned: fixed, republished every second
+TF_TOPICS = (TF_STATIC_TOPIC, TF_TOPIC, TF_LEVEL_TOPIC)
 HULL_TOPIC = "/auv/hull"
 PATH_TOPIC = "/auv/planned_path"
 LOG_TOPIC = "/log"
-DISPLAY_TOPICS = (TF_TOPIC, HULL_TOPIC, PATH_TOPIC, LOG_TOPIC)
+DISPLAY_TOPICS = (*TF_TOPICS, HULL_TOPIC, PATH_TOPIC, LOG_TOPIC)
 
 
 # -- the row of all channels side by side ---------------------------------------------------

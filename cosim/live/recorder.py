@@ -9,7 +9,14 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
-from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
+from cosim.channels import (
+    HULL_TOPIC,
+    LOG_TOPIC,
+    PATH_TOPIC,
+    TF_LEVEL_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+)
 from cosim.errors import LiveViewError
 from cosim.live.access import OriginPolicy, connect_urls
 from cosim.live.notices import Notices
@@ -167,7 +174,7 @@ class LiveRecorder:
         msg = self._path_msg
         msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         latched = (
-            (TF_TOPIC, scene.world_to_ned(t_ns)),
+            (TF_STATIC_TOPIC, scene.world_to_ned(t_ns)),
             (HULL_TOPIC, scene.hull_scene_update(t_ns)),
             (PATH_TOPIC, msg.SerializeToString()),
         )
@@ -197,8 +204,7 @@ class LiveRecorder:
             for sig, cid, row in zip(self._signals, self._signal_ids, values, strict=True)
         ]
         body, level = scene.vehicle_transforms(t_ns, values[0][:6].tolist())
-        tf = self._display[TF_TOPIC]
-        messages += [(tf, body), (tf, level)]
+        messages += [(self._display[TF_TOPIC], body), (self._display[TF_LEVEL_TOPIC], level)]
         server.publish(t_ns, messages)  # the time goes out before the messages it covers
         if now - self._last_latch >= self.latch_period_s:
             self._last_latch = now

@@ -54,8 +54,9 @@ class DisplaySchedule:
         As for :class:`~cosim.recording.McapRecorder` [Hz, s, s].
     path : PosesInFrame
         The planned path (:func:`cosim.recording.scene.planned_path`), without timestamp.
-    tf_cid, hull_cid, path_cid : int
-        The channel ids of ``/tf``, ``/auv/hull`` and ``/auv/planned_path``.
+    tf_cid, level_cid, static_cid, hull_cid, path_cid : int
+        The channel ids of ``/tf`` (ned -> auv), ``/tf_level`` (world -> auv_level),
+        ``/tf_static`` (world -> ned), ``/auv/hull`` and ``/auv/planned_path``.
 
     Attributes
     ----------
@@ -69,7 +70,8 @@ class DisplaySchedule:
 
     def __init__(
         self, *, dt: float, tf_rate_hz: float, republish_period_s: float,
-        path_period_s: float, path: PosesInFrame, tf_cid: int, hull_cid: int, path_cid: int,
+        path_period_s: float, path: PosesInFrame, tf_cid: int, level_cid: int,
+        static_cid: int, hull_cid: int, path_cid: int,
     ) -> None:  # fmt: skip
         self.tf_every = max(1, round(1.0 / (tf_rate_hz * dt)))
         self.next_tf = 0
@@ -77,7 +79,8 @@ class DisplaySchedule:
         self.next_republish = 0
         self._path_every = max(1, round(path_period_s / dt))
         self._next_path = 0
-        self.tf_cid, self._hull_cid, self._path_cid = tf_cid, hull_cid, path_cid
+        self.tf_cid, self.level_cid, self.static_cid = tf_cid, level_cid, static_cid
+        self._hull_cid, self._path_cid = hull_cid, path_cid
         self._path_msg = path
         self._hull_msg = SceneUpdate.FromString(scene.hull_scene_update(0))
         self._templates = self._checked_templates()
@@ -92,12 +95,12 @@ class DisplaySchedule:
             ts = timestamp_field(t_ns)
             entity = ts + tpl[1]
             msgs = [
-                (self.tf_cid, ts + tpl[0]),
+                (self.static_cid, ts + tpl[0]),
                 (self._hull_cid, _HULL_ENTITY + varint.encode(len(entity)) + entity),
             ]
         else:
             msgs = [
-                (self.tf_cid, scene.world_to_ned(t_ns)),
+                (self.static_cid, scene.world_to_ned(t_ns)),
                 (self._hull_cid, self._hull_bytes(t_ns)),
             ]
         self.next_republish = k + self._republish_every

@@ -79,8 +79,8 @@ class _BlockTemplate:
     var bytes (sequence, log and publish time, timestamp) of each message and the doubles.
     """
 
-    def __init__(self, tpl: FrameTemplate, layouts: list[FixedLayout[Any]], tf_cid: int,
-                 period: int, ts_len: int) -> None:  # fmt: skip
+    def __init__(self, tpl: FrameTemplate, layouts: list[FixedLayout[Any]],
+                 tf_cids: tuple[int, int], period: int, ts_len: int) -> None:  # fmt: skip
         L = ts_len
         var_len = _VAR + L
         frame = bytes(var_len).join(tpl.items)
@@ -97,10 +97,10 @@ class _BlockTemplate:
         self.runs = _strided_runs(positions)
         self.frame_bytes = frame
         body, level = scene.transform_layouts()
-        tf_msgs = [
-            MESSAGE_RECORD_HEAD.pack(OP_MESSAGE, MESSAGE.size + L + len(lay.body), tf_cid, 0, 0, 0)
+        tf_msgs = [  # ned -> auv on /tf, world -> auv_level on /tf_level
+            MESSAGE_RECORD_HEAD.pack(OP_MESSAGE, MESSAGE.size + L + len(lay.body), cid, 0, 0, 0)
             + bytes(L) + lay.body
-            for lay in (body, level)
+            for lay, cid in zip((body, level), tf_cids, strict=True)
         ]
         self.tf_size = len(tf_msgs[0]) + len(tf_msgs[1])
         #: offset in a unit of the two transforms' times and timestamp (their sequence is 0)
@@ -313,7 +313,7 @@ class BlockWriter:
         entries and time ranges of each chunk's part.
         """
         chunk, display = self._chunk, self._display
-        tf_cid = display.tf_cid
+        tf_cid, level_cid = display.tf_cid, display.level_cid
         n, every, P = len(rows), self._every, self._tf_period
         ks = k_first + every * np.arange(n, dtype=np.int64)
         t = self._base_ns + ks * self._dt_ns
@@ -332,7 +332,7 @@ class BlockWriter:
         for L in sorted({4 + e // 8 + e % 8 for e in encodings}):
             if L not in self._block_tpls:
                 self._block_tpls[L] = _BlockTemplate(
-                    self._frames.get(L), self._frames.layouts, tf_cid, P, L
+                    self._frames.get(L), self._frames.layouts, (tf_cid, level_cid), P, L
                 )
         # republished display messages, before the frame of their sample
         reps: dict[int, list[tuple[int, bytes]]] = {}
@@ -418,30 +418,20 @@ class BlockWriter:
             chunk.index_frames(t[a : b + 1], fstart[a : b + 1] - shift, ts_len[a : b + 1])
             # the loose index: the vehicle's transforms, the republished messages
             jj = tf_js[lo_tf:hi_tf]
-            tf_entries = np.empty((2 * len(jj), 2), dtype=np.int64)
+            body_entries = np.empty((len(jj), 2), dtype=np.int64)
+            level_entries = np.empty((len(jj), 2), dtype=np.int64)
             if len(jj):
-                tf_entries[0::2, 0] = tf_entries[1::2, 0] = t[jj]
-                off1 = tf_entries[0::2, 1]
+                body_entries[:, 0] = level_entries[:, 0] = t[jj]
+                off1 = body_entries[:, 1]
                 np.add(fstart[jj] - shift, frame_size[jj], out=off1)
-                np.add(off1, ts_len[jj] + (_MSG_HEAD + body_len), out=tf_entries[1::2, 1])
-            tf_items: list[Any] = []
-            done = 0  # vehicle transforms placed in tf_items
+                np.add(off1, ts_len[jj] + (_MSG_HEAD + body_len), out=level_entries[:, 1])
             for j in (j for j in reps if a <= j <= b):
-                # a republished world -> ned goes before its sample's frame and transforms
-                cut = 2 * int(np.searchsorted(jj, j))
-                if cut > done:
-                    tf_items.append(tf_entries[done:cut])
-                    done = cut
                 pos, t_j = int(start[j]) - shift, int(t[j])
                 for cid, record in reps[j]:
-                    if cid == tf_cid:
-                        tf_items.append((t_j, pos))
-                    else:
-                        chunk.index_messages(cid, [(t_j, pos)])
+                    chunk.index_messages(cid, [(t_j, pos)])
                     pos += len(record)
-            if done < len(tf_entries):
-                tf_items.append(tf_entries[done:])
-            chunk.index_messages(tf_cid, tf_items)
+            chunk.index_messages(tf_cid, [body_entries])
+            chunk.index_messages(level_cid, [level_entries])
             # every message of samples a .. b is at a time of t[a] .. t[b]
             chunk.widen(int(t[a]), int(t[b]))
             if close:

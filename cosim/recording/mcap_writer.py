@@ -56,7 +56,15 @@ import numpy as np
 import zstandard
 
 from cosim import __version__
-from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
+from cosim.channels import (
+    DISPLAY_TOPICS,
+    HULL_TOPIC,
+    LOG_TOPIC,
+    PATH_TOPIC,
+    TF_LEVEL_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+)
 from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
 from cosim.recording import scene
@@ -248,7 +256,7 @@ class McapRecorder:
                 f"{self.path}: the first 12 fields of {STATE_TOPIC} must be {STATE_FIELDS_PREFIX}"
             )
         topics = [ch.topic for ch in info.channels]
-        reserved = {TF_TOPIC, HULL_TOPIC, PATH_TOPIC, LOG_TOPIC}
+        reserved = set(DISPLAY_TOPICS)
         if len(set(topics)) != len(topics) or reserved & set(topics):
             raise RecordingError(
                 f"{self.path}: channel topics must be unique and not one of {sorted(reserved)}"
@@ -337,6 +345,8 @@ class McapRecorder:
             path_period_s=self.path_period_s,
             path=scene.planned_path(info.path_ned, self.max_path_poses),
             tf_cid=cids[TF_TOPIC],
+            level_cid=cids[TF_LEVEL_TOPIC],
+            static_cid=cids[TF_STATIC_TOPIC],
             hull_cid=cids[HULL_TOPIC],
             path_cid=cids[PATH_TOPIC],
         )
@@ -412,7 +422,7 @@ class McapRecorder:
         self._last_k = k
         if transforms is not None:
             chunk.add_message(display.tf_cid, t_ns, transforms[0])
-            chunk.add_message(display.tf_cid, t_ns, transforms[1])
+            chunk.add_message(display.level_cid, t_ns, transforms[1])
             display.next_tf = k + display.tf_every
         if chunk.length >= self.chunk_size:
             self._close_chunk()

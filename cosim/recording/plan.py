@@ -20,7 +20,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
+from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPICS
 from cosim.observer import RunInfo
 from cosim.recording.schemas import FixedLayout, file_descriptor_set, signal_message_classes
 
@@ -106,11 +106,11 @@ def signal_topics(info: RunInfo) -> list[SignalTopic]:
 
 
 def display_topics() -> list[DisplayTopic]:
-    """Return ``/tf``, ``/auv/hull``, ``/auv/planned_path`` and ``/log``, in that order."""
+    """Return the transform topics, ``/auv/hull``, ``/auv/planned_path`` and ``/log``, in order."""
     return [
         DisplayTopic(topic, f"foxglove.{cls.DESCRIPTOR.name}", file_descriptor_set(cls.DESCRIPTOR))
         for topic, cls in (
-            (TF_TOPIC, FrameTransform),
+            *((tf, FrameTransform) for tf in TF_TOPICS),
             (HULL_TOPIC, SceneUpdate),
             (PATH_TOPIC, PosesInFrame),
             (LOG_TOPIC, Log),

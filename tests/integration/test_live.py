@@ -126,9 +126,10 @@ def test_messages_are_the_recordings_bytes_at_their_times(
     # /tf: the transforms of the recorded pose at the live message's time
     back = read_run(path)
     k_of = {EPOCH_NS + round(t * 1e9): k for k, t in enumerate(back.t.tolist())}
-    tfs = s.topic("/tf")
-    moving = [m for m in tfs if m.data != scene.world_to_ned(m.log_time)]
-    assert len(moving) >= 20 and len(tfs) - len(moving) >= 1
+    moving = s.topic("/tf") + s.topic("/tf_level")  # ned -> auv, world -> auv_level
+    static = s.topic("/tf_static")
+    assert len(moving) >= 20 and len(static) >= 1
+    assert all(m.data == scene.world_to_ned(m.log_time) for m in static)
     for m in moving:
         eta = back.signals["/auv/state"][k_of[m.log_time], :6]
         assert m.data in scene.vehicle_transforms(m.log_time, eta.tolist())
@@ -161,7 +162,7 @@ def test_time_goes_out_before_the_messages_it_covers(
     """A viewer that stamps each message with the last server time stamps it right."""
     s, _, _ = live_and_file
     live = [m for m in s.messages if m.topic in SIGNALS]
-    moving = [m for m in s.topic("/tf") if m.data != scene.world_to_ned(m.log_time)]
+    moving = s.topic("/tf") + s.topic("/tf_level")
     assert len(live) > 60 and len(moving) > 20
     for m in live + moving:
         assert m.server_time == m.log_time, m.topic
@@ -194,8 +195,7 @@ def test_late_client_gets_the_latched_topics_at_once() -> None:
     for topic in ("/auv/hull", "/auv/planned_path"):
         got = s.topic(topic)
         assert len(got) == 1 and got[0].wall - first < 0.5, topic
-    static = [m for m in s.topic("/tf") if b"ned" in m.data and b"auv" not in m.data]
-    assert len(static) == 1
+    assert len(s.topic("/tf_static")) == 1
 
 
 def _logs(s: Session) -> list[tuple[int, str]]:
@@ -464,7 +464,8 @@ def test_foxglove_protocol_client_sees_the_run(tmp_path: Path) -> None:
     for ch in summary.channels.values():
         assert report["channels"][ch.topic]["schemaName"] == summary.schemas[ch.schema_id].name
         assert report["channels"][ch.topic]["encoding"] == "protobuf"
-    for topic in (*SIGNALS, "/tf", "/auv/hull", "/auv/planned_path", "/log"):
+    for topic in (*SIGNALS, "/tf", "/tf_level", "/tf_static", "/auv/hull", "/auv/planned_path",
+                  "/log"):
         assert report["counts"].get(topic, 0) > 0, topic
     back = read_run(path)
     k_of = {EPOCH_NS + round(t * 1e9): k for k, t in enumerate(back.t.tolist())}

@@ -35,7 +35,7 @@ from cosim.recording.synthetic import drive, synthetic_run_info
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "results" / "scenarios" / "triangle_pd.toml"
-SCENE = ("/tf", "/auv/hull", "/auv/planned_path")
+SCENE = ("/tf_static", "/auv/hull", "/auv/planned_path")
 
 
 def _notices() -> tuple[Notices, io.StringIO]:

@@ -31,7 +31,8 @@ def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> Non
     n_republish = -(-n // 100)
     expected = {topic: n for topic in back.signals}
     n_tf = -(-n // 3)  # ned -> auv and world -> auv_level at ~30 Hz (every 3rd sample)
-    expected |= {"/tf": 2 * n_tf + n_republish, "/auv/hull": n_republish}
+    expected |= {"/tf": n_tf, "/tf_level": n_tf, "/tf_static": n_republish,
+                 "/auv/hull": n_republish}
     expected["/auv/planned_path"] = 1
     expected["/log"] = len(back.events)
     non_finite = sum(int(np.count_nonzero(~np.isfinite(a))) for a in live.signals.values())
@@ -42,7 +43,8 @@ def test_typescript_reader_matches_python(recorded: tuple[Path, RunData]) -> Non
         assert got["timesOk"] is True and got["badTimes"] == 0, side
         assert got["nonFinite"] == non_finite, side  # NaN/Inf decoded as such
         assert got["schemas"]["/auv/state"] == "auv_cosim.State"
-        assert got["schemas"]["/tf"] == "foxglove.FrameTransform"
+        for topic in ("/tf", "/tf_level", "/tf_static"):
+            assert got["schemas"][topic] == "foxglove.FrameTransform"
         assert got["schemas"]["/auv/hull"] == "foxglove.SceneUpdate"
         assert got["schemas"]["/auv/planned_path"] == "foxglove.PosesInFrame"
         assert got["schemas"]["/log"] == "foxglove.Log"

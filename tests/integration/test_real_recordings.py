@@ -69,7 +69,8 @@ def test_real_run_reads_the_same_in_both_readers(recordings: dict[str, Path], wh
     assert set(py.attachments) == {"scenario.toml", "modelDescription.xml"}
     for topic in back.signals:  # one message per sample on every signal topic
         assert counts[topic] == n, topic
-    assert counts["/tf"] > 2 * (n // 3)  # ned -> auv and world -> auv_level at ~30 Hz
+    assert counts["/tf"] == counts["/tf_level"] > n // 3  # ned -> auv, world -> auv_level
+    assert counts["/tf_static"] >= 1
     assert counts["/auv/planned_path"] >= 1 and counts["/auv/hull"] >= 1
     assert counts["/log"] == len(back.events)
     if which == "failed":

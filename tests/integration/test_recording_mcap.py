@@ -70,9 +70,11 @@ def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
     for ch in info.channels:
         assert counts[ch.topic] == n
     assert schemas["/auv/state"] == "auv_cosim.State"
-    assert schemas["/tf"] == "foxglove.FrameTransform"
     n_tf = math.ceil(n / 3)  # the vehicle's two transforms at ~30 Hz: every 3rd sample
-    assert counts["/tf"] == 2 * n_tf + n_republish
+    for topic in ("/tf", "/tf_level", "/tf_static"):
+        assert schemas[topic] == "foxglove.FrameTransform"
+    assert counts["/tf"] == counts["/tf_level"] == n_tf
+    assert counts["/tf_static"] == n_republish
     assert counts["/auv/hull"] == n_republish and schemas["/auv/hull"] == "foxglove.SceneUpdate"
     assert (
         counts["/auv/planned_path"] == 1 and schemas["/auv/planned_path"] == "foxglove.PosesInFrame"
@@ -94,7 +96,8 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     eta = live.signals["/auv/state"][:, :6]
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        tfs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/tf"])]
+        tfs = [d for _, _, _, d in reader.iter_decoded_messages(
+            topics=["/tf", "/tf_level", "/tf_static"])]
     static = [m for m in tfs if m.child_frame_id == "ned"]
     moving = [m for m in tfs if m.parent_frame_id == "ned"]
     level = [m for m in tfs if m.child_frame_id == "auv_level"]
