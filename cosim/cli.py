@@ -122,6 +122,9 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(default 2.0)")
     r.add_argument("--every", metavar="K", type=int, default=1,
                    help="record every K-th sample only (smaller files; --verify needs 1)")
+    r.add_argument("--tf-rate", metavar="HZ", type=float, default=None,
+                   help="rate of the vehicle's transforms in the file (default 30; 1.5 lets "
+                        "Lichtblick's default preload hold a full 2251 s paper run)")
     _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
@@ -406,6 +409,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _warn_past_path_end(scenario, args.duration)
     if args.every < 1:
         raise _UserError(f"--every: must be >= 1, got {args.every}")
+    if args.tf_rate is not None and not (math.isfinite(args.tf_rate) and 0 < args.tf_rate <= 1e4):
+        raise _UserError(f"--tf-rate: must be a number in (0, 10000] Hz, got {args.tf_rate:g}")
     live = _live_recorder(args)
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
@@ -423,6 +428,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 stop=stop,
                 progress=bar,
                 record_every=args.every,
+                tf_rate_hz=args.tf_rate,
             )
     finally:
         if bar is not None:

@@ -137,6 +137,7 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
     record_every: int = 1,
+    tf_rate_hz: float | None = None,
     compiled: bool = True,
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
@@ -167,6 +168,10 @@ def run_scenario(
         Use this controller instead of the scenario's (tests, benchmarks).
     record_every : int, optional
         Write every ``record_every``-th sample to the MCAP file (default: all).
+    tf_rate_hz : float, optional
+        Rate of the vehicle's transforms in the MCAP file (``McapRecorder``'s, default 30 Hz;
+        a viewer that preloads a fixed number of transform messages covers a long run only
+        at a lower rate).
     compiled : bool, optional
         Let the compiled loop run the ordinary steps where it can (default); False runs
         every step in the general loop (the same samples, slower).
@@ -211,7 +216,8 @@ def run_scenario(
             except OSError as exc:  # a path through an existing file, no permission
                 raise RecordingError(f"cannot write the recording {out_path}: the folder "
                                      f"{out_path.parent}: {exc.strerror or exc}") from None
-            recs.append(McapRecorder(out_path, every=record_every))
+            recs.append(McapRecorder(out_path, every=record_every,
+                                     **({} if tf_rate_hz is None else {"tf_rate_hz": tf_rate_hz})))
         master = Master(plant, stop, compiled=compiled)
         # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
         # short runs) would print "overflow encountered" where the compiled ones say nothing;

@@ -107,12 +107,9 @@ def signal_topics(info: RunInfo) -> list[SignalTopic]:
 
 def display_topics() -> list[DisplayTopic]:
     """Return the transform topics, ``/auv/hull``, ``/auv/planned_path`` and ``/log``, in order."""
+    classes: list[tuple[str, Any]] = [(tf, FrameTransform) for tf in TF_TOPICS]
+    classes += [(HULL_TOPIC, SceneUpdate), (PATH_TOPIC, PosesInFrame), (LOG_TOPIC, Log)]
     return [
         DisplayTopic(topic, f"foxglove.{cls.DESCRIPTOR.name}", file_descriptor_set(cls.DESCRIPTOR))
-        for topic, cls in (
-            *((tf, FrameTransform) for tf in TF_TOPICS),
-            (HULL_TOPIC, SceneUpdate),
-            (PATH_TOPIC, PosesInFrame),
-            (LOG_TOPIC, Log),
-        )
+        for topic, cls in classes
     ]

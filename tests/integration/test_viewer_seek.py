@@ -30,10 +30,11 @@ SCENARIO = {"name": "seek", "h": 0.01, "duration": 12.0,
 PAIRS = {("world", "ned"), ("ned", "auv"), ("world", "auv_level")}
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+@pytest.fixture(scope="module", params=[30.0, 1.5], ids=["tf30", "tf1.5"])
+def recording(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("seek") / "run.mcap"
-    run_scenario(scenario_from_dict(SCENARIO), recorders=[McapRecorder(out, chunk_size=1 << 15)])
+    run_scenario(scenario_from_dict(SCENARIO), recorders=[
+        McapRecorder(out, chunk_size=1 << 15, tf_rate_hz=request.param)])
     return out
 
 
@@ -76,3 +77,16 @@ def test_every_frame_exists_from_the_first_sample(recording: Path) -> None:
     by_topic = _transform_messages(recording)
     starts = {msgs[0][0] for msgs in by_topic.values()}
     assert len(starts) == 1  # all three at t0
+
+
+def test_the_transform_count_of_a_low_rate_file(recording: Path) -> None:
+    """``--tf-rate 1.5``: (2 x 1.49 + 1) transform messages per simulated second, so the
+    2251 s of the longest paper run hold 8,970, within Lichtblick's default preload of
+    10,000 (README: Recordings and viewers)."""
+    by_topic = _transform_messages(recording)
+    n_samples = int(SCENARIO["duration"] / SCENARIO["h"]) + 1
+    every = len(by_topic["/tf"])
+    assert every in (-(-n_samples // 3), -(-n_samples // 67))  # 30 Hz or 1.5 Hz at h = 0.01
+    if every == -(-n_samples // 67):
+        per_s = (2 * len(by_topic["/tf"]) + len(by_topic["/tf_static"])) / SCENARIO["duration"]
+        assert per_s * 2251 < 10_000
