@@ -216,8 +216,8 @@ def run_scenario(
             except OSError as exc:  # a path through an existing file, no permission
                 raise RecordingError(f"cannot write the recording {out_path}: the folder "
                                      f"{out_path.parent}: {exc.strerror or exc}") from None
-            recs.append(McapRecorder(out_path, every=record_every,
-                                     **({} if tf_rate_hz is None else {"tf_rate_hz": tf_rate_hz})))
+            recs.append(McapRecorder(out_path, every=record_every) if tf_rate_hz is None
+                        else McapRecorder(out_path, every=record_every, tf_rate_hz=tf_rate_hz))
         master = Master(plant, stop, compiled=compiled)
         # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
         # short runs) would print "overflow encountered" where the compiled ones say nothing;
