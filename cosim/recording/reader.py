@@ -68,14 +68,14 @@ from cosim.recording.scene import LOG_LEVELS
 
 __all__ = ["MAX_RATIO", "read_run", "read_run_record"]
 
-#: Most bytes all chunks of a file may unpack to together, as a multiple of the file's size
-#: (and at least :data:`~cosim.recording.mcap_records.MAX_CHUNK_BYTES`, one chunk). A real
-#: run's chunks unpack 2.35 : 1, a run whose 82 signals never change 25 : 1
-#: (``McapRecorder`` on 20,000 constant rows); zstd reaches about 30,000 : 1 on a crafted
-#: block, which let a 190 KB file unpack to 5.8 GB. So reading a file costs at most about
-#: 100 times its size in decompressed bytes, and a chunk that would exceed that is refused
-#: before it is decompressed.
-MAX_RATIO = 100
+#: Most bytes a chunk may unpack to per byte it takes in the file (plus 4 KiB, for tiny
+#: chunks), and so all chunks of a file per byte of the file (at least
+#: :data:`~cosim.recording.mcap_records.MAX_CHUNK_BYTES`, one chunk). A real run's chunks
+#: unpack 2.35 : 1, a run whose 82 signals never change 25 : 1 (``McapRecorder`` on 20,000
+#: constant rows); zstd reaches about 30,000 : 1 on a crafted block, which let a 190 KB file
+#: unpack to 5.8 GB. A chunk beyond the ratio is refused before it is decompressed, so a
+#: bomb is refused at once and reading any file costs at most about 50 times its size.
+MAX_RATIO = 50
 
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 
@@ -161,10 +161,11 @@ class _Walker:
             raise RecordDecodeError(
                 f"the chunk claims {size} bytes uncompressed; the limit is {MAX_CHUNK_BYTES} "
                 "(cosim.recording.mcap_records.MAX_CHUNK_BYTES)")
-        if size > self.budget:
+        if size > MAX_RATIO * len(data) + 4096 or size > self.budget:
             raise RecordDecodeError(
-                f"the chunks unpack to more than {MAX_RATIO} times the file's size "
-                "(cosim.recording.reader.MAX_RATIO): not a recording, a decompression bomb")
+                f"the chunk claims {size} bytes from {len(data)} compressed, more than "
+                f"{MAX_RATIO} : 1 (cosim.recording.reader.MAX_RATIO): not a recording, "
+                "a decompression bomb")
         self.budget -= size
         if compression == "zstd":
             try:  # at most size + 1 bytes, whatever the frame header claims
