@@ -405,6 +405,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
     check_with_fmu(scenario.plant, args.fmu)  # the FMU's own rules, before anything runs
+    _warn_unchecked_h_bound(scenario)
     if args.duration is not None:
         _warn_past_path_end(scenario, args.duration)
     if args.every < 1:
@@ -454,6 +455,19 @@ class _Announcing:
     def start(self, info: RunInfo) -> None:
         self.live.start(info)
         _announce(self.live)
+
+
+def _warn_unchecked_h_bound(scenario: Scenario) -> None:
+    """Warn when the plant has no mass-matrix parameters for the step-size bound."""
+    from cosim.plant_spec import mass_parameters_lacking
+
+    lacking = mass_parameters_lacking(scenario.plant.path, scenario.plant.variables)
+    if lacking:
+        more = f", ... ({len(lacking)} in all)" if len(lacking) > 3 else ""
+        print(f"{PROG}: warning: h = {scenario.h:g} s was not checked against the controller's "
+              f"stability bound: {scenario.plant.path.name} has no Real parameters "
+              f"{', '.join(lacking[:3])}{more} (map them in [plant.variables])",
+              file=sys.stderr)
 
 
 def _warn_past_path_end(scenario: Scenario, duration: float) -> None:

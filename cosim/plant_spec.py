@@ -30,8 +30,8 @@ from cosim.checks import error, integer, real, string
 from cosim.errors import FMUError, ScenarioError
 from cosim.model_description import INTEGER_TYPES, REAL_TYPES, fmu_variables
 
-__all__ = ["PlantSpec", "check_with_fmu", "did_you_mean", "stability_limit",
-           "vehicle_mass_matrix"]
+__all__ = ["MASS_PARAMETERS", "PlantSpec", "check_with_fmu", "did_you_mean",
+           "mass_parameters_lacking", "stability_limit", "vehicle_mass_matrix"]
 
 
 def did_you_mean(name: str, names: Any) -> str:
@@ -66,12 +66,21 @@ def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> An
     return value
 
 
+#: The parameters of the vehicle's mass matrix M = M_RB + M_A, which the stability bound on
+#: h reads (by these names, or the FMU's names that ``[plant.variables]`` maps them to).
+MASS_PARAMETERS = (
+    ("m", "r_g.x", "r_g.y", "r_g.z")
+    + tuple(f"I_o[{i},{j}]" for i in range(1, 4) for j in range(1, 4))
+    + tuple(f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7))
+)
+
+
 def _signal_causality(signal: str) -> str | None:
     if signal in INPUT_NAMES:
         return "input"
     if signal in bundled_outputs():
         return "output"
-    return "parameter" if signal in START_NAMES else None
+    return "parameter" if signal in START_NAMES or signal in MASS_PARAMETERS else None
 
 
 @dataclass(frozen=True)
@@ -159,27 +168,44 @@ class PlantSpec:
 # -- the discrete-time stability bound (controller.md §5) --------------------------------
 
 
-def vehicle_mass_matrix(fmu: str | Path | None = None,
-                        parameters: Mapping[str, Any] | None = None) -> np.ndarray:
-    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle.
+def mass_parameters_lacking(fmu: str | Path | None = None,
+                            names: Mapping[str, str] | None = None) -> list[str]:
+    """Return the :data:`MASS_PARAMETERS` the FMU has no Real parameter for.
 
-    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
-    by ``parameters`` (a scenario's ``[plant.parameters]``): m, r_g, I_o and M_A.
+    A name is looked up as ``names`` (a ``[plant.variables]`` table) maps it; [] means the
+    bound on h can be checked.
     """
     from cosim import fmu_path
 
     variables = fmu_variables(fmu if fmu is not None else fmu_path())
-    p = {n: float(v.start) for n, v in variables.items()
-         if v.start is not None and v.type in REAL_TYPES}
-    p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
-    needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
-                                                 for j in range(1, 4)]
-    needed += [f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7)]
-    lacking = [n for n in needed if n not in p]
-    if lacking:
-        raise ScenarioError(f"plant.fmu: the stability bound on h needs the Real parameters "
-                            f"{', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}, "
-                            "which the FMU lacks")
+    names = names or {}
+    return [n for n in MASS_PARAMETERS
+            if (v := variables.get(names.get(n, n))) is None or v.type not in REAL_TYPES
+            or v.start is None]
+
+
+def vehicle_mass_matrix(fmu: str | Path | None = None,
+                        parameters: Mapping[str, Any] | None = None,
+                        names: Mapping[str, str] | None = None) -> np.ndarray | None:
+    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle, None if it has none.
+
+    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
+    by ``parameters`` (a scenario's ``[plant.parameters]``, by FMI name): m, r_g, I_o and
+    M_A, looked up under the FMU's names that ``names`` (``[plant.variables]``) gives them.
+    None if the FMU lacks one of them (:func:`mass_parameters_lacking`).
+    """
+    from cosim import fmu_path
+
+    fmu = fmu if fmu is not None else fmu_path()
+    if mass_parameters_lacking(fmu, names):
+        return None
+    variables = fmu_variables(fmu)
+    names = names or {}
+    given = parameters or {}
+    p = {}
+    for n in MASS_PARAMETERS:
+        fmi = names.get(n, n)
+        p[n] = float(given[fmi]) if fmi in given else float(variables[fmi].start)
     m = p["m"]
     r_g = np.array([p["r_g.x"], p["r_g.y"], p["r_g.z"]])
     I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
@@ -202,9 +228,13 @@ def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, f
     controller has no boundary-layer gain ρ/δ. M comes from the FMU
     (:func:`vehicle_mass_matrix`, with ``plant``'s parameters), the bound from the
     controller of ``spec`` (a :class:`cosim.scenario.ControllerSpec`: its ``max_step``).
+    (inf, 0) for an FMU without the mass-matrix parameters (:func:`mass_parameters_lacking`;
+    ``auv-cosim run`` warns that the bound was not checked).
     """
     plant = plant if plant is not None else PlantSpec()
-    M = vehicle_mass_matrix(plant.path, plant.parameters)
+    M = vehicle_mass_matrix(plant.path, plant.parameters, plant.variables)
+    if M is None:  # a foreign plant without these parameters: the bound is not checked
+        return math.inf, 0.0
     try:
         h_max = float(spec.max_step(M))
     except np.linalg.LinAlgError:
