@@ -140,7 +140,8 @@ def _build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--quick", action="store_true",
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
-                    help="only the 8 main runs (rounded corners, pd and adaptive)")
+                    help="only the 8 main runs (rounded corners, pd and adaptive) and the 8 "
+                         "shortened regression runs: 16 in all")
     pp.add_argument("--record", choices=_ChoicesOf("cosim.paper", "RECORD_CHOICES"),
                     metavar="WHICH", default="all",
                     help="recordings to write, one of %(choices)s: all runs, main (the main "
