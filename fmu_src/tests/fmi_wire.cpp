@@ -10,6 +10,9 @@
 //   X id start has_stop stop     FMI 2.0: fmi2SetupExperiment; FMI 3.0: kept for E      -> = status
 //   E id | Q id | T id | R id    enter / exit initialization, terminate, reset          -> = status
 //   F id                         free the instance                                      -> = 0
+//   K id                         free the instance, keep its (now stale) handle for W   -> = 0
+//   H id                         the instance's handle as a hex number                  -> = handle
+//   W id handle                  call through this handle from now on (stale or foreign)-> = 0
 //   S id n vr... value...        set Float64/Real                                       -> = status
 //   B id n vr... 0|1...          set Boolean                                            -> = status
 //   G id n vr...                 get Float64/Real                            -> = status value...
@@ -92,6 +95,7 @@ void logger3(fmi3InstanceEnvironment, fmi3Status status, fmi3String category, fm
 
 // The calls a request makes, behind one interface for both FMI versions.
 struct Driver {
+    std::map<int, void*> c;  // fmi2Component and fmi3Instance are both void*
     virtual ~Driver() = default;
     virtual bool instantiate(int id, const std::string& name, const std::string& token, bool logging) = 0;
     virtual int setup(int id, double start, bool has_stop, double stop) = 0;
@@ -99,7 +103,11 @@ struct Driver {
     virtual int exit(int id) = 0;
     virtual int terminate(int id) = 0;
     virtual int reset(int id) = 0;
-    virtual void free(int id) = 0;
+    virtual void free_instance(int id) = 0;  // FreeInstance if the handle is set; the handle is cleared
+    void free(int id) {
+        free_instance(id);
+        c.erase(id);
+    }
     virtual int set_real(int id, const std::vector<std::uint32_t>& vr, const std::vector<double>& v) = 0;
     virtual int set_bool(int id, const std::vector<std::uint32_t>& vr, const std::vector<int>& v) = 0;
     virtual int get_real(int id, const std::vector<std::uint32_t>& vr, std::vector<double>& v) = 0;
@@ -127,7 +135,6 @@ struct Driver2 final : Driver {
     FMI2_WIRE(DECL)
 #undef DECL
     fmi2CallbackFunctions callbacks{logger2, std::calloc, std::free, nullptr, nullptr};
-    std::map<int, fmi2Component> c;
 
     explicit Driver2(harness::Library lib) {
 #define LOAD(n) n = load<fmi2##n##TYPE*>(lib, "fmi2" #n);
@@ -146,9 +153,9 @@ struct Driver2 final : Driver {
     int exit(int id) override { return ExitInitializationMode(c[id]); }
     int terminate(int id) override { return Terminate(c[id]); }
     int reset(int id) override { return Reset(c[id]); }
-    void free(int id) override {
+    void free_instance(int id) override {
         if (c[id]) FreeInstance(c[id]);
-        c.erase(id);
+        c[id] = nullptr;
     }
     int set_real(int id, const std::vector<std::uint32_t>& vr, const std::vector<double>& v) override {
         return SetReal(c[id], vr.data(), vr.size(), v.data());
@@ -196,7 +203,6 @@ struct Driver3 final : Driver {
         double start = 0.0, stop = 0.0;
         bool has_stop = false;
     };
-    std::map<int, fmi3Instance> c;
     std::map<int, Experiment> experiment;
 
     explicit Driver3(harness::Library lib) {
@@ -220,9 +226,9 @@ struct Driver3 final : Driver {
     int exit(int id) override { return ExitInitializationMode(c[id]); }
     int terminate(int id) override { return Terminate(c[id]); }
     int reset(int id) override { return Reset(c[id]); }
-    void free(int id) override {
+    void free_instance(int id) override {
         if (c[id]) FreeInstance(c[id]);
-        c.erase(id);
+        c[id] = nullptr;
     }
     int set_real(int id, const std::vector<std::uint32_t>& vr, const std::vector<double>& v) override {
         return SetFloat64(c[id], vr.data(), vr.size(), v.data(), v.size());
@@ -294,6 +300,17 @@ std::string serve(Driver& d, const std::string& line) {
         case 'T': return std::to_string(d.terminate(id));
         case 'R': return std::to_string(d.reset(id));
         case 'F': d.free(id); return "0";
+        case 'K': d.free_instance(id); return "0";
+        case 'H': {
+            char buf[2 * sizeof(std::uintptr_t) + 1];
+            std::snprintf(buf, sizeof buf, "%llx", static_cast<unsigned long long>(reinterpret_cast<std::uintptr_t>(d.c[id])));
+            return buf;
+        }
+        case 'W': {
+            in >> a;
+            d.c[id] = reinterpret_cast<void*>(static_cast<std::uintptr_t>(std::stoull(a, nullptr, 16)));
+            return "0";
+        }
         case 'S': {
             in >> n;
             const auto vr = read_refs(in, n);

@@ -129,6 +129,22 @@ class WireSlave:
     def reset(self) -> int:
         return self._status(f"R {self.id}")
 
+    @property
+    def c(self) -> int:
+        """The instance's handle in the driver, as a number (0: none), like ``Slave.c``."""
+        return int(self._call(f"H {self.id}")[0], 16)
+
+    @c.setter
+    def c(self, handle: int | None) -> None:
+        """Make the driver call through ``handle`` (a stale or foreign one too)."""
+        self._call(f"W {self.id} {handle or 0:x}")
+
+    def free_instance(self) -> int:
+        """FreeInstance only; return the handle, now stale (``Slave.free_instance``)."""
+        handle = self.c
+        self._call(f"K {self.id}")
+        return handle
+
     def free(self) -> None:
         if not self._freed:
             self._call(f"F {self.id}")
