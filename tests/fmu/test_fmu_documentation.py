@@ -201,10 +201,11 @@ def test_ids_are_unique(links: _Links) -> None:
 
 
 @pytest.fixture(scope="session")
-def files_of_both_archives(fmu_file: Path, fmu3_file: Path) -> set[str]:
-    """Every entry of the two archives the page describes (the top names both)."""
+def files_of_both_archives(fmu_file: Path, fmu3_file: Path, exported_dir: Path) -> set[str]:
+    """Every entry of the two archives the page describes (the top names both), as installed and
+    as exported for every platform (the page names the binaries only the export holds)."""
     names: set[str] = set()
-    for path in (fmu_file, fmu3_file):
+    for path in (fmu_file, fmu3_file, exported_dir / fmu_file.name, exported_dir / fmu3_file.name):
         with zipfile.ZipFile(path) as z:
             names.update(n for n in z.namelist() if not n.endswith("/"))
     return names
