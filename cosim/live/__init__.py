@@ -6,9 +6,10 @@ with "Open connection" → Foxglove WebSocket → ``ws://localhost:8765``. It pu
 same topics, schemas and timestamps as the MCAP recording (the topic plan of
 :mod:`cosim.recording.plan`; message bytes identical to the file's):
 
-- the signal topics and the vehicle's ``/tf`` transforms at most ``rate_hz`` times per
-  second of wall time (30 Hz by default, what a viewer draws; every sample's state is in
-  the recording, if one is written), each tick after the server time it is stamped with
+- the signal topics and the vehicle's transforms (``/tf``, ``/tf_level``) at most
+  ``rate_hz`` times per second of wall time (30 Hz by default, what a viewer draws;
+  every sample's state is in the recording, if one is written), each tick after the
+  server time it is stamped with
   (``time`` capability: a viewer's clock shows simulated time, and a viewer that stamps
   messages with the last time received stamps them right);
 - ``/log``: every event, and to each new subscriber the events so far (the last 1000);

@@ -1,7 +1,7 @@
 """When the recorder writes the display topics, and the republished messages' bytes.
 
-The display topics (``/tf``, ``/auv/hull``, ``/auv/planned_path``) are for viewers, not
-signals: the vehicle's two transforms go with every few samples (``tf_rate_hz``), the
+The display topics (the transforms, ``/auv/hull``, ``/auv/planned_path``) are for
+viewers, not signals: the vehicle's two transforms go with every few samples (``tf_rate_hz``), the
 static world -> ned transform and the hull are republished every ``republish_period_s``
 of simulation time and the planned path every ``path_period_s`` (late joiners of a
 viewer see them). :class:`DisplaySchedule` holds that schedule for both sample paths of

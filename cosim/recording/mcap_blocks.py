@@ -70,9 +70,9 @@ def _strided_runs(positions: np.ndarray) -> list[tuple[int, int, int, int]]:
 class _BlockTemplate:
     """The block path's unit for one timestamp length ``ts_len``: P samples' bytes.
 
-    A unit is ``T(g) F(g+1) ... F(g+P)``: the vehicle's two ``/tf`` messages of a sample
-    g that has them (every P-th written sample has), then the frames of the next P
-    samples, the last of which has the next transforms. Consecutive units are
+    A unit is ``T(g) F(g+1) ... F(g+P)``: the vehicle's two transforms (``/tf``,
+    ``/tf_level``) of a sample g that has them (every P-th written sample has), then the
+    frames of the next P samples, the last of which has the next transforms. Consecutive units are
     consecutive bytes of the chunk, so a run of samples of one timestamp length with no
     republished message inside is one contiguous byte range of an array of units.
     Every unit is a copy of :attr:`bytes` with the varying parts written in place: the

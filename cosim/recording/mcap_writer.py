@@ -159,10 +159,10 @@ class McapRecorder:
         zstd level of the chunks; None (default) uses :data:`CHUNK_COMPRESSION`,
         parameters tuned for these files (see ``benchmarks/bench_recording.py``).
     tf_rate_hz : float, optional
-        Rate of the vehicle's transforms on ``/tf`` (ned -> auv, world -> auv_level),
-        a display topic: every ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample
-        (34 Hz at dt = 0.01 s with the default 30 Hz). Every signal topic keeps
-        every recorded sample.
+        Rate of the vehicle's transforms on ``/tf`` (ned -> auv) and ``/tf_level``
+        (world -> auv_level), display topics: every
+        ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample (34 Hz at dt = 0.01 s with the
+        default 30 Hz). Every signal topic keeps every recorded sample.
     every : int, optional
         Record every ``every``-th sample only (k = 0, every, 2·every, ...); 1 keeps
         all. Replay reads such files; ``--verify`` needs every sample.
@@ -185,8 +185,9 @@ class McapRecorder:
     Notes
     -----
     Topics: one per channel (protobuf ``auv_cosim.<Name>``, a ``timestamp`` and one
-    double per field), ``/tf`` (``foxglove.FrameTransform``: world -> ned static,
-    ned -> auv and world -> auv_level from eta at ``tf_rate_hz``),
+    double per field), ``foxglove.FrameTransform`` one pair per topic (``/tf_static``
+    world -> ned, republished; ``/tf`` ned -> auv and ``/tf_level`` world -> auv_level from
+    eta at ``tf_rate_hz``),
     ``/auv/hull`` (``foxglove.SceneUpdate``),
     ``/auv/planned_path`` (``foxglove.PosesInFrame``), ``/log`` (``foxglove.Log``,
     one per event). log_time = publish_time = ``info.time_ns(k)`` = every
