@@ -344,7 +344,7 @@ def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
     from cosim.paper import free_bytes
 
     free = free_bytes(out_dir)
-    print(f"{what}: about {n_bytes / 1e9:.2f} GB of recordings under {out_dir / 'runs'} "
+    print(f"{what}: at most about {n_bytes / 1e9:.2f} GB of recordings under {out_dir / 'runs'} "
           f"({free / 1e9:.1f} GB free)", file=sys.stderr, flush=True)
     if n_bytes > free:
         raise _UserError(f"--record: {n_bytes / 1e9:.2f} GB of recordings do not fit in the "
