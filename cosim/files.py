@@ -2,7 +2,7 @@
 
 A path on the command line or in a scenario may name anything: ``/dev/zero`` (endless),
 a FIFO (``open`` blocks until a writer comes), a directory, a terminal. Every reader of a
-user's file goes through :func:`open_regular` (or :func:`read_regular`), which opens it
+user's file goes through :func:`open_regular` (or :func:`read_bounded`), which opens it
 without blocking (``O_NONBLOCK``: a FIFO opens at once; a regular file ignores the flag),
 refuses anything that is not a regular file from the open descriptor's own ``fstat`` (no
 race between a check and the open), and reads at most ``limit`` + 1 bytes, so a file
@@ -16,7 +16,7 @@ import stat
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["open_regular", "read_regular"]
+__all__ = ["open_regular", "read_bounded"]
 
 
 def _kind(mode: int) -> str:
@@ -25,10 +25,11 @@ def _kind(mode: int) -> str:
                        (stat.S_ISSOCK, "a socket")):
         if test(mode):
             return name
-    return "not a regular file"
+    return "a special file"
 
 
-def open_regular(path: str | Path, what: str, error: type[Exception]) -> BinaryIO:
+def open_regular(path: str | Path, what: str, error: type[Exception], *,
+                 bare: bool = False) -> BinaryIO:
     """Open ``path`` for reading in binary mode if it is a regular file.
 
     Parameters
@@ -38,23 +39,24 @@ def open_regular(path: str | Path, what: str, error: type[Exception]) -> BinaryI
     what : str
         How the message names it ("scenario file", "recording").
     error : exception class
-        Raised, with one line naming ``what`` and ``path``, if the file is missing,
-        unreadable or not a regular file.
+        Raised, with one line naming ``what`` and ``path``, if the file is unreadable or not
+        a regular file, or missing (unless ``bare``).
+    bare : bool
+        Raise FileNotFoundError and OSError as they are, and ``error`` without the path
+        (``is a FIFO, not a regular file``), for a caller that words the message itself.
     """
     p = str(path)
     try:
         fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
                      | getattr(os, "O_BINARY", 0))
-    except FileNotFoundError:
-        raise error(f"{what} {p!r} not found") from None
-    except IsADirectoryError:
-        raise error(f"{what} {p!r} is a directory, not a file") from None
     except OSError as exc:
-        raise error(f"{what} {p!r}: {exc.strerror or exc}") from None
+        if bare:
+            raise
+        raise error(_open_failure(p, what, exc)) from None
     try:
         mode = os.fstat(fd).st_mode
         if not stat.S_ISREG(mode):
-            raise error(f"{what} {p!r} is {_kind(mode)}, not a regular file")
+            raise error(f"{'' if bare else f'{what} {p!r} '}is {_kind(mode)}, not a regular file")
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
         return os.fdopen(fd, "rb")
@@ -63,23 +65,36 @@ def open_regular(path: str | Path, what: str, error: type[Exception]) -> BinaryI
         raise
 
 
-def read_regular(path: str | Path, what: str, error: type[Exception],
-                 limit: int | None = None) -> bytes:
-    """Return the bytes of the regular file ``path``, refusing one over ``limit`` bytes.
+def _open_failure(p: str, what: str, exc: OSError) -> str:
+    """Return the one-line message of a failed open of ``p``."""
+    if isinstance(exc, FileNotFoundError):
+        return f"{what} {p!r} not found"
+    if isinstance(exc, IsADirectoryError):
+        return f"{what} {p!r} is a directory, not a file"
+    return f"{what} {p!r}: {exc.strerror or exc}"
 
-    The size is checked before reading (``fstat``) and again by reading at most
-    ``limit`` + 1 bytes. ``error`` is raised as in :func:`open_regular`; the size message
-    gives the limit.
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """Return the bytes of the regular file ``path`` if it holds at most ``limit`` bytes.
+
+    The size is checked before reading (``fstat`` of the open file) and again by reading at
+    most ``limit`` + 1 bytes.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    ValueError
+        If ``path`` is not a regular file (a directory, a device, a FIFO, a socket) or holds
+        more than ``limit`` bytes (the message says which, without the path).
+    OSError
+        If reading fails.
     """
-    with open_regular(path, what, error) as f:
-        try:
-            if limit is not None:
-                size = os.fstat(f.fileno()).st_size
-                data = f.read(limit + 1) if size <= limit else b""
-                if size > limit or len(data) > limit:
-                    raise error(f"{what} {str(path)!r} is {max(size, len(data))} bytes; "
-                                f"the limit is {limit}")
-                return data
-            return f.read()
-        except OSError as exc:
-            raise error(f"{what} {str(path)!r}: {exc.strerror or exc}") from None
+    with open_regular(path, "", ValueError, bare=True) as f:
+        size = os.fstat(f.fileno()).st_size
+        if size > limit:
+            raise ValueError(f"is {size} bytes; the limit is {limit}")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"holds more than {limit} bytes; the limit is {limit}")
+    return data

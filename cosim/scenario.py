@@ -503,10 +503,17 @@ def load_scenario(path: str | Path, *, duration: float | None = None) -> Scenari
         A missing or unreadable file, invalid TOML, or any invalid value (see
         :func:`scenario_from_dict`).
     """
-    from cosim.files import read_regular
+    from cosim.files import read_bounded
 
     p = Path(path)
-    raw = read_regular(p, "scenario file", ScenarioError, limit=MAX_SCENARIO_BYTES)
+    try:
+        raw = read_bounded(p, MAX_SCENARIO_BYTES)
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(p)!r} not found") from None
+    except ValueError as exc:  # not a regular file (/dev/zero, a FIFO), or too big
+        raise ScenarioError(f"scenario file {str(p)!r} {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {str(p)!r}: {exc.strerror or exc}") from None
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

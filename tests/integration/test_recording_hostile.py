@@ -245,8 +245,8 @@ def test_non_regular_inputs_are_refused_at_once(tmp_path: Path, kind: str) -> No
         target.mkdir()
     scenario = tmp_path / "s.toml"
     scenario.write_text(TRIANGLE)
-    one_line_exit_2(cli("run", str(target), timeout=30), what)
-    one_line_exit_2(cli("replay", str(target), timeout=30), what)
+    one_line_exit_2(cli("run", str(target), timeout=30), "not a regular file")
+    one_line_exit_2(cli("replay", str(target), timeout=30), what, "not a regular file")
 
 
 def test_output_paths_through_a_file_and_bad_plot_names(recording: Path, tmp_path: Path) -> None:
