@@ -30,8 +30,12 @@ def runs(tmp_path_factory, fmu_file: Path) -> dict[str, tuple[str, Path]]:
 
 def test_same_metrics_and_signals_with_either_fmu(runs) -> None:
     (stdout2, mcap2), (stdout3, mcap3) = runs["2.0"], runs["3.0"]
-    summary = [line for line in stdout2.splitlines() if not line.startswith("recording:")]
-    assert summary == [line for line in stdout3.splitlines() if not line.startswith("recording:")]
+    def summary(stdout: str) -> list[str]:  # the summary but the FMU line and the file name
+        return [line for line in stdout.splitlines() if not line.startswith(("recording:",
+                                                                              "fmu:"))]
+
+    assert summary(stdout2) == summary(stdout3)
+    assert "(FMI 2.0)" in stdout2 and "(FMI 3.0)" in stdout3  # the summary names the FMU
     assert "status: completed" in stdout2
     d2, d3 = read_run(mcap2), read_run(mcap3)
     assert d2.status == d3.status == "completed" and d2.t.size == 4001
