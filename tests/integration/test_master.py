@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cosim.channels import CHANNELS
-from cosim.errors import FMUError
+from cosim.errors import BadFMUError, FMUError
 from cosim.master import Master, PlantFMU
 from cosim.observer import STATE_TOPIC
 from cosim.paper import make_scenario
@@ -181,7 +181,7 @@ def test_missing_fmu_is_an_fmu_error(tmp_path: Path) -> None:
         PlantFMU(tmp_path / "nope.fmu")
     bad = tmp_path / "bad.fmu"
     bad.write_bytes(b"not a zip")
-    with pytest.raises(FMUError, match="cannot read"), PlantFMU(bad):
+    with pytest.raises(BadFMUError, match="not an FMU"), PlantFMU(bad):  # bad input
         pass
 
 

@@ -81,5 +81,5 @@ def test_one_more_output_is_recorded_in_both_loops_and_verifies(wider_fmu: Path,
     back = read_run(tmp_path / "True.mcap")
     assert back.fields[STATE_TOPIC] == runs[True].data.fields[STATE_TOPIC]
     np.testing.assert_array_equal(back.signals[STATE_TOPIC], runs[True].data.signals[STATE_TOPIC])
-    v = verify_run(back)
+    v = verify_run(back, wider_fmu)  # the FMU is named: a recording never chooses it
     assert v.max_deviation == 0.0 and v.same_fmu is True
