@@ -1,4 +1,4 @@
-"""``auv-cosim``: the command line, a thin layer over :mod:`cosim.master` and friends.
+"""``auv-cosim``: the command line, a thin layer over :mod:`cosim.run` and friends.
 
 Exit status: 0 success; 1 a run failed (FMU error) or a verification missed its
 tolerance; 2 a user error (bad or missing scenario or recording file, unknown key, wrong
@@ -17,10 +17,9 @@ import os
 import signal
 import sys
 import threading
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from cosim.errors import (
     CosimError,
@@ -69,6 +68,33 @@ def _version() -> str:
     return cosim.__version__
 
 
+class _ChoicesOf(Sequence[str]):
+    """An option's choices, read from the module that defines them when argparse needs them.
+
+    argparse checks a given value and prints the choices in help and errors only (a
+    ``metavar`` keeps it from listing them when the option is declared), so
+    ``auv-cosim --version`` and ``run`` never import ``cosim.paper`` or ``cosim.study`` for
+    them (they pull in the scenario layer and numpy: --version took 0.35 s, not 0.1 s).
+    """
+
+    def __init__(self, module: str, name: str) -> None:
+        self.module, self.name = module, name
+
+    def _choices(self) -> tuple[str, ...]:
+        import importlib
+
+        return tuple(getattr(importlib.import_module(self.module), self.name))
+
+    def __getitem__(self, i: Any) -> Any:
+        return self._choices()[i]
+
+    def __len__(self) -> int:
+        return len(self._choices())
+
+    def __str__(self) -> str:
+        return ", ".join(self._choices())
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=PROG,
@@ -110,9 +136,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
                     help="only the 8 main runs (rounded corners, pd and adaptive)")
-    pp.add_argument("--record", choices=("all", "main", "none"), default="all",
-                    help="recordings to write: all runs, main (the main and sharp-corner "
-                    "tables' runs) or none (default: all)")
+    pp.add_argument("--record", choices=_ChoicesOf("cosim.paper", "RECORD_CHOICES"),
+                    metavar="WHICH", default="all",
+                    help="recordings to write, one of %(choices)s: all runs, main (the main "
+                    "and sharp-corner tables' runs) or none (default: %(default)s)")
     pp.set_defaults(func=_cmd_paper)
 
     sw = sub.add_parser(
@@ -129,8 +156,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="worker processes of a local Dask cluster (default: CPU count)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="submit to a running Dask scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--record", choices=("none", "failed", "all"), default="failed",
-                    help="recordings to keep under DIR/runs (default: failed)")
+    sw.add_argument("--record", choices=_ChoicesOf("cosim.study", "RECORD_CHOICES"),
+                    metavar="WHICH", default="failed",
+                    help="recordings to keep under DIR/runs, one of %(choices)s "
+                    "(default: %(default)s)")
     sw.set_defaults(func=_cmd_sweep)
 
     rp = sub.add_parser(
@@ -232,36 +261,36 @@ def _stop_on_signals(stop: threading.Event, caught: list[int]) -> Iterator[None]
             signal.signal(s, h)
 
 
-class _ProgressBar:
-    """A progress callback drawing one line on stderr; :meth:`close` ends that line."""
+class _StepsBar:
+    """A run's progress callback ``(k, n_steps)``: a tqdm bar on stderr; :meth:`close` ends it."""
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.t_start = time.monotonic()
-        self.open_line = False
+        self._bar: Any = None
 
     def __call__(self, k: int, n: int) -> None:
-        frac = k / n if n else 1.0
-        width = 30
-        bar = "#" * int(frac * width)
-        el = time.monotonic() - self.t_start
-        sys.stderr.write(f"\r{self.label} [{bar:<{width}}] {100 * frac:5.1f}% {el:6.1f} s")
-        self.open_line = k < n
-        if not self.open_line:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        from tqdm import tqdm
+
+        if self._bar is None:  # drawn once the run's length is known
+            self._bar = tqdm(desc=self.label, total=n, unit="step", unit_scale=True,
+                             disable=None, file=sys.stderr)
+        self._bar.update(k - self._bar.n)
+        if k >= n:
+            self.close()
 
     def close(self) -> None:
-        """End the bar's line (a run stopped early leaves it open)."""
-        if self.open_line:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-            self.open_line = False
+        """End the bar's line (a run stopped early leaves it open); a second call does nothing."""
+        if self._bar is not None:
+            self._bar.close()
 
 
-def _progress_bar(label: str) -> _ProgressBar | None:
-    """Return a progress bar on stderr, or None when stderr is not a terminal."""
-    return _ProgressBar(label) if sys.stderr.isatty() else None
+def _progress_bar(label: str) -> _StepsBar | None:
+    """Return a progress bar on stderr, or None when stderr is not a terminal.
+
+    None (tqdm's ``disable=None`` rule, decided before a bar exists) lets the master run
+    without a progress callback at all.
+    """
+    return _StepsBar(label) if sys.stderr.isatty() else None
 
 
 def _num(x: float, digits: int = 4) -> str:
@@ -270,47 +299,34 @@ def _num(x: float, digits: int = 4) -> str:
 
 
 class _RunsProgress:
-    """Progress of many runs on stderr (runs done / total, failed, ETA) when it is a terminal.
+    """Progress of many runs ``(done, total, failed)``: a tqdm bar on stderr when it is a terminal.
 
-    :meth:`log` prints a line above the bar (or plainly when stderr is not a terminal).
+    :meth:`log` prints a line above the bar (or plainly when stderr is not a terminal). A
+    resumed study starts the bar at the runs already done, so the rate and the time left
+    count the runs of this command only.
     """
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.tty = sys.stderr.isatty()
-        self.t_start = time.monotonic()
-        self.first: int | None = None
-        self.line = ""
+        self._bar: Any = None
 
     def __call__(self, done: int, total: int, failed: int) -> None:
-        if self.first is None:
-            self.first = done
-        if not self.tty:
-            return
-        width = 30
-        frac = done / total if total else 1.0
-        el = time.monotonic() - self.t_start
-        new = done - self.first
-        eta = f"ETA {_hms(el / new * (total - done))}" if new and done < total else (
-            f"{_hms(el)}" if done >= total else "ETA ?")
-        self.line = (f"\r{self.label} [{'#' * int(frac * width):<{width}}] {done}/{total} runs, "
-                     f"{failed} failed, {eta}")
-        sys.stderr.write(self.line + ("\n" if done >= total else ""))
-        sys.stderr.flush()
+        from tqdm import tqdm
+
+        if self._bar is None:
+            self._bar = tqdm(desc=self.label, total=total, initial=done, unit="run",
+                             disable=None, file=sys.stderr)
+        bar = self._bar
+        bar.set_postfix_str(f"{failed} failed", refresh=False)
+        bar.update(done - bar.n)
         if done >= total:
-            self.line = ""
+            bar.close()
 
     def log(self, msg: str) -> None:
-        if self.tty and self.line:
-            sys.stderr.write("\r\033[K" + msg + "\n" + self.line)
-        else:
-            sys.stderr.write(msg + "\n")
-        sys.stderr.flush()
+        """Print ``msg`` on stderr above the bar."""
+        from tqdm import tqdm
 
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+        tqdm.write(msg, file=sys.stderr)
 
 
 def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
@@ -344,13 +360,13 @@ def _summary(data: RunData, metrics: Metrics) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
     if args.duration is not None:
-        from cosim.scenario import _real
+        from cosim.checks import real
 
-        _real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
+        real("--duration", args.duration, lo=0.0, lo_open=True, hi=1e6)
     if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
@@ -405,9 +421,7 @@ class _Announcing:
 
 def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
     """Warn when --duration runs past the end of the reference path."""
-    from cosim.scenario import build_trajectory
-
-    path_s = float(build_trajectory(scenario.trajectory).duration)
+    path_s = float(scenario.trajectory.build().duration)
     if duration > path_s:
         print(f"{PROG}: warning: --duration {duration:g} s is past the end of the path "
               f"({path_s:g} s); the reference holds its end point from there", file=sys.stderr)
@@ -447,7 +461,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from cosim.recording.size import estimated_bytes
-    from cosim.study import load_study, run_study, samples_of
+    from cosim.study import load_study, run_study
 
     if args.workers is not None and args.workers < 1:
         raise _UserError(f"--workers: must be >= 1, got {args.workers}")
@@ -455,7 +469,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     print(f"study {study.name}: {len(study.runs)} runs -> {out_dir}", file=sys.stderr, flush=True)
     if args.record == "all":
-        n = sum(samples_of(r.scenario) for r in study.runs)
+        n = sum(r.scenario.n_samples for r in study.runs)
         _check_space(out_dir, estimated_bytes(n), "sweep", "use --record failed or none")
     bar = _RunsProgress(study.name)
     try:
