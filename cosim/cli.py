@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cosim.errors import (
+    BadFMUError,
     CosimError,
     FMUError,
     FMUFileError,
@@ -29,6 +30,7 @@ from cosim.errors import (
     RecordingError,
     RecordingWriteError,
     ScenarioError,
+    VerifyError,
 )
 
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
@@ -120,6 +122,9 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(default 2.0)")
     r.add_argument("--every", metavar="K", type=int, default=1,
                    help="record every K-th sample only (smaller files; --verify needs 1)")
+    r.add_argument("--tf-rate", metavar="HZ", type=float, default=None,
+                   help="rate of the vehicle's transforms in the file (default 30; 1.5 lets "
+                        "Lichtblick's default preload hold a full 2251 s paper run)")
     _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
@@ -135,7 +140,8 @@ def _build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--quick", action="store_true",
                     help="short runs (120 s) for a fast check; not the paper's numbers")
     pp.add_argument("--main-only", action="store_true",
-                    help="only the 8 main runs (rounded corners, pd and adaptive)")
+                    help="only the 8 main runs (rounded corners, pd and adaptive) and the 8 "
+                         "shortened regression runs: 16 in all")
     pp.add_argument("--record", choices=_ChoicesOf("cosim.paper", "RECORD_CHOICES"),
                     metavar="WHICH", default="all",
                     help="recordings to write, one of %(choices)s: all runs, main (the main "
@@ -172,6 +178,10 @@ def _build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", metavar="PNG", help="write a figure of the run")
     rp.add_argument("--verify", action="store_true",
                     help="re-drive the FMU open loop with the recorded tau and current")
+    rp.add_argument("--fmu", metavar="FMU",
+                    help="with --verify: the plant FMU to re-drive (a file, or 2.0 / 3.0 for "
+                         "the installed one; default: the installed one of the recording's "
+                         "FMI version); an FMU a recording names is never loaded by itself")
     _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
 
@@ -334,11 +344,33 @@ def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
     from cosim.paper import free_bytes
 
     free = free_bytes(out_dir)
-    print(f"{what}: about {n_bytes / 1e9:.2f} GB of recordings under {out_dir / 'runs'} "
+    print(f"{what}: at most about {n_bytes / 1e9:.2f} GB of recordings under {out_dir / 'runs'} "
           f"({free / 1e9:.1f} GB free)", file=sys.stderr, flush=True)
     if n_bytes > free:
         raise _UserError(f"--record: {n_bytes / 1e9:.2f} GB of recordings do not fit in the "
                          f"{free / 1e9:.1f} GB free on {out_dir}; {fix}")
+
+
+def _duration_s(data: RunData, metrics: Metrics) -> float:
+    """Return the simulated time of the run: its planned steps when it completed.
+
+    A file written with ``--every K`` holds the samples at multiples of K only, so its last
+    sample can lie up to K - 1 steps before the run's end (1549.70 s of a 1549.77 s run).
+    """
+    run = getattr(data, "metadata", {}).get("run", {})
+    if data.status == "completed":
+        try:
+            return float(int(run["n_steps"]) * float(run["dt"]))
+        except (KeyError, ValueError):
+            pass
+    return metrics.duration_s
+
+
+def _fmu_line(data: RunData) -> str:
+    """``fmu: PATH (FMI 2.0)`` from the run's ``fmu`` metadata (a recording's: for reading only)."""
+    fmu = getattr(data, "metadata", {}).get("fmu", {})
+    where = fmu.get("path") or fmu.get("file") or "?"
+    return f"fmu: {where} (FMI {fmu.get('fmi_version', '?')})"
 
 
 def _summary(data: RunData, metrics: Metrics) -> str:
@@ -347,7 +379,8 @@ def _summary(data: RunData, metrics: Metrics) -> str:
     lines = [
         f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
         f"status: {d.status}" + (f" ({_one_line(d.message)})" if d.message else ""),
-        f"duration: {_num(m.duration_s, 2)} s, samples: {m.n_samples}",
+        _fmu_line(d),
+        f"duration: {_num(_duration_s(d, m), 2)} s, samples: {m.n_samples}",
         f"position error: RMS {_num(m.rms_m)} m, max {_num(m.max_m)} m, "
         f"min {_num(m.min_m)} m (t >= {m.min_from_s:g} s)",
     ]
@@ -360,6 +393,7 @@ def _summary(data: RunData, metrics: Metrics) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from cosim.plant_spec import check_with_fmu
     from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
@@ -371,10 +405,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
+    check_with_fmu(scenario.plant, args.fmu)  # the FMU's own rules, before anything runs
+    _warn_unchecked_h_bound(scenario)
     if args.duration is not None:
         _warn_past_path_end(scenario, args.duration)
     if args.every < 1:
         raise _UserError(f"--every: must be >= 1, got {args.every}")
+    if args.tf_rate is not None and not (math.isfinite(args.tf_rate) and 0 < args.tf_rate <= 1e4):
+        raise _UserError(f"--tf-rate: must be a number in (0, 10000] Hz, got {args.tf_rate:g}")
     live = _live_recorder(args)
     out = args.out if args.out is not None else scenario.output
     stop = threading.Event()
@@ -392,6 +430,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 stop=stop,
                 progress=bar,
                 record_every=args.every,
+                tf_rate_hz=args.tf_rate,
             )
     finally:
         if bar is not None:
@@ -419,6 +458,19 @@ class _Announcing:
         _announce(self.live)
 
 
+def _warn_unchecked_h_bound(scenario: Scenario) -> None:
+    """Warn when the plant has no mass-matrix parameters for the step-size bound."""
+    from cosim.plant_spec import mass_parameters_lacking
+
+    lacking = mass_parameters_lacking(scenario.plant.path, scenario.plant.variables)
+    if lacking:
+        more = f", ... ({len(lacking)} in all)" if len(lacking) > 3 else ""
+        print(f"{PROG}: warning: h = {scenario.h:g} s was not checked against the controller's "
+              f"stability bound: {scenario.plant.path.name} has no Real parameters "
+              f"{', '.join(lacking[:3])}{more} (map them in [plant.variables])",
+              file=sys.stderr)
+
+
 def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
     """Warn when --duration runs past the end of the reference path."""
     path_s = float(scenario.trajectory.build().duration)
@@ -429,6 +481,7 @@ def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from cosim.paper import paper_tasks, recorded_samples, run_paper
+    from cosim.plant_spec import check_with_fmu
     from cosim.recording.size import estimated_bytes
 
     if args.jobs is not None and args.jobs < 1:
@@ -436,6 +489,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     _, _, _, tasks = paper_tasks(out_dir, quick=args.quick, main_only=args.main_only,
                                  record=args.record)
+    for task in tasks:  # every run's parameters, asked of the FMU before the first starts
+        check_with_fmu(task.scenario.plant)
     print(f"paper: {len(tasks)} runs", file=sys.stderr, flush=True)
     if args.record != "none":
         _check_space(out_dir, estimated_bytes(recorded_samples(tasks)), "paper",
@@ -492,8 +547,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from cosim.recording import read_run
 
     path = Path(args.recording)
-    if not path.is_file():
-        raise _UserError(f"recording {str(path)!r} not found")
+    if args.plot:
+        _check_plot_path(Path(args.plot))
+    if args.fmu is not None and not args.verify:
+        raise _UserError("--fmu needs --verify")
+    if args.fmu is not None and args.fmu not in ("2.0", "3.0") and not Path(args.fmu).is_file():
+        raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     live = _live_recorder(args)
     data = read_run(path)
     if data.t.size == 0:
@@ -520,17 +579,36 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if args.verify:
         from cosim.verify import TOLERANCE, verify_run
 
-        v = verify_run(data)
+        v = verify_run(data, args.fmu)
         ok = v.max_deviation < TOLERANCE
+        where = (f"worst: {v.worst_field}, t = {v.worst_t:.6g} s" if v.max_deviation != 0.0
+                 else "every field of every sample equal")
         print(
             f"verify: re-driven {v.n_steps} steps open loop; max deviation of the recorded "
-            f"motion {v.max_deviation:.3g} (worst: {v.worst_field}, t = {v.worst_t:.6g} s); "
+            f"motion {v.max_deviation:.3g} ({where}); "
             f"{'OK' if ok else 'FAILED'} (tolerance {TOLERANCE:g})"
         )
         if v.same_fmu is False:
             print("verify: note: this FMU file differs from the one the run was recorded with")
         rc = 0 if ok else 1
     return rc
+
+
+def _check_plot_path(png: Path) -> None:
+    """Refuse a --plot file matplotlib cannot write (its type, a folder that is a file)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    types = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    kind = png.suffix.lower().lstrip(".")
+    if kind not in types:
+        raise _UserError(f"--plot: {str(png)!r} is not a figure file matplotlib writes "
+                         f"(the name must end in one of .{', .'.join(sorted(types))})")
+    for parent in png.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise _UserError(f"--plot: {str(png)!r}: {str(parent)!r} is a file, not a folder")
+            break
 
 
 #: The commands that step controllers (and so compile their kernels or not: controllers.jit).
@@ -566,7 +644,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RecordingWriteError as exc:  # a full disk, an I/O error: the run failed
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except (ScenarioError, RecordingError, FMUFileError, LiveViewError, _UserError) as exc:
+    except (ScenarioError, RecordingError, FMUFileError, BadFMUError, LiveViewError, VerifyError,
+            _UserError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except FMUError as exc:

@@ -10,6 +10,7 @@ h·λ_max(M⁻¹(K_d + (ρ/δ)I)) < 2 with this vehicle's mass matrix
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,7 +30,8 @@ from cosim.checks import error, integer, real, string
 from cosim.errors import FMUError, ScenarioError
 from cosim.model_description import INTEGER_TYPES, REAL_TYPES, fmu_variables
 
-__all__ = ["PlantSpec", "did_you_mean", "stability_limit", "vehicle_mass_matrix"]
+__all__ = ["MASS_PARAMETERS", "PlantSpec", "check_with_fmu", "did_you_mean",
+           "mass_parameters_lacking", "stability_limit", "vehicle_mass_matrix"]
 
 
 def did_you_mean(name: str, names: Any) -> str:
@@ -64,12 +66,21 @@ def _check_parameter(key: str, name: str, value: Any, var: Any, file: str) -> An
     return value
 
 
+#: The parameters of the vehicle's mass matrix M = M_RB + M_A, which the stability bound on
+#: h reads (by these names, or the FMU's names that ``[plant.variables]`` maps them to).
+MASS_PARAMETERS = (
+    ("m", "r_g.x", "r_g.y", "r_g.z")
+    + tuple(f"I_o[{i},{j}]" for i in range(1, 4) for j in range(1, 4))
+    + tuple(f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7))
+)
+
+
 def _signal_causality(signal: str) -> str | None:
     if signal in INPUT_NAMES:
         return "input"
     if signal in bundled_outputs():
         return "output"
-    return "parameter" if signal in START_NAMES else None
+    return "parameter" if signal in START_NAMES or signal in MASS_PARAMETERS else None
 
 
 @dataclass(frozen=True)
@@ -157,34 +168,56 @@ class PlantSpec:
 # -- the discrete-time stability bound (controller.md §5) --------------------------------
 
 
-def vehicle_mass_matrix(fmu: str | Path | None = None,
-                        parameters: Mapping[str, Any] | None = None) -> np.ndarray:
-    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle.
+def mass_parameters_lacking(fmu: str | Path | None = None,
+                            names: Mapping[str, str] | None = None) -> list[str]:
+    """Return the :data:`MASS_PARAMETERS` the FMU has no Real parameter for.
 
-    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
-    by ``parameters`` (a scenario's ``[plant.parameters]``): m, r_g, I_o and M_A.
+    A name is looked up as ``names`` (a ``[plant.variables]`` table) maps it; [] means the
+    bound on h can be checked.
     """
     from cosim import fmu_path
 
     variables = fmu_variables(fmu if fmu is not None else fmu_path())
-    p = {n: float(v.start) for n, v in variables.items()
-         if v.start is not None and v.type in REAL_TYPES}
-    p.update({k: float(v) for k, v in (parameters or {}).items() if k in p})
-    needed = ["m", "r_g.x", "r_g.y", "r_g.z"] + [f"I_o[{i},{j}]" for i in range(1, 4)
-                                                 for j in range(1, 4)]
-    needed += [f"M_A[{i},{j}]" for i in range(1, 7) for j in range(1, 7)]
-    lacking = [n for n in needed if n not in p]
-    if lacking:
-        raise ScenarioError(f"plant.fmu: the stability bound on h needs the Real parameters "
-                            f"{', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}, "
-                            "which the FMU lacks")
+    names = names or {}
+    return [n for n in MASS_PARAMETERS
+            if (v := variables.get(names.get(n, n))) is None or v.type not in REAL_TYPES
+            or v.start is None]
+
+
+def vehicle_mass_matrix(fmu: str | Path | None = None,
+                        parameters: Mapping[str, Any] | None = None,
+                        names: Mapping[str, str] | None = None) -> np.ndarray | None:
+    """Return M = M_RB + M_A (6, 6) [kg, kg·m, kg·m²] of a vehicle, None if it has none.
+
+    The FMU's modelDescription.xml start values are the vehicle's coefficients, overridden
+    by ``parameters`` (a scenario's ``[plant.parameters]``, by FMI name): m, r_g, I_o and
+    M_A, looked up under the FMU's names that ``names`` (``[plant.variables]``) gives them.
+    None if the FMU lacks one of them (:func:`mass_parameters_lacking`).
+    """
+    from cosim import fmu_path
+
+    fmu = fmu if fmu is not None else fmu_path()
+    if mass_parameters_lacking(fmu, names):
+        return None
+    variables = fmu_variables(fmu)
+    names = names or {}
+    given = parameters or {}
+    p = {}
+    for n in MASS_PARAMETERS:
+        fmi = names.get(n, n)
+        p[n] = float(given[fmi]) if fmi in given else float(variables[fmi].start)
     m = p["m"]
     r_g = np.array([p["r_g.x"], p["r_g.y"], p["r_g.z"]])
     I_o = np.array([[p[f"I_o[{i},{j}]"] for j in range(1, 4)] for i in range(1, 4)])
     M_A = np.array([[p[f"M_A[{i},{j}]"] for j in range(1, 7)] for i in range(1, 7)])
     S = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
-    M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
-    return M_RB + M_A
+    with np.errstate(over="ignore", invalid="ignore"):
+        M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])
+        M = M_RB + M_A
+    if not np.isfinite(M).all():  # e.g. r_g.x = 1e308: m · r_g overflows
+        raise ScenarioError("plant.parameters: the vehicle's mass matrix M = M_RB + M_A is not "
+                            "finite with these m, r_g, I_o and M_A (a product overflows)")
+    return M
 
 
 def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, float]:
@@ -195,8 +228,76 @@ def stability_limit(spec: Any, plant: PlantSpec | None = None) -> tuple[float, f
     controller has no boundary-layer gain ρ/δ. M comes from the FMU
     (:func:`vehicle_mass_matrix`, with ``plant``'s parameters), the bound from the
     controller of ``spec`` (a :class:`cosim.scenario.ControllerSpec`: its ``max_step``).
+    (inf, 0) for an FMU without the mass-matrix parameters (:func:`mass_parameters_lacking`;
+    ``auv-cosim run`` warns that the bound was not checked).
     """
     plant = plant if plant is not None else PlantSpec()
-    M = vehicle_mass_matrix(plant.path, plant.parameters)
-    h_max = float(spec.max_step(M))
+    M = vehicle_mass_matrix(plant.path, plant.parameters, plant.variables)
+    if M is None:  # a foreign plant without these parameters: the bound is not checked
+        return math.inf, 0.0
+    try:
+        h_max = float(spec.max_step(M))
+    except np.linalg.LinAlgError:
+        raise ScenarioError("plant.parameters: the vehicle's mass matrix M = M_RB + M_A is "
+                            "singular with these m, r_g, I_o and M_A") from None
     return h_max, (2.0 / h_max if h_max > 0.0 else math.inf)
+
+
+# -- the FMU's own rules -------------------------------------------------------------------
+
+
+def check_with_fmu(plant: PlantSpec, fmu: str | Path | None = None) -> None:
+    """Ask the FMU whether it takes the plant's parameters, before any run starts.
+
+    The FMU knows its own rules (m > 0, a symmetric inertia tensor, h_max in its range, ...):
+    an instance is created with the parameters, enters and leaves Initialization Mode at
+    rest and is freed (a few milliseconds; the answer is cached per FMU file version and
+    parameter set, so a study asks once per distinct set).
+
+    Parameters
+    ----------
+    plant : PlantSpec
+        The scenario's ``[plant]`` table.
+    fmu : str or Path, optional
+        The FMU the run will use instead of ``plant.fmu`` (``run --fmu``; "2.0"/"3.0" for
+        the installed ones).
+
+    Raises
+    ------
+    ScenarioError
+        ``plant.parameters: the FMU refuses them: <the FMU's message>``.
+    """
+    from cosim import FMU_FILES, fmu_path
+
+    if not plant.parameters:
+        return  # the FMU's own start values
+    path = Path(fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES
+                else fmu if fmu is not None else plant.path)
+    st = path.stat()
+    message = _fmu_verdict(str(path), st.st_mtime_ns, st.st_size,
+                           tuple(sorted(plant.parameters.items())),
+                           tuple(sorted(plant.variables.items())))
+    if message:
+        raise ScenarioError(f"plant.parameters: {path.name} refuses them: {message}")
+
+
+@functools.lru_cache(maxsize=256)
+def _fmu_verdict(path: str, mtime_ns: int, size: int, parameters: tuple[tuple[str, Any], ...],
+                 variables: tuple[tuple[str, str], ...]) -> str:
+    """Return '' if the FMU initializes with the parameters, else its message (one line)."""
+    from cosim.errors import BadFMUError
+    from cosim.plant_fmu import PlantFMU
+
+    zeros = np.zeros(6)
+    try:
+        with PlantFMU(path, instance_name="parameter_check", parameters=dict(parameters),
+                      variables=dict(variables)) as fmu:
+            fmu.initialize(0.0, zeros, zeros)
+    except BadFMUError:
+        raise
+    except FMUError as exc:
+        text = " ".join(str(exc).split())
+        # the FMU's own words are the useful part: "invalid parameter: m = -7000 kg ..."
+        at = text.rfind("invalid parameter")
+        return text[at:] if at >= 0 else text
+    return ""

@@ -23,6 +23,7 @@ from controllers.protocol import Controller
 from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
+from cosim.errors import RecordingError
 from cosim.limits import check_run_size
 from cosim.master import Master
 from cosim.observer import Recorder, RunData
@@ -111,6 +112,7 @@ def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: s
         "fmu": {
             "guid": plant.guid,
             "file": plant.path.name,
+            "path": str(plant.path),  # what the run loaded (shown, never loaded from a file)
             "sha256": plant.sha256,
             "fmi_version": plant.fmi_version,
         },
@@ -135,6 +137,7 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     controller: Controller | None = None,
     record_every: int = 1,
+    tf_rate_hz: float | None = None,
     compiled: bool = True,
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
@@ -165,6 +168,10 @@ def run_scenario(
         Use this controller instead of the scenario's (tests, benchmarks).
     record_every : int, optional
         Write every ``record_every``-th sample to the MCAP file (default: all).
+    tf_rate_hz : float, optional
+        Rate of the vehicle's transforms in the MCAP file (``McapRecorder``'s, default 30 Hz;
+        a viewer that preloads a fixed number of transform messages covers a long run only
+        at a lower rate).
     compiled : bool, optional
         Let the compiled loop run the ordinary steps where it can (default); False runs
         every step in the general loop (the same samples, slower).
@@ -204,9 +211,20 @@ def run_scenario(
         if out_path is not None:
             from cosim.recording import McapRecorder
 
-            out_path.parent.mkdir(parents=True, exist_ok=True)
-            recs.append(McapRecorder(out_path, every=record_every))
+            try:
+                out_path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:  # a path through an existing file, no permission
+                raise RecordingError(f"cannot write the recording {out_path}: the folder "
+                                     f"{out_path.parent}: {exc.strerror or exc}") from None
+            recs.append(McapRecorder(out_path, every=record_every) if tf_rate_hz is None
+                        else McapRecorder(out_path, every=record_every, tf_rate_hz=tf_rate_hz))
         master = Master(plant, stop, compiled=compiled)
+        # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
+        # short runs) would print "overflow encountered" where the compiled ones say nothing;
+        # a value that overflows is caught where it matters (the FMU refuses a NaN input,
+        # the run fails with one line), so the warnings only add noise before that line
+        stack.enter_context(np.errstate(over="ignore", invalid="ignore", divide="ignore",
+                                        under="ignore"))
         outcome = master.run(
             controller=ctrl,
             trajectory=traj,

@@ -503,15 +503,15 @@ def load_scenario(path: str | Path, *, duration: float | None = None) -> Scenari
         A missing or unreadable file, invalid TOML, or any invalid value (see
         :func:`scenario_from_dict`).
     """
+    from cosim.files import read_bounded
+
     p = Path(path)
     try:
-        size = p.stat().st_size
-        if size > MAX_SCENARIO_BYTES:
-            raise ScenarioError(f"scenario file {str(p)!r} is {size} bytes; the limit is "
-                                f"{MAX_SCENARIO_BYTES} (MAX_SCENARIO_BYTES)")
-        raw = p.read_bytes()
+        raw = read_bounded(p, MAX_SCENARIO_BYTES)
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {str(p)!r} not found") from None
+    except ValueError as exc:  # not a regular file (/dev/zero, a FIFO), or too big
+        raise ScenarioError(f"scenario file {str(p)!r} {exc}") from None
     except OSError as exc:
         raise ScenarioError(f"scenario file {str(p)!r}: {exc.strerror or exc}") from None
     try:

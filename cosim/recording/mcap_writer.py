@@ -10,10 +10,12 @@ channels, then zstd-compressed chunks with their message indexes) and one
 data end record, the summary section, footer and closing magic.
 
 Integrity: MCAP gives chunks, attachments and the summary section a CRC but not the
-schema, channel and metadata records before the chunks, so the summary record carries
-``records_sha256`` (:data:`DIGEST_KEY`): the SHA-256 of every schema, channel and metadata
-record (opcode, length and content) written before it, followed by the summary record's
-own content without that entry. :func:`cosim.recording.read_run` recomputes it.
+schema, channel and metadata records, so the summary record carries ``describing_sha256``
+(:data:`DIGEST_KEY`): the SHA-256 of every record that says what the data is (schema,
+channel, metadata and attachment records: opcode, length and content, in file order; this
+writer puts none of them inside chunks) written before it, followed by the summary
+record's own content without that entry. :func:`cosim.recording.read_run` recomputes it.
+It detects damage and splices; it does not authenticate (anyone can recompute it).
 
 Crash safety: everything before the first chunk is flushed at ``start``; the open
 chunk is closed and the file flushed about once per ``flush_interval_s`` of wall
@@ -54,7 +56,15 @@ import numpy as np
 import zstandard
 
 from cosim import __version__
-from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
+from cosim.channels import (
+    DISPLAY_TOPICS,
+    HULL_TOPIC,
+    LOG_TOPIC,
+    PATH_TOPIC,
+    TF_LEVEL_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+)
 from cosim.errors import RecordingError
 from cosim.observer import STATE_FIELDS_PREFIX, STATE_TOPIC, Event, RunInfo
 from cosim.recording import scene
@@ -62,7 +72,7 @@ from cosim.recording.display import DisplaySchedule
 from cosim.recording.frames import FrameTemplates
 from cosim.recording.mcap_blocks import MAX_BLOCK_NS, BlockWriter
 from cosim.recording.mcap_format import McapFile, OpenChunk
-from cosim.recording.mcap_records import MESSAGE_SEQ_TIMES, string, string_map
+from cosim.recording.mcap_records import MAX_CHUNK_BYTES, MESSAGE_SEQ_TIMES, string, string_map
 from cosim.recording.memory import check_block
 from cosim.recording.plan import (
     DIGEST_KEY,
@@ -149,10 +159,10 @@ class McapRecorder:
         zstd level of the chunks; None (default) uses :data:`CHUNK_COMPRESSION`,
         parameters tuned for these files (see ``benchmarks/bench_recording.py``).
     tf_rate_hz : float, optional
-        Rate of the vehicle's transforms on ``/tf`` (ned -> auv, world -> auv_level),
-        a display topic: every ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample
-        (34 Hz at dt = 0.01 s with the default 30 Hz). Every signal topic keeps
-        every recorded sample.
+        Rate of the vehicle's transforms on ``/tf`` (ned -> auv) and ``/tf_level``
+        (world -> auv_level), display topics: every
+        ``max(1, round(1 / (tf_rate_hz * dt)))``-th sample (34 Hz at dt = 0.01 s with the
+        default 30 Hz). Every signal topic keeps every recorded sample.
     every : int, optional
         Record every ``every``-th sample only (k = 0, every, 2·every, ...); 1 keeps
         all. Replay reads such files; ``--verify`` needs every sample.
@@ -175,8 +185,9 @@ class McapRecorder:
     Notes
     -----
     Topics: one per channel (protobuf ``auv_cosim.<Name>``, a ``timestamp`` and one
-    double per field), ``/tf`` (``foxglove.FrameTransform``: world -> ned static,
-    ned -> auv and world -> auv_level from eta at ``tf_rate_hz``),
+    double per field), ``foxglove.FrameTransform`` one pair per topic (``/tf_static``
+    world -> ned, republished; ``/tf`` ned -> auv and ``/tf_level`` world -> auv_level from
+    eta at ``tf_rate_hz``),
     ``/auv/hull`` (``foxglove.SceneUpdate``),
     ``/auv/planned_path`` (``foxglove.PosesInFrame``), ``/log`` (``foxglove.Log``,
     one per event). log_time = publish_time = ``info.time_ns(k)`` = every
@@ -209,6 +220,10 @@ class McapRecorder:
                 raise RecordingError(
                     f"McapRecorder: {name} must be a finite number > 0, got {value!r}"
                 )
+        if chunk_size + _CHUNK_SLACK > MAX_CHUNK_BYTES:
+            raise RecordingError(f"McapRecorder: chunk_size must be at most "
+                                 f"{MAX_CHUNK_BYTES - _CHUNK_SLACK} (the reader's "
+                                 f"MAX_CHUNK_BYTES), got {chunk_size!r}")
         self.path = Path(path)
         self.chunk_size = int(chunk_size)
         self.flush_interval_s = float(flush_interval_s)
@@ -242,7 +257,7 @@ class McapRecorder:
                 f"{self.path}: the first 12 fields of {STATE_TOPIC} must be {STATE_FIELDS_PREFIX}"
             )
         topics = [ch.topic for ch in info.channels]
-        reserved = {TF_TOPIC, HULL_TOPIC, PATH_TOPIC, LOG_TOPIC}
+        reserved = set(DISPLAY_TOPICS)
         if len(set(topics)) != len(topics) or reserved & set(topics):
             raise RecordingError(
                 f"{self.path}: channel topics must be unique and not one of {sorted(reserved)}"
@@ -331,6 +346,8 @@ class McapRecorder:
             path_period_s=self.path_period_s,
             path=scene.planned_path(info.path_ned, self.max_path_poses),
             tf_cid=cids[TF_TOPIC],
+            level_cid=cids[TF_LEVEL_TOPIC],
+            static_cid=cids[TF_STATIC_TOPIC],
             hull_cid=cids[HULL_TOPIC],
             path_cid=cids[PATH_TOPIC],
         )
@@ -406,7 +423,7 @@ class McapRecorder:
         self._last_k = k
         if transforms is not None:
             chunk.add_message(display.tf_cid, t_ns, transforms[0])
-            chunk.add_message(display.tf_cid, t_ns, transforms[1])
+            chunk.add_message(display.level_cid, t_ns, transforms[1])
             display.next_tf = k + display.tf_every
         if chunk.length >= self.chunk_size:
             self._close_chunk()

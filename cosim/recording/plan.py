@@ -20,12 +20,13 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPIC
+from cosim.channels import HULL_TOPIC, LOG_TOPIC, PATH_TOPIC, TF_TOPICS
 from cosim.observer import RunInfo
 from cosim.recording.schemas import FixedLayout, file_descriptor_set, signal_message_classes
 
 __all__ = [
     "DIGEST_KEY",
+    "LEGACY_DIGEST_KEY",
     "FIELDS_KEY",
     "RESERVED_RECORDS",
     "RUN_RECORD",
@@ -44,9 +45,12 @@ RUN_RECORD = "auv_cosim.run"
 SUMMARY_RECORD = "auv_cosim.summary"
 #: The records above, which a run's own metadata may not use.
 RESERVED_RECORDS = (RUN_RECORD, SUMMARY_RECORD)
-#: Summary record key: SHA-256 of the records MCAP gives no CRC (see
-#: :mod:`cosim.recording.mcap_writer`).
-DIGEST_KEY = "records_sha256"
+#: Summary record key: SHA-256 of every record that says what the data is (schemas,
+#: channels, metadata, attachments, wherever they sit; see :mod:`cosim.recording.mcap_writer`).
+DIGEST_KEY = "describing_sha256"
+#: The key of earlier files: the schema, channel and metadata records outside chunks only
+#: (such files are still read and checked against it).
+LEGACY_DIGEST_KEY = "records_sha256"
 
 
 @dataclass(frozen=True)
@@ -102,13 +106,10 @@ def signal_topics(info: RunInfo) -> list[SignalTopic]:
 
 
 def display_topics() -> list[DisplayTopic]:
-    """Return ``/tf``, ``/auv/hull``, ``/auv/planned_path`` and ``/log``, in that order."""
+    """Return the transform topics, ``/auv/hull``, ``/auv/planned_path`` and ``/log``, in order."""
+    classes: list[tuple[str, Any]] = [(tf, FrameTransform) for tf in TF_TOPICS]
+    classes += [(HULL_TOPIC, SceneUpdate), (PATH_TOPIC, PosesInFrame), (LOG_TOPIC, Log)]
     return [
         DisplayTopic(topic, f"foxglove.{cls.DESCRIPTOR.name}", file_descriptor_set(cls.DESCRIPTOR))
-        for topic, cls in (
-            (TF_TOPIC, FrameTransform),
-            (HULL_TOPIC, SceneUpdate),
-            (PATH_TOPIC, PosesInFrame),
-            (LOG_TOPIC, Log),
-        )
+        for topic, cls in classes
     ]

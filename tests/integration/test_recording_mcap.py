@@ -70,9 +70,11 @@ def test_python_mcap_reader_agrees(recording: tuple[Path, RunData]) -> None:
     for ch in info.channels:
         assert counts[ch.topic] == n
     assert schemas["/auv/state"] == "auv_cosim.State"
-    assert schemas["/tf"] == "foxglove.FrameTransform"
     n_tf = math.ceil(n / 3)  # the vehicle's two transforms at ~30 Hz: every 3rd sample
-    assert counts["/tf"] == 2 * n_tf + n_republish
+    for topic in ("/tf", "/tf_level", "/tf_static"):
+        assert schemas[topic] == "foxglove.FrameTransform"
+    assert counts["/tf"] == counts["/tf_level"] == n_tf
+    assert counts["/tf_static"] == n_republish
     assert counts["/auv/hull"] == n_republish and schemas["/auv/hull"] == "foxglove.SceneUpdate"
     assert (
         counts["/auv/planned_path"] == 1 and schemas["/auv/planned_path"] == "foxglove.PosesInFrame"
@@ -94,7 +96,8 @@ def test_tf_and_scene_content(recording: tuple[Path, RunData]) -> None:
     eta = live.signals["/auv/state"][:, :6]
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        tfs = [d for _, _, _, d in reader.iter_decoded_messages(topics=["/tf"])]
+        tfs = [d for _, _, _, d in reader.iter_decoded_messages(
+            topics=["/tf", "/tf_level", "/tf_static"])]
     static = [m for m in tfs if m.child_frame_id == "ned"]
     moving = [m for m in tfs if m.parent_frame_id == "ned"]
     level = [m for m in tfs if m.child_frame_id == "auv_level"]
@@ -408,19 +411,23 @@ def test_chunk_writer_failure_surfaces_as_recording_error(tmp_path: Path, in_thr
     assert rec._out is None  # closed all the same
 
 
-def test_damaged_chunk_is_detected_and_earlier_chunks_recovered(
+def test_a_chunk_damaged_mid_file_is_damage_not_a_file_cut_short(
     recording: tuple[Path, RunData], tmp_path: Path
 ) -> None:
-    path, live = recording
+    """A whole chunk that fails its CRC is not what a killed writer leaves (that is a file
+    that ends early): the file is refused as damaged, also with ``recover``."""
+    path, _live = recording
     bad = tmp_path / "damaged.mcap"
     damage_chunk(path, bad, 2)
-    with pytest.raises(RecordingError, match="damaged.mcap.*CRC"):
-        read_run(bad, recover=False)
-    back = read_run(bad)
-    assert back.status == "truncated" and "CRC" in back.message
-    n = len(back.t)
-    assert 0 < n < len(live.t)
-    assert back.signals["/auv/state"].tobytes() == live.signals["/auv/state"][:n].tobytes()
+    for recover in (False, True):
+        with pytest.raises(RecordingError, match="damaged.mcap: damaged recording: the record "
+                                                 "at byte [0-9]+ .*CRC"):
+            read_run(bad, recover=recover)
+    # the same chunk cut off at the end of the file is what a kill leaves: truncated
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    assert read_run(cut).status == "truncated"
 
 
 class _FillsUp:
