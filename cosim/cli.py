@@ -34,7 +34,7 @@ from cosim.errors import (
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
     from cosim.analysis import Metrics
     from cosim.live import LiveRecorder
-    from cosim.observer import RunData, RunInfo
+    from cosim.observer import RunInfo
     from cosim.scenario import Scenario
 
 __all__ = ["main"]
@@ -341,12 +341,11 @@ def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
                          f"{free / 1e9:.1f} GB free on {out_dir}; {fix}")
 
 
-def _summary(data: RunData, metrics: Metrics) -> str:
-    d = data
+def _summary(name: str, status: str, message: str, metrics: Metrics) -> str:
     m = metrics
     lines = [
-        f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
-        f"status: {d.status}" + (f" ({_one_line(d.message)})" if d.message else ""),
+        f"run: {name}",
+        f"status: {status}" + (f" ({_one_line(message)})" if message else ""),
         f"duration: {_num(m.duration_s, 2)} s, samples: {m.n_samples}",
         f"position error: RMS {_num(m.rms_m)} m, max {_num(m.max_m)} m, "
         f"min {_num(m.min_m)} m (t >= {m.min_from_s:g} s)",
@@ -392,11 +391,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 stop=stop,
                 progress=bar,
                 record_every=args.every,
+                keep="metrics",  # the summary needs no rows in memory
             )
     finally:
         if bar is not None:
             bar.close()
-    print(_summary(result.data, result.metrics))
+    print(_summary(scenario.name, result.status, result.message, result.metrics))
     if result.path is not None:
         print(f"recording: {result.path}")
     if result.status == "failed":
@@ -500,7 +500,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         why = f" ({_one_line(data.message)})" if data.message else ""
         raise _UserError(f"recording {str(path)!r} holds no samples{why}")
     metrics = compute_metrics(data)
-    print(_summary(data, metrics))
+    name = data.metadata.get("scenario", {}).get("name", "?")
+    print(_summary(name, data.status, data.message, metrics))
     rc = 0
     if live is not None:
         from cosim.live import serve_recording

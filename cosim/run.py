@@ -4,33 +4,35 @@
 (``cosim.study.run_task`` runs it on a Dask worker). It takes the trajectory, the current
 and the controller from the scenario's specs (:func:`build_trajectory`,
 :func:`build_current`, :func:`build_controller`: each was built once, when the spec was
-checked, see :mod:`cosim.scenario`), opens the ``[plant]`` FMU, records in memory and
-optionally to MCAP, and runs :class:`cosim.master.Master`.
+checked, see :mod:`cosim.scenario`), opens the ``[plant]`` FMU, runs
+:class:`cosim.master.Master` and computes the metrics as it runs
+(:class:`cosim.analysis.MetricsRecorder`); it keeps the samples in memory (all, every K-th
+or none: ``keep``) and optionally records them to MCAP.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from controllers.protocol import Controller
-from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
+from cosim.analysis import Metrics, MetricsRecorder
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
 from cosim.limits import check_run_size
 from cosim.master import Master
-from cosim.observer import Recorder, RunData
+from cosim.observer import Event, Recorder, RunData
 from cosim.plant_fmu import PlantFMU
 from cosim.scenario import ControllerSpec, CurrentSpec, Scenario, TrajectorySpec, scenario_to_toml
 from cosim.trajectories import Trajectory
 
 __all__ = [
+    "KEEP_CHOICES",
     "RunResult",
     "build_controller",
     "build_current",
@@ -38,6 +40,11 @@ __all__ = [
     "run_metadata",
     "run_scenario",
 ]
+
+
+#: What :func:`run_scenario` keeps in memory besides the metrics (``keep``; an int K > 1 keeps
+#: every K-th sample and the last).
+KEEP_CHOICES = ("all", "metrics")
 
 
 def build_trajectory(spec: TrajectorySpec) -> Trajectory:
@@ -61,24 +68,29 @@ class RunResult:
 
     Attributes
     ----------
-    data : RunData
-        Every sample of the run (from the in-memory recorder).
+    data : RunData or None
+        The samples ``keep`` asked for (every one by default, every K-th and the last with
+        ``keep=K``); None with ``keep="metrics"``.
     metrics : Metrics
-        Table 1 statistics of the position error (see :mod:`cosim.analysis`).
+        Table 1 statistics of the position error (see :mod:`cosim.analysis`), from every
+        sample whatever ``keep`` is.
     status, message : str
         How the run ended ("completed", "interrupted", "failed") and why.
     path : Path or None
         The MCAP recording, if one was written.
     compiled_samples : int
         Samples the compiled loop produced (see :class:`cosim.master.RunOutcome`).
+    events : list of Event
+        The run's events (rules added, warnings, the error that ended it).
     """
 
-    data: RunData
+    data: RunData | None
     metrics: Metrics
     status: str
     message: str
     path: Path | None = None
     compiled_samples: int = 0
+    events: list[Event] = field(default_factory=list)
 
 
 def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
@@ -136,6 +148,7 @@ def run_scenario(
     controller: Controller | None = None,
     record_every: int = 1,
     compiled: bool = True,
+    keep: str | int = "all",
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
 
@@ -146,7 +159,8 @@ def run_scenario(
     out : str or Path, optional
         Write an MCAP recording there (default: ``scenario.output``, or none).
     recorders : sequence of Recorder
-        Extra observers (an in-memory recorder is always attached).
+        Extra observers (the metrics' recorder and, unless ``keep="metrics"``, an in-memory
+        one are always attached).
     plant : PlantFMU, optional
         An open plant to reuse (reset between runs); default: a fresh one of the scenario's
         ``[plant]`` (FMU, parameters, variable names), closed afterwards.
@@ -168,6 +182,12 @@ def run_scenario(
     compiled : bool, optional
         Let the compiled loop run the ordinary steps where it can (default); False runs
         every step in the general loop (the same samples, slower).
+    keep : {"all", "metrics"} or int, optional
+        What stays in memory: every sample (``"all"``, the default: 664 B per sample for
+        the bundled plant, 150 MB for a full-length paper run), none (``"metrics"``: the
+        metrics are computed as the run goes and ``data`` is None; what a study's run
+        without a figure needs), or every K-th sample and the last (an int K >= 1). The
+        metrics are the same bit for bit either way.
 
     Returns
     -------
@@ -178,6 +198,15 @@ def run_scenario(
 
     if fmu is not None and plant is not None:
         raise ValueError("run_scenario: give either plant or fmu, not both")
+    if keep == "all":
+        every = 1
+    elif keep == "metrics":
+        every = 0
+    elif isinstance(keep, int) and not isinstance(keep, bool) and keep >= 1:
+        every = keep
+    else:
+        raise ValueError(f"run_scenario: keep must be 'all', 'metrics' or an integer >= 1, "
+                         f"got {keep!r}")
     fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
     traj = build_trajectory(scenario.trajectory)
     current = build_current(scenario.current)
@@ -190,7 +219,8 @@ def run_scenario(
     out_path = Path(out) if out is not None else (
         Path(scenario.output) if scenario.output else None
     )
-    memory = InMemoryRecorder()
+    metrics = MetricsRecorder()
+    memory = InMemoryRecorder(every) if every else None
     toml_text = scenario_to_toml(scenario)
     with contextlib.ExitStack() as stack:
         if plant is None:
@@ -200,7 +230,8 @@ def run_scenario(
                                                  variables=spec.variables))
         n_steps = scenario.n_steps if duration is None else check_run_size(
             "duration", float(duration), float(scenario.h), channels_for(plant.output_names))
-        recs: list[Recorder] = [memory, *recorders]
+        recs: list[Recorder] = [metrics, *recorders] if memory is None else [
+            metrics, memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder
 
@@ -225,16 +256,12 @@ def run_scenario(
             path_ned=traj.path_points(max(2000, traj.segment_times.size)),  # >= 1 per segment
             progress=progress,
         )
-    data = memory.data()
-    if data.t.size:
-        metrics = compute_metrics(data)
-    else:  # the FMU refused to initialize: no sample, no statistics
-        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
     return RunResult(
-        data=data,
-        metrics=metrics,
+        data=None if memory is None else memory.data(),
+        metrics=metrics.metrics(),
         status=outcome.status,
         message=outcome.message,
         path=out_path,
         compiled_samples=outcome.compiled_samples,
+        events=metrics.events,
     )

@@ -98,14 +98,28 @@ def check_block(where: str, k0: object, block: object, n_fields: int) -> int:
 
 
 class InMemoryRecorder:
-    """Keep every sample of a run in preallocated numpy arrays.
+    """Keep every sample of a run (or every ``every``-th one) in preallocated numpy arrays.
 
     Calls arrive in the order ``start``, (``sample`` | ``event``)*, ``finish``;
     samples must come with increasing ``k`` (``0 <= k <= n_steps``), one row per
     channel. The recorder can be reused: ``start`` discards the previous run.
+
+    Parameters
+    ----------
+    every : int, optional
+        Keep the run's 1st, (1 + every)-th, ... sample and its last one (what figures
+        need: the rows of a full-length run are 150 MB, every 10th 15 MB); 1 keeps all.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, every: int = 1) -> None:
+        if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
+            raise RecordingError(f"InMemoryRecorder: every must be an integer >= 1, got {every!r}")
+        #: the stride of the samples kept
+        self.every = every
+        #: a held copy of the latest sample not on the stride (kept at finish if it is last)
+        self._tail = np.zeros(0)
+        self._tail_k = -1
+        self._seen = 0
         self._info: RunInfo | None = None
         self._table = np.zeros((0, 0))
         self._columns: list[slice] = []
@@ -124,8 +138,8 @@ class InMemoryRecorder:
 
     @property
     def n_samples(self) -> int:
-        """Number of samples recorded so far."""
-        return self._n
+        """Number of samples recorded so far (kept ones, with ``every`` > 1)."""
+        return self._n + (self._tail_k >= 0)
 
     def start(self, info: RunInfo) -> None:
         """Allocate ``n_steps + 1`` rows per channel for the run ``info``."""
@@ -137,7 +151,8 @@ class InMemoryRecorder:
                 f"run {info.name!r}: {info.n_steps} steps need {need / 2**30:.3g} GiB in memory; "
                 f"the limit is {MAX_MEMORY_BYTES / 2**30:g} GiB (MAX_MEMORY_BYTES)"
             )
-        rows = info.n_steps + 1
+        every = self.every
+        rows = info.n_steps // every + 2 if every > 1 else info.n_steps + 1
         self._info = info
         widths = [len(ch.fields) for ch in info.channels]
         ends = np.cumsum([0, *widths]).tolist()
@@ -148,12 +163,18 @@ class InMemoryRecorder:
         self._last_k = -1
         self._k = np.empty(rows, dtype=np.int64)
         self._n = 0
+        self._seen = 0
+        self._tail = np.empty(ends[-1]) if every > 1 else np.zeros(0)
+        self._tail_k = -1
         self._events = []
         self._status = "running"
         self._message = ""
 
     def sample(self, k: int, values: Sequence[np.ndarray]) -> None:
         """Copy sample ``k``; ``values[i]`` is the (n_fields,) row of ``channels[i]``."""
+        if self.every > 1:
+            self._sample_strided(k, values)
+            return
         n = self._n
         if k <= self._last_k or n >= self._rows:
             self._refuse(k)
@@ -176,6 +197,9 @@ class InMemoryRecorder:
         if info is None:
             raise RecordingError("sample_block() called before start()")
         k0 = check_block(f"run {info.name!r}", k0, block, self._table.shape[1])
+        if self.every > 1:
+            self._block_strided(k0, block)
+            return
         if k0 <= self._last_k:
             self._refuse(k0)
         n = self._n
@@ -188,14 +212,58 @@ class InMemoryRecorder:
         if fit < len(block):
             self._refuse(k0 + fit)
 
+    def _sample_strided(self, k: int, values: Sequence[np.ndarray]) -> None:
+        # every > 1: sample number _seen is kept if it is on the stride, else held as the tail
+        info = self._info
+        if info is None or k <= self._last_k or self._seen > info.n_steps:
+            self._refuse(k)
+        n = self._n
+        on_stride = self._seen % self.every == 0
+        try:
+            np.concatenate(values, out=self._table[n] if on_stride else self._tail)
+        except (ValueError, TypeError) as exc:
+            raise RecordingError(self._shape_problem(values) or f"bad sample k={k}: {exc}") from exc
+        if on_stride:
+            self._k[n] = k
+            self._n = n + 1
+            self._tail_k = -1
+        else:
+            self._tail_k = k
+        self._last_k = k
+        self._seen += 1
+
+    def _block_strided(self, k0: int, block: np.ndarray) -> None:
+        assert self._info is not None
+        if k0 <= self._last_k:
+            self._refuse(k0)
+        fit = min(len(block), self._info.n_steps + 1 - self._seen)
+        if fit > 0:
+            first = -self._seen % self.every  # the block's first row on the stride
+            kept = block[first:fit:self.every]
+            n, m = self._n, len(kept)
+            self._table[n : n + m] = kept
+            self._k[n : n + m] = np.arange(k0 + first, k0 + fit, self.every)
+            self._n = n + m
+            last = fit - 1
+            if (self._seen + last) % self.every:  # the last row is not on the stride
+                self._tail[:] = block[last]
+                self._tail_k = k0 + last
+            else:
+                self._tail_k = -1
+            self._last_k = k0 + last
+            self._seen += fit
+        if fit < len(block):
+            self._refuse(k0 + max(fit, 0))
+
     def _refuse(self, k: int) -> None:
-        if self._info is None:
+        info = self._info
+        if info is None:
             raise RecordingError("sample() called before start()")
-        if self._n >= self._rows:
+        if (self._seen if self.every > 1 else self._n) > info.n_steps:
             raise RecordingError(
-                f"run {self._info.name!r}: more than n_steps + 1 = {self._rows} samples"
+                f"run {info.name!r}: more than n_steps + 1 = {info.n_steps + 1} samples"
             )
-        raise RecordingError(f"run {self._info.name!r}: sample k={k} after k={self._last_k}")
+        raise RecordingError(f"run {info.name!r}: sample k={k} after k={self._last_k}")
 
     def _shape_problem(self, values: Sequence[np.ndarray]) -> str:
         assert self._info is not None
@@ -229,6 +297,10 @@ class InMemoryRecorder:
         if info is None:
             raise RecordingError("data() called before start()")
         n = self._n
+        if self._tail_k >= 0:  # every > 1: the last sample, off the stride (row n is free)
+            self._table[n] = self._tail
+            self._k[n] = self._tail_k
+            n += 1
         return RunData(
             t=sample_times(info, self._k[:n]),
             signals={

@@ -17,8 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from cosim.errors import CosimError
 from cosim.scenario import Scenario
 from cosim.study.spec import StudyError
@@ -98,18 +96,6 @@ def _test_kill_hook() -> None:
     os._exit(1)
 
 
-def _decimate(data: Any, every: int) -> Any:
-    """Keep every ``every``-th sample and the last one (for figures)."""
-    from cosim.observer import RunData
-
-    idx = np.arange(0, data.t.size, every)
-    if data.t.size and idx[-1] != data.t.size - 1:
-        idx = np.append(idx, data.t.size - 1)
-    return RunData(t=data.t[idx], signals={k: v[idx] for k, v in data.signals.items()},
-                   fields=dict(data.fields), events=[], metadata=data.metadata,
-                   status=data.status, message=data.message)
-
-
 def run_task(task: RunTask) -> dict[str, Any]:
     """Run one task in this process (one FMU instance of its own); return its result row.
 
@@ -126,7 +112,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
     if task.out is not None and task.record != "none":
         out = Path(task.out if task.record == "all" else task.out + ".part")
     try:
-        res = run_scenario(task.scenario, out=out)
+        # no rows in memory unless a figure wants some: the metrics are computed as it runs
+        res = run_scenario(task.scenario, out=out, keep=task.keep_every or "metrics")
     except CosimError as exc:
         row = _metrics_row(task, "failed", " ".join(str(exc).split()), None,
                            time.perf_counter() - t_wall)
@@ -137,7 +124,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     row = _metrics_row(task, res.status, res.message, res.metrics.as_dict(),
                        time.perf_counter() - t_wall)
     if task.keep_every is not None:
-        row["data"] = _decimate(res.data, task.keep_every)
+        row["data"] = res.data
     if out is not None and task.record == "failed" and task.out is not None:
         if res.status == "completed":
             out.unlink()
