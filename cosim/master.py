@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -91,6 +92,9 @@ class RunOutcome:
     compiled_samples : int
         Samples the compiled loop produced (:mod:`cosim.compiled_loop`); the general loop
         produced the others.
+    loop_s : float
+        Wall time of the steps themselves [s], from the FMU's initialization to the last
+        sample (what a run costs beyond it is its set-up and tear-down).
     """
 
     status: str
@@ -98,6 +102,7 @@ class RunOutcome:
     n_samples: int
     n_steps: int
     compiled_samples: int = 0
+    loop_s: float = 0.0
 
 
 class Master:
@@ -248,6 +253,7 @@ class Master:
         n_samples = 0
         compiled_samples = 0
         steps_done = 0
+        t_loop = time.perf_counter()
         try:
             plant.initialize(t0, np.asarray(eta0, float), np.asarray(nu0, float))
             plant.read()
@@ -370,12 +376,13 @@ class Master:
                 with contextlib.suppress(Exception):
                     rec.finish("failed", f"{type(exc).__name__}: {exc}")
             raise
+        loop_s = time.perf_counter() - t_loop
         jit.prepare(0)  # the run's announcement ends with it
         for rec in recorders:
             rec.finish(status, message)
         if progress is not None:
             progress(k, n_steps)
-        return RunOutcome(status, message, n_samples, steps_done, compiled_samples)
+        return RunOutcome(status, message, n_samples, steps_done, compiled_samples, loop_s)
 
 
 def _nonfinite_message(t: float, tau: np.ndarray) -> str:

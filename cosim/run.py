@@ -82,6 +82,8 @@ class RunResult:
         Samples the compiled loop produced (see :class:`cosim.master.RunOutcome`).
     events : list of Event
         The run's events (rules added, warnings, the error that ended it).
+    loop_s : float
+        Wall time of the steps themselves [s] (:class:`cosim.master.RunOutcome`).
     """
 
     data: RunData | None
@@ -91,6 +93,7 @@ class RunResult:
     path: Path | None = None
     compiled_samples: int = 0
     events: list[Event] = field(default_factory=list)
+    loop_s: float = 0.0
 
 
 def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
@@ -264,4 +267,5 @@ def run_scenario(
         path=out_path,
         compiled_samples=outcome.compiled_samples,
         events=metrics.events,
+        loop_s=outcome.loop_s,
     )

@@ -10,11 +10,13 @@ FMI calls and register themselves for ``PlantFMU(path)``'s dispatch.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import hashlib
 import shutil
 import tempfile
+import threading
 from collections import deque
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -46,12 +48,14 @@ class PlantFMU:
     (the variants differ only in the FMI calls; the per-step path of both calls the loaded
     C functions directly on the same preallocated buffers).
 
-    ``with PlantFMU(path) as plant:`` extracts and loads the FMU and instantiates it;
-    leaving the block terminates (when initialized), frees the instance and removes the
-    unzipped folder, also when an exception is propagating. :meth:`initialize` starts a
-    new experiment from a given state; a second call resets the same instance with
-    ``fmi2Reset``/``fmi3Reset`` (cheaper than a fresh instantiate), falling back to a new
-    instance if the reset is refused.
+    ``with PlantFMU(path) as plant:`` loads the FMU and instantiates it; leaving the block
+    terminates (when initialized) and frees the instance, also when an exception is
+    propagating. A process unpacks each FMU file version once and loads every instance from
+    that folder, removed when the process exits (an FMU that may be instantiated only once
+    per process gets a folder of its own, removed with the instance; see :func:`_unpacked`).
+    :meth:`initialize` starts a new experiment from a given state; a second call resets the
+    same instance with ``fmi2Reset``/``fmi3Reset`` (cheaper than a fresh instantiate),
+    falling back to a new instance if the reset is refused.
 
     Parameters
     ----------
@@ -87,7 +91,7 @@ class PlantFMU:
             variants = PlantFMU._VARIANTS
             cls = variants["2.0"]
             if path is not None and Path(path).is_file():
-                version = fmi_version_of(path)
+                version = _version_of(Path(path))
                 if version not in variants:
                     raise FMUError(
                         f"{path} is an FMI {version or '?'} FMU; FMI "
@@ -122,6 +126,7 @@ class PlantFMU:
         #: warnings the FMU has logged since it was opened (the compiled loop reads it)
         self.warning_count = np.zeros(1, dtype=np.int64)
         self._unzip_dir: str | None = None
+        self._owns_dir = True  # False: the process's shared unpacked copy (_unpacked)
         self._fmu: Any = None
         self._callbacks: Any = None
         self.model_description: Any = None
@@ -169,46 +174,21 @@ class PlantFMU:
         return list(self._state.log)
 
     def _open(self) -> None:
-        import fmpy
-        from fmpy import extract, read_model_description
-
-        # Extract what loading needs: modelDescription.xml, this platform's binaries/ folder
-        # and whatever an FMU may read at run time (resources/, ...); not sources/,
-        # documentation/ or the other platforms' binaries. For the bundled FMU that is 2 of
-        # 267 files: 4 ms instead of 37 ms, and 8 ms less to delete (its sources/ holds 240
-        # Eigen headers). Without a binary for this platform the whole archive is extracted,
-        # as before (whatever builds or reports from sources/ finds them).
-        platform = fmpy.platform if self.fmi_version == "2.0" else fmpy.platform_tuple
-        own = f"binaries/{platform}/"
-        not_loaded = ("sources/", "documentation/", "binaries/")
-        found: list[str] = []
-
-        def needed(name: str) -> bool:
-            if name.startswith(own):
-                found.append(name)
-                return True
-            return not name.startswith(not_loaded)
-
-        self._unzip_dir = tempfile.mkdtemp(prefix="auv6dof_")
-        unzip = Path(self._unzip_dir)
         try:
-            extract(str(self.path), self._unzip_dir, include=needed)
-            xml = unzip / "modelDescription.xml"
-            if not xml.is_file():
-                raise FMUError(f"cannot read {self.path}: the archive has no modelDescription.xml")
-            self.model_description_xml = xml.read_bytes()
-            self.model_description = read_model_description(self._unzip_dir)
-            if not found:
-                extract(str(self.path), self._unzip_dir)
+            unpacked = _unpacked(self.path, self.fmi_version)
         except FMUError:
             raise
         except Exception as exc:  # fmpy raises bare Exception for bad archives
             raise FMUError(f"cannot read {self.path}: {exc}") from exc
+        self._unzip_dir = unpacked.directory
+        self._owns_dir = not unpacked.shared
+        self.model_description_xml = unpacked.xml
+        self.model_description = unpacked.model_description
+        self.sha256 = unpacked.sha256
         md = self.model_description
         if md.fmiVersion != self.fmi_version or md.coSimulation is None:
             raise FMUError(f"{self.path} is not an FMI {self.fmi_version} Co-Simulation FMU")
         self.guid = md.guid  # FMI 3.0: the instantiationToken
-        self.sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
         by_name = {v.name: v for v in md.modelVariables}
         vrs = {n: v.valueReference for n, v in by_name.items()}
         fmi_name = self.variables.get
@@ -364,7 +344,8 @@ class PlantFMU:
             st.instantiated = st.initialized = False
             self._fmu = None
         if self._unzip_dir is not None:
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            if self._owns_dir:  # a shared folder stays for the process's next instance
+                shutil.rmtree(self._unzip_dir, ignore_errors=True)
             self._unzip_dir = None
 
     # -- the one place where FMI failures become FMUError ----------------------------------
@@ -439,3 +420,108 @@ def _component_address(component: Any) -> int:
     """Return the FMU instance pointer (fmpy keeps it as a c_void_p or an int) as an int."""
     value = component.value if isinstance(component, ctypes.c_void_p) else component
     return int(value or 0)
+
+
+# -- the unpacked FMU, once per process ---------------------------------------------------
+#
+# Opening a plant used to unzip the archive, parse modelDescription.xml and hash the file for
+# every instance: 40 ms of the 77 ms a study's run spent outside its steps (cProfile in a
+# worker; the rest was loading the library, 13 ms, and deleting the folder, 18 ms). A study
+# opens the same FMU file for every run, so a process unpacks each file version once and
+# every instance loads the library from that folder (one FMU library serving several
+# instances is what FMI's canBeInstantiatedOnlyOncePerProcess="false", the default, allows;
+# an FMU that sets it gets a folder of its own per instance, as before). The folders are
+# removed when the process exits.
+
+
+@dataclass(frozen=True)
+class _Unpacked:
+    """One FMU file version extracted for loading: folder, XML, parsed description, digest."""
+
+    directory: str
+    xml: bytes
+    model_description: Any
+    sha256: str
+    #: the folder serves every instance of the process (else it belongs to one instance)
+    shared: bool
+
+
+_UNPACKED: dict[tuple[str, int, int, str], _Unpacked] = {}
+_VERSIONS: dict[tuple[str, int, int], str] = {}
+_cache_lock = threading.Lock()
+
+
+def _file_key(path: Path) -> tuple[str, int, int]:
+    st = path.stat()
+    return str(path.resolve()), st.st_mtime_ns, st.st_size
+
+
+def _version_of(path: Path) -> str:
+    """:func:`fmi_version_of` once per file version."""
+    key = _file_key(path)
+    version = _VERSIONS.get(key)
+    if version is None:
+        version = _VERSIONS[key] = fmi_version_of(path)
+    return version
+
+
+def _unpacked(path: Path, fmi_version: str) -> _Unpacked:
+    """Return the unpacked FMU of ``path`` (this process's shared copy when it may be shared)."""
+    key = (*_file_key(path), fmi_version)
+    with _cache_lock:
+        hit = _UNPACKED.get(key)
+        if hit is not None and Path(hit.directory).is_dir():
+            return hit
+        fresh = _unpack(path, fmi_version)
+        cs = fresh.model_description.coSimulation
+        if cs is not None and not cs.canBeInstantiatedOnlyOncePerProcess:
+            if not _UNPACKED:
+                atexit.register(_remove_unpacked)
+            fresh = _Unpacked(fresh.directory, fresh.xml, fresh.model_description,
+                              fresh.sha256, shared=True)
+            _UNPACKED[key] = fresh
+        return fresh
+
+
+def _remove_unpacked() -> None:
+    for u in _UNPACKED.values():
+        shutil.rmtree(u.directory, ignore_errors=True)
+    _UNPACKED.clear()
+
+
+def _unpack(path: Path, fmi_version: str) -> _Unpacked:
+    import fmpy
+    from fmpy import extract, read_model_description
+
+    # Extract what loading needs: modelDescription.xml, this platform's binaries/ folder
+    # and whatever an FMU may read at run time (resources/, ...); not sources/,
+    # documentation/ or the other platforms' binaries. For the bundled FMU that is 2 of
+    # 267 files: 4 ms instead of 37 ms, and 8 ms less to delete (its sources/ holds 240
+    # Eigen headers). Without a binary for this platform the whole archive is extracted,
+    # as before (whatever builds or reports from sources/ finds them).
+    platform = fmpy.platform if fmi_version == "2.0" else fmpy.platform_tuple
+    own = f"binaries/{platform}/"
+    not_loaded = ("sources/", "documentation/", "binaries/")
+    found: list[str] = []
+
+    def needed(name: str) -> bool:
+        if name.startswith(own):
+            found.append(name)
+            return True
+        return not name.startswith(not_loaded)
+
+    directory = tempfile.mkdtemp(prefix="auv6dof_")
+    try:
+        extract(str(path), directory, include=needed)
+        xml = Path(directory) / "modelDescription.xml"
+        if not xml.is_file():
+            raise FMUError(f"cannot read {path}: the archive has no modelDescription.xml")
+        xml_bytes = xml.read_bytes()
+        md = read_model_description(directory)
+        if not found:
+            extract(str(path), directory)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except BaseException:
+        shutil.rmtree(directory, ignore_errors=True)
+        raise
+    return _Unpacked(directory, xml_bytes, md, digest, shared=False)

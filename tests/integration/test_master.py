@@ -127,12 +127,54 @@ def test_context_manager_cleans_up_also_on_exceptions(fmu_file: Path) -> None:
         unzip = Path(plant._unzip_dir)
         assert (unzip / "modelDescription.xml").is_file()
         raise RuntimeError("boom")
-    assert not unzip.exists()
-    with PlantFMU(fmu_file) as plant:
-        unzip = Path(plant._unzip_dir)
-    assert not unzip.exists()
+    assert plant._fmu is None and plant._unzip_dir is None  # instance freed, library unloaded
     with pytest.raises(FMUError, match="outside its `with` block"):
         plant.initialize(0.0, np.zeros(6), np.zeros(6))
+
+
+def test_the_unpacked_fmu_serves_every_instance_of_a_process(fmu_file: Path) -> None:
+    import subprocess
+    import sys
+
+    # two instances at once from one folder, each with its own state
+    with PlantFMU(fmu_file) as a, PlantFMU(fmu_file, parameters={"m": 9000.0}) as b:
+        assert a._unzip_dir == b._unzip_dir
+        for plant in (a, b):
+            plant.initialize(0.0, np.zeros(6), np.zeros(6))
+            plant.inputs[:6] = [1000.0, 0, 0, 0, 0, 0]
+            for k in range(100):
+                plant.exchange_and_step(k * 0.01, 0.01)
+        assert a.outputs[6] > b.outputs[6] > 0  # the heavier vehicle is slower
+        unzip = Path(a._unzip_dir)
+    assert (unzip / "modelDescription.xml").is_file()  # kept for the next instance
+    # ... and removed when the process ends
+    code = ("import sys; from cosim.plant_fmu import PlantFMU\n"
+            "with PlantFMU(sys.argv[1]) as p: print(p._unzip_dir)")
+    out = subprocess.run([sys.executable, "-c", code, str(fmu_file)], capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out and not Path(out).exists()
+
+
+def test_an_fmu_once_per_process_gets_its_own_folder(fmu_file: Path, tmp_path: Path) -> None:
+    import zipfile
+
+    once = tmp_path / "once.fmu"
+    with zipfile.ZipFile(fmu_file) as src, zipfile.ZipFile(once, "w") as dst:
+        for n in src.namelist():
+            data = src.read(n)
+            if n == "modelDescription.xml":
+                flag = b'canBeInstantiatedOnlyOncePerProcess="'
+                assert flag + b'false"' in data
+                data = data.replace(flag + b'false"', flag + b'true"')
+            dst.writestr(n, data)
+    with pytest.raises(RuntimeError, match="boom"), PlantFMU(once) as plant:
+        unzip = Path(plant._unzip_dir)
+        raise RuntimeError("boom")
+    assert not unzip.exists()
+    with PlantFMU(once) as plant:
+        assert Path(plant._unzip_dir) != unzip
+        unzip = Path(plant._unzip_dir)
+    assert not unzip.exists()
 
 
 @pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
