@@ -10,7 +10,7 @@ It ends with the master's per-step cost with the FMI 2.0 and the FMI 3.0 FMU (th
 built twice), measured alternately in the same run.
 
 Targets: the full loop (adaptive controller, MCAP recording of every signal, the paper's
-scenario) at most simulate_fmu's per-step cost driving the plant alone (ratio <= 1.0);
+scenario) at most 0.6 of simulate_fmu's per-step cost driving the plant alone (ratio <= 0.6);
 `auv-cosim run` start-up (a 1 s run, wall time of the whole process) <= 0.4 s; the 8 main
 paper runs <= 60 s.
 """
@@ -259,32 +259,40 @@ def bench_compiled_loop(plant: PlantFMU, seconds: float) -> tuple[float, int]:
 
 
 def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int,
-               rounds: int = 5) -> dict[str, float]:
+               rounds: int = 5) -> tuple[dict[str, float], dict[str, float]]:
     """Full adaptive loop (the paper's run_scenario): compiled and general, MCAP and memory.
 
     The variants and ``fmpy.simulate_fmu`` (key ``simulate_fmu``, its per-step slope) are
     timed in turns, ``rounds`` times, and each keeps its best: a load change of the shared
     machine then hits the loop and its yardstick alike. The general loop, 4x slower and
-    no target, gets two rounds.
+    no target, gets two rounds. A recording run keeps no rows in memory (``keep="metrics"``,
+    as ``auv-cosim run --out`` runs); ``memory`` keeps every row and writes no file. Returns
+    the seconds per step and the bytes per sample of each recording.
     """
     scenario = make_scenario("rectangle", "rounded", "adaptive", duration=seconds)
     n = int(round(seconds / 0.01))
+    sizes: dict[str, float] = {}
 
-    def run(out, in_thread=None, compiled=True) -> float:
-        recs = [] if in_thread is None else [McapRecorder(out, compress_in_thread=in_thread)]
+    def run(out, compiled=True, keep="metrics", **mcap) -> float:
+        recs = [] if out is None else [McapRecorder(out, **mcap)]
         t = time.perf_counter()
-        run_scenario(scenario, out=out if in_thread is None else None, recorders=recs,
-                     plant=plant, compiled=compiled)
-        return (time.perf_counter() - t) / n
+        run_scenario(scenario, recorders=recs, plant=plant, compiled=compiled, keep=keep)
+        dt = (time.perf_counter() - t) / n
+        if out is not None:
+            sizes[out.stem] = out.stat().st_size / (n + 1)
+        return dt
 
     variants = {
         "simulate_fmu": lambda: bench_simulate_fmu(fmu, n_sim, repeat=1)[0],
-        "mcap": lambda: run(tmp / "full.mcap"),
-        "memory": lambda: run(None),
-        "thread": lambda: run(tmp / "thread.mcap", True),
-        "inline": lambda: run(tmp / "inline.mcap", False),
-        "general_mcap": lambda: run(tmp / "general.mcap", compiled=False),
-        "general_memory": lambda: run(None, compiled=False),
+        "mcap": lambda: run(tmp / "mcap.mcap"),
+        "memory": lambda: run(None, keep="all"),
+        "mcap_memory": lambda: run(tmp / "mcap_memory.mcap", keep="all"),
+        "thread": lambda: run(tmp / "thread.mcap", compress_in_thread=True),
+        "inline": lambda: run(tmp / "inline.mcap", compress_in_thread=False),
+        "zstd1": lambda: run(tmp / "zstd1.mcap", compression_level=1),
+        "zstd-1": lambda: run(tmp / "zstd-1.mcap", compression_level=-1),
+        "general_mcap": lambda: run(tmp / "general_mcap.mcap", compiled=False),
+        "general_memory": lambda: run(None, compiled=False, keep="all"),
     }
     best = dict.fromkeys(variants, math.inf)
     for r in range(rounds):
@@ -292,7 +300,7 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int
             if name.startswith("general") and r >= 2:
                 continue
             best[name] = min(best[name], fn())
-    return best
+    return best, sizes
 
 
 def bench_startup(tmp: Path, repeat: int = 5) -> float:
@@ -343,7 +351,7 @@ def main() -> None:
             ctrl_ad, ctrl_pd, rules = bench_controller(min(n, 6000))
             rec_mem, rec_mcap, rec_block = bench_recorders(n, tmp)
             loop_c, n_compiled = bench_compiled_loop(plant, args.full_seconds)
-            full = bench_full(plant, args.full_seconds, tmp, fmu, n)
+            full, sizes = bench_full(plant, args.full_seconds, tmp, fmu, n)
         startup = bench_startup(tmp)
         us = 1e6
         print(f"fmpy.simulate_fmu                     {sim_slope * us:8.2f} us/step "
@@ -369,13 +377,22 @@ def main() -> None:
               f"{args.full_seconds:g} s ({n_full} steps):")
         print(f"  timed in turns with fmpy.simulate_fmu {full['simulate_fmu'] * us:.2f} us/step, "
               "best of 5 rounds each")
-        print(f"full loop adaptive + MCAP (+memory)   {full['mcap'] * us:8.2f} us/step "
-              f"-> ratio to simulate_fmu {full['mcap'] / full['simulate_fmu']:.2f} "
-              "(target <= 1.0)")
-        print(f"  chunks on the worker thread         {full['thread'] * us:8.2f} us/step")
+        sim = full["simulate_fmu"]
+        print(f"full loop adaptive + MCAP             {full['mcap'] * us:8.2f} us/step "
+              f"-> ratio to simulate_fmu {full['mcap'] / sim:.2f} (target <= 0.6; "
+              f"{sizes['mcap']:.0f} B/sample; no rows kept in memory, as auv-cosim run)")
+        print(f"  + every row kept in memory too      {full['mcap_memory'] * us:8.2f} us/step "
+              f"(ratio {full['mcap_memory'] / sim:.2f})")
+        print(f"  chunks on the worker thread         {full['thread'] * us:8.2f} us/step "
+              f"(ratio {full['thread'] / sim:.2f})")
         default = "thread" if McapRecorder(tmp / "x").compress_in_thread else "inline"
         print(f"  chunks compressed inline            {full['inline'] * us:8.2f} us/step "
-              f"(default here: {default})")
+              f"(ratio {full['inline'] / sim:.2f}; default here: {default})")
+        for level in ("1", "-1"):
+            key = f"zstd{level}"
+            print(f"  zstd level {level:>2} instead of the dfast set {full[key] * us:6.2f} us/step "
+                  f"(ratio {full[key] / sim:.2f}; {sizes[key]:.0f} B/sample, "
+                  f"{100 * (sizes[key] / sizes['mcap'] - 1):+.0f} %)")
         print(f"full loop adaptive, memory only       {full['memory'] * us:8.2f} us/step")
         print(f"general loop (compiled=False): MCAP {full['general_mcap'] * us:.2f}, memory only "
               f"{full['general_memory'] * us:.2f} us/step -> compiled "

@@ -119,8 +119,6 @@ def summarize(out_dir: Path) -> tuple[Path, Path]:
     lines += ["", "Rank correlation (Spearman) of the ratio with each drawn number, all pairs:",
               "", "| drawn | ρ |", "|---|---:|"]
     lines += [f"| `{k}` | {rho[k]:+.2f} |" for k in ranked]
-    wall = sum(float(r["wall_s"]) for r in rows if _finite(r.get("wall_s")))
-    lines += ["", f"Worker time of the runs: {wall:.0f} s in all."]
     table = out_dir / "table.md"
     table.write_text("\n".join(lines) + "\n", encoding="utf-8")
     figure = out_dir / "ratio.png"
@@ -178,7 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"python -m cosim.montecarlo: {exc}")
         return 1
-    print(f"{table}\n{figure}")
+    rows = read_results(out / "results.csv")
+    wall = sum(float(r["wall_s"]) for r in rows if _finite(r.get("wall_s")))
+    print(f"{table}\n{figure}\nworker time of the {len(rows)} runs: {wall:.0f} s")
     return 0
 
 
