@@ -7,7 +7,8 @@ common random numbers). This module reads the study's ``results.csv`` and writes
 - ``table.md``: per path (and over all paths) the paired ratio RMS(PD) / RMS(adaptive) of the
   same draw (median, 5th and 95th percentiles, min, the share of draws where the adaptive
   controller is better), the median RMS of each controller, the runs that did not complete,
-  and the rank correlation (Spearman) of the ratio with each drawn number;
+  and the rank correlation (Spearman) of the ratio, relative to its path's median, with each
+  drawn number;
 - ``ratio.png``: the ratio's cumulative distribution per path, and the ratio against the
   drawn number it correlates with most.
 
@@ -113,10 +114,13 @@ def summarize(out_dir: Path) -> tuple[Path, Path]:
     lines += ["", f"Runs that did not complete: {len(not_done)}"
               + "".join(f"\n- `{r['run_id']}` ({r['path']}, {r['controller']}, draw "
                         f"{int(r['draw'])}): {r['status']}, {r['message']}" for r in not_done)]
-    log_ratio = np.log([q["ratio"] for q in pairs])
+    # each pair's ratio against its path's median: the paths differ, the draws are the question
+    median = {p: np.median(np.log([q["ratio"] for q in pairs if q["path"] == p])) for p in paths}
+    log_ratio = np.array([math.log(q["ratio"]) - median[q["path"]] for q in pairs])
     rho = {k: _spearman(np.array([q[k] for q in pairs]), log_ratio) for k in drawn}
     ranked = sorted(rho, key=lambda k: -abs(rho[k]) if math.isfinite(rho[k]) else 0.0)
-    lines += ["", "Rank correlation (Spearman) of the ratio with each drawn number, all pairs:",
+    lines += ["", "Rank correlation (Spearman) of the ratio (over its path's median) with each "
+              "drawn number, all pairs:",
               "", "| drawn | ρ |", "|---|---:|"]
     lines += [f"| `{k}` | {rho[k]:+.2f} |" for k in ranked]
     table = out_dir / "table.md"
@@ -142,6 +146,7 @@ def _plot(pairs: Sequence[Mapping[str, Any]], paths: Sequence[str], top: str | N
                lw=2.2 if p == "all" else 1.2, color="k" if p == "all" else None)
     a.axvline(1.0, color="r", lw=0.8, ls="--")
     a.set_xscale("log")
+    _plain_ticks(a.xaxis)
     a.set_xlabel("RMS(PD) / RMS(adaptive), same draw")
     a.set_ylabel("share of draws")
     a.grid(True, which="both", alpha=0.3)
@@ -152,6 +157,7 @@ def _plot(pairs: Sequence[Mapping[str, Any]], paths: Sequence[str], top: str | N
             b.plot([q[top] for q in sel], [q["ratio"] for q in sel], "o", ms=4, label=p)
         b.axhline(1.0, color="r", lw=0.8, ls="--")
         b.set_yscale("log")
+        _plain_ticks(b.yaxis)
         b.set_xlabel(_short(top))
         b.set_ylabel("RMS(PD) / RMS(adaptive)")
         b.grid(True, which="both", alpha=0.3)
@@ -160,6 +166,15 @@ def _plot(pairs: Sequence[Mapping[str, Any]], paths: Sequence[str], top: str | N
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _plain_ticks(axis: Any) -> None:
+    """Label a log axis 2, 3, 4 rather than 2×10^0 (the ratios span one decade)."""
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    axis.set_major_formatter(fmt)
+    axis.set_minor_formatter(fmt)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
