@@ -218,7 +218,7 @@ def bench_recorders(n: int, tmp: Path, block_rows: int = 1000) -> tuple[float, f
     return mem, mcap, mcap_block
 
 
-class _NullBlockRecorder:
+class NullBlockRecorder:
     """Takes every block and drops it: the closed loop's own cost, without recording."""
 
     def start(self, info) -> None:
@@ -250,7 +250,7 @@ def bench_compiled_loop(plant: PlantFMU, seconds: float) -> tuple[float, int]:
     def run() -> float:
         t = time.perf_counter()
         out = m.run(controller=ctrl, trajectory=traj, current=cur, h=0.01, n_steps=n,
-                    eta0=eta0, nu0=nu0, recorders=[_NullBlockRecorder()])
+                    eta0=eta0, nu0=nu0, recorders=[NullBlockRecorder()])
         dt = (time.perf_counter() - t) / n
         compiled[0] = out.compiled_samples
         return dt

@@ -34,6 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_cosim import NullBlockRecorder  # the same null recorder as its compiled-loop figure
+
 from cosim.master import Master
 from cosim.plant_fmu import PlantFMU
 from cosim.run import build_controller, build_current, build_trajectory, run_scenario
@@ -150,25 +152,6 @@ def cpu_seconds() -> float:
     return time.process_time()
 
 
-class _DropBlocks:
-    """Takes every block and drops it: the closed loop's own cost, without recording."""
-
-    def start(self, info) -> None:
-        pass
-
-    def sample_block(self, k0, rows) -> None:
-        pass
-
-    def sample(self, k, rows) -> None:
-        pass
-
-    def event(self, event) -> None:
-        pass
-
-    def finish(self, status, message="") -> None:
-        pass
-
-
 def compiled_loop_alone(scenario) -> tuple[float, float, int]:
     """The compiled loop alone on a scenario's vehicle: (wall, CPU time [s], steps)."""
     spec = scenario.plant
@@ -179,7 +162,7 @@ def compiled_loop_alone(scenario) -> tuple[float, float, int]:
         c, t = time.process_time(), time.perf_counter()
         out = Master(plant).run(controller=ctrl, trajectory=traj, current=cur, h=scenario.h,
                                 n_steps=scenario.n_steps, eta0=eta0, nu0=nu0,
-                                recorders=[_DropBlocks()])
+                                recorders=[NullBlockRecorder()])
         return time.perf_counter() - t, time.process_time() - c, out.n_steps
 
 

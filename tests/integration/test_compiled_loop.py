@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faulty_parts import NaNCurrentAfter
 from mcap.reader import make_reader
 
 from controllers import jit
@@ -159,29 +160,13 @@ def test_refused_input_ends_both_runs_alike(tmp_path, monkeypatch):
     assert "controller refused the step at t = 12.35 s" in general.message
 
 
-class _NaNCurrentAfter:
-    """A current whose speed becomes NaN at ``t_bad``: the FMU refuses the step's input."""
-
-    def __init__(self, inner, t_bad):
-        self.inner, self.t_bad = inner, t_bad
-
-    def evaluate(self, t):
-        v, d = self.inner.evaluate(t)
-        return (math.nan if t >= self.t_bad else v), d
-
-    def evaluate_block(self, times, out):
-        self.inner.evaluate_block(times, out)
-        out[times >= self.t_bad, 0] = math.nan
-        return out
-
-
 @pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
 def test_failing_fmu_step_ends_both_runs_alike(tmp_path, monkeypatch, fmi_version):
     import cosim.run as run_module
 
     original = run_module.build_current
     monkeypatch.setattr(run_module, "build_current",
-                        lambda spec: _NaNCurrentAfter(original(spec), 7.5))
+                        lambda spec: NaNCurrentAfter(original(spec), 7.5))
     general, _ = _both(tmp_path, make_scenario("rectangle", "rounded", "adaptive", 20.0),
                        fmu=fmi_version)
     assert general.status == "failed"

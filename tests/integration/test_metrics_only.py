@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from faulty_parts import NaNCurrentAfter
 
 from controllers import jit
 from controllers.adaptive import AdaptiveFNNController
@@ -78,28 +79,12 @@ def test_rules_added_in_python_steps():
     assert lean.metrics.min_from_s == 20.0  # a 40 s run: the min over its second half
 
 
-class _NaNCurrentAfter:
-    """A current whose speed becomes NaN at ``t_bad``: the FMU refuses the step's input."""
-
-    def __init__(self, inner, t_bad):
-        self.inner, self.t_bad = inner, t_bad
-
-    def evaluate(self, t):
-        v, d = self.inner.evaluate(t)
-        return (math.nan if t >= self.t_bad else v), d
-
-    def evaluate_block(self, times, out):
-        self.inner.evaluate_block(times, out)
-        out[times >= self.t_bad, 0] = math.nan
-        return out
-
-
 def test_failed_run(monkeypatch):
     import cosim.run as run_module
 
     original = run_module.build_current
     monkeypatch.setattr(run_module, "build_current",
-                        lambda spec: _NaNCurrentAfter(original(spec), 7.5))
+                        lambda spec: NaNCurrentAfter(original(spec), 7.5))
     full, lean = _same_metrics(make_scenario("triangle", "rounded", "adaptive", 20.0))
     assert lean.status == "failed"
     assert lean.metrics.n_samples == 751
