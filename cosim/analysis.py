@@ -160,6 +160,9 @@ class MetricsRecorder:
     ``finish``; the recorder can be reused (``start`` discards the previous run).
     """
 
+    #: the fields it reads (:class:`cosim.observer.Recorder`): the compiled loop may skip others
+    fields_read = {ERROR_TOPIC: ("position_error",), FNN_TOPIC: ("n_rules",)}
+
     def __init__(self) -> None:
         self._info: RunInfo | None = None
         self._e = np.zeros(0)

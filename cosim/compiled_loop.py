@@ -242,6 +242,10 @@ class CompiledLoop:
         self._blocks = [rec.sample_block for rec in recorders if hasattr(rec, "sample_block")]
         self._samples = [rec.sample for rec in recorders if not hasattr(rec, "sample_block")]
         self.max_block = PER_SAMPLE_BLOCK_STEPS if self._samples else BLOCK_STEPS
+        # |s| (math.hypot of six numbers per row, in Python) only if some recorder reads it
+        self._s_norm_read = any(
+            "s_norm" in getattr(rec, "fields_read", {ERROR_TOPIC: ("s_norm",)}).get(
+                ERROR_TOPIC, ()) for rec in recorders)
         self.layout = layout = RowLayout(channels)
         self._cols = layout.kernel_columns()
         self._tau = layout.start(CONTROL_TOPIC) + R.TAU
@@ -314,7 +318,8 @@ class CompiledLoop:
         hypot = math.hypot
         e = self._e_x
         rows[:, self._position_error] = list(map(hypot, *rows[:, e : e + 3].T.tolist()))
-        rows[:, self._s_norm] = list(map(hypot, *self._s[:n].T.tolist()))
+        if self._s_norm_read:
+            rows[:, self._s_norm] = list(map(hypot, *self._s[:n].T.tolist()))
         for sample_block in self._blocks:
             sample_block(k0, rows)
         if self._samples:

@@ -96,6 +96,11 @@ class Recorder(Protocol):
     ``RecordingError``. A recorder without ``sample_block`` gets one ``sample`` call
     per row, so the method is not part of this protocol; ``InMemoryRecorder`` and
     ``McapRecorder`` have it.
+
+    Optional: ``fields_read``, a mapping topic -> the field names the recorder reads (the
+    metrics' recorder reads two). When every recorder of a run has one, the compiled loop
+    may leave the other fields of its rows uncomputed (today |s|, ``/auv/error`` field
+    ``s_norm``: 7 % of a metrics-only run's time); a recorder without it gets every field.
     """
 
     def start(self, info: RunInfo) -> None:

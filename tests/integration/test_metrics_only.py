@@ -123,6 +123,48 @@ def test_bad_keep_is_refused():
             run_scenario(scenario, keep=bad)
 
 
+class _BlockSpy:
+    """Keeps the /auv/error rows of every block; ``fields_read`` as given (None: every field)."""
+
+    def __init__(self, fields_read=None):
+        if fields_read is not None:
+            self.fields_read = fields_read
+        self.rows = []
+
+    def start(self, info):
+        from cosim.channels import ERROR_TOPIC, RowLayout
+
+        layout = RowLayout(info.channels)
+        self._cols = slice(layout.start(ERROR_TOPIC), layout.stop(ERROR_TOPIC))
+
+    def sample_block(self, k0, block):
+        self.rows.append(block[:, self._cols].copy())
+
+    def sample(self, k, values):
+        self.rows.append(values[3][None, :].copy())
+
+    def event(self, event):
+        pass
+
+    def finish(self, status, message=""):
+        pass
+
+
+def test_the_compiled_loop_skips_s_norm_when_no_recorder_reads_it():
+    scenario = make_scenario("triangle", "rounded", "pd", 30.0)
+    reference = run_scenario(scenario).data.signals["/auv/error"]
+    lean = _BlockSpy({"/auv/error": ("position_error",)})
+    alone = run_scenario(scenario, recorders=[lean], keep="metrics")
+    rows = np.concatenate(lean.rows)
+    assert alone.compiled_samples == rows.shape[0] == reference.shape[0]
+    np.testing.assert_array_equal(rows[:, :7], reference[:, :7])  # e and the position error
+    assert not rows[:, 7].any()  # |s| left uncomputed: nobody reads it
+    full, lean = _BlockSpy(), _BlockSpy({"/auv/error": ("position_error",)})
+    run_scenario(scenario, recorders=[lean, full], keep="metrics")
+    for spy in (full, lean):  # one recorder without fields_read: every field computed
+        np.testing.assert_array_equal(np.concatenate(spy.rows), reference)
+
+
 # -- the recorders alone ------------------------------------------------------------------
 
 _CHANNELS = (Channel("/auv/state", ("x",)), Channel("/auv/error", ("e_x", "position_error")),
