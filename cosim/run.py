@@ -32,7 +32,6 @@ from cosim.scenario import ControllerSpec, CurrentSpec, Scenario, TrajectorySpec
 from cosim.trajectories import Trajectory
 
 __all__ = [
-    "KEEP_CHOICES",
     "RunResult",
     "build_controller",
     "build_current",
@@ -40,11 +39,6 @@ __all__ = [
     "run_metadata",
     "run_scenario",
 ]
-
-
-#: What :func:`run_scenario` keeps in memory besides the metrics (``keep``; an int K > 1 keeps
-#: every K-th sample and the last).
-KEEP_CHOICES = ("all", "metrics")
 
 
 def build_trajectory(spec: TrajectorySpec) -> Trajectory:
