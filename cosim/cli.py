@@ -36,7 +36,7 @@ from cosim.errors import (
 if TYPE_CHECKING:  # for annotations only; the commands import their modules lazily
     from cosim.analysis import Metrics
     from cosim.live import LiveRecorder
-    from cosim.observer import RunData, RunInfo
+    from cosim.observer import RunInfo
     from cosim.scenario import Scenario
 
 __all__ = ["main"]
@@ -351,36 +351,35 @@ def _check_space(out_dir: Path, n_bytes: int, what: str, fix: str) -> None:
                          f"{free / 1e9:.1f} GB free on {out_dir}; {fix}")
 
 
-def _duration_s(data: RunData, metrics: Metrics) -> float:
+def _duration_s(status: str, metadata: dict, metrics: Metrics) -> float:
     """Return the simulated time of the run: its planned steps when it completed.
 
     A file written with ``--every K`` holds the samples at multiples of K only, so its last
     sample can lie up to K - 1 steps before the run's end (1549.70 s of a 1549.77 s run).
     """
-    run = getattr(data, "metadata", {}).get("run", {})
-    if data.status == "completed":
+    run = metadata.get("run", {})
+    if status == "completed":
         try:
             return float(int(run["n_steps"]) * float(run["dt"]))
-        except (KeyError, ValueError):
+        except (KeyError, TypeError, ValueError):
             pass
     return metrics.duration_s
 
 
-def _fmu_line(data: RunData) -> str:
+def _fmu_line(metadata: dict) -> str:
     """``fmu: PATH (FMI 2.0)`` from the run's ``fmu`` metadata (a recording's: for reading only)."""
-    fmu = getattr(data, "metadata", {}).get("fmu", {})
+    fmu = metadata.get("fmu", {})
     where = fmu.get("path") or fmu.get("file") or "?"
     return f"fmu: {where} (FMI {fmu.get('fmi_version', '?')})"
 
 
-def _summary(data: RunData, metrics: Metrics) -> str:
-    d = data
+def _summary(name: str, status: str, message: str, metrics: Metrics, metadata: dict) -> str:
     m = metrics
     lines = [
-        f"run: {getattr(d, 'metadata', {}).get('scenario', {}).get('name', '?')}",
-        f"status: {d.status}" + (f" ({_one_line(d.message)})" if d.message else ""),
-        _fmu_line(d),
-        f"duration: {_num(_duration_s(d, m), 2)} s, samples: {m.n_samples}",
+        f"run: {name}",
+        f"status: {status}" + (f" ({_one_line(message)})" if message else ""),
+        _fmu_line(metadata),
+        f"duration: {_num(_duration_s(status, metadata, m), 2)} s, samples: {m.n_samples}",
         f"position error: RMS {_num(m.rms_m)} m, max {_num(m.max_m)} m, "
         f"min {_num(m.min_m)} m (t >= {m.min_from_s:g} s)",
     ]
@@ -431,11 +430,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress=bar,
                 record_every=args.every,
                 tf_rate_hz=args.tf_rate,
+                keep="metrics",  # the summary needs no rows in memory
             )
     finally:
         if bar is not None:
             bar.close()
-    print(_summary(result.data, result.metrics))
+    print(_summary(scenario.name, result.status, result.message, result.metrics,
+                   result.metadata))
     if result.path is not None:
         print(f"recording: {result.path}")
     if result.status == "failed":
@@ -559,7 +560,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         why = f" ({_one_line(data.message)})" if data.message else ""
         raise _UserError(f"recording {str(path)!r} holds no samples{why}")
     metrics = compute_metrics(data)
-    print(_summary(data, metrics))
+    name = data.metadata.get("scenario", {}).get("name", "?")
+    print(_summary(name, data.status, data.message, metrics, data.metadata))
     rc = 0
     if live is not None:
         from cosim.live import serve_recording

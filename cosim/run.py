@@ -4,29 +4,30 @@
 (``cosim.study.run_task`` runs it on a Dask worker). It takes the trajectory, the current
 and the controller from the scenario's specs (:func:`build_trajectory`,
 :func:`build_current`, :func:`build_controller`: each was built once, when the spec was
-checked, see :mod:`cosim.scenario`), opens the ``[plant]`` FMU, records in memory and
-optionally to MCAP, and runs :class:`cosim.master.Master`.
+checked, see :mod:`cosim.scenario`), opens the ``[plant]`` FMU, runs
+:class:`cosim.master.Master` and computes the metrics as it runs
+(:class:`cosim.analysis.MetricsRecorder`); it keeps the samples in memory (all, every K-th
+or none: ``keep``) and optionally records them to MCAP.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from controllers.protocol import Controller
-from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
+from cosim.analysis import Metrics, MetricsRecorder
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
 from cosim.errors import RecordingError
 from cosim.limits import check_run_size
 from cosim.master import Master
-from cosim.observer import Recorder, RunData
+from cosim.observer import Event, Recorder, RunData
 from cosim.plant_fmu import PlantFMU
 from cosim.scenario import ControllerSpec, CurrentSpec, Scenario, TrajectorySpec, scenario_to_toml
 from cosim.trajectories import Trajectory
@@ -62,24 +63,35 @@ class RunResult:
 
     Attributes
     ----------
-    data : RunData
-        Every sample of the run (from the in-memory recorder).
+    data : RunData or None
+        The samples ``keep`` asked for (every one by default, every K-th and the last with
+        ``keep=K``); None with ``keep="metrics"``.
     metrics : Metrics
-        Table 1 statistics of the position error (see :mod:`cosim.analysis`).
+        Table 1 statistics of the position error (see :mod:`cosim.analysis`), from every
+        sample whatever ``keep`` is.
     status, message : str
         How the run ended ("completed", "interrupted", "failed") and why.
     path : Path or None
         The MCAP recording, if one was written.
     compiled_samples : int
         Samples the compiled loop produced (see :class:`cosim.master.RunOutcome`).
+    events : list of Event
+        The run's events (rules added, warnings, the error that ended it).
+    loop_s : float
+        Wall time of the steps themselves [s] (:class:`cosim.master.RunOutcome`).
+    metadata : dict
+        The run's metadata as a recording holds it (:func:`run_metadata`).
     """
 
-    data: RunData
+    data: RunData | None
     metrics: Metrics
     status: str
     message: str
     path: Path | None = None
     compiled_samples: int = 0
+    events: list[Event] = field(default_factory=list)
+    loop_s: float = 0.0
+    metadata: dict = field(default_factory=dict)
 
 
 def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: str) -> dict:
@@ -139,6 +151,7 @@ def run_scenario(
     record_every: int = 1,
     tf_rate_hz: float | None = None,
     compiled: bool = True,
+    keep: str | int = "all",
 ) -> RunResult:
     """Run a :class:`cosim.scenario.Scenario` and return its arrays and metrics.
 
@@ -149,7 +162,8 @@ def run_scenario(
     out : str or Path, optional
         Write an MCAP recording there (default: ``scenario.output``, or none).
     recorders : sequence of Recorder
-        Extra observers (an in-memory recorder is always attached).
+        Extra observers (the metrics' recorder and, unless ``keep="metrics"``, an in-memory
+        one are always attached).
     plant : PlantFMU, optional
         An open plant to reuse (reset between runs); default: a fresh one of the scenario's
         ``[plant]`` (FMU, parameters, variable names), closed afterwards.
@@ -175,6 +189,12 @@ def run_scenario(
     compiled : bool, optional
         Let the compiled loop run the ordinary steps where it can (default); False runs
         every step in the general loop (the same samples, slower).
+    keep : {"all", "metrics"} or int, optional
+        What stays in memory: every sample (``"all"``, the default: 664 B per sample for
+        the bundled plant, 150 MB for a full-length paper run), none (``"metrics"``: the
+        metrics are computed as the run goes and ``data`` is None; what a study's run
+        without a figure needs), or every K-th sample and the last (an int K >= 1). The
+        metrics are the same bit for bit either way.
 
     Returns
     -------
@@ -185,6 +205,15 @@ def run_scenario(
 
     if fmu is not None and plant is not None:
         raise ValueError("run_scenario: give either plant or fmu, not both")
+    if keep == "all":
+        every = 1
+    elif keep == "metrics":
+        every = 0
+    elif isinstance(keep, int) and not isinstance(keep, bool) and keep >= 1:
+        every = keep
+    else:
+        raise ValueError(f"run_scenario: keep must be 'all', 'metrics' or an integer >= 1, "
+                         f"got {keep!r}")
     fmu_file = fmu_path(str(fmu)) if fmu is not None and str(fmu) in FMU_FILES else fmu
     traj = build_trajectory(scenario.trajectory)
     current = build_current(scenario.current)
@@ -197,7 +226,8 @@ def run_scenario(
     out_path = Path(out) if out is not None else (
         Path(scenario.output) if scenario.output else None
     )
-    memory = InMemoryRecorder()
+    metrics = MetricsRecorder()
+    memory = InMemoryRecorder(every) if every else None
     toml_text = scenario_to_toml(scenario)
     with contextlib.ExitStack() as stack:
         if plant is None:
@@ -207,7 +237,8 @@ def run_scenario(
                                                  variables=spec.variables))
         n_steps = scenario.n_steps if duration is None else check_run_size(
             "duration", float(duration), float(scenario.h), channels_for(plant.output_names))
-        recs: list[Recorder] = [memory, *recorders]
+        recs: list[Recorder] = [metrics, *recorders] if memory is None else [
+            metrics, memory, *recorders]
         if out_path is not None:
             from cosim.recording import McapRecorder
 
@@ -219,6 +250,7 @@ def run_scenario(
             recs.append(McapRecorder(out_path, every=record_every) if tf_rate_hz is None
                         else McapRecorder(out_path, every=record_every, tf_rate_hz=tf_rate_hz))
         master = Master(plant, stop, compiled=compiled)
+        metadata = run_metadata(scenario, plant, n_steps, toml_text)
         # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
         # short runs) would print "overflow encountered" where the compiled ones say nothing;
         # a value that overflows is caught where it matters (the FMU refuses a NaN input,
@@ -235,7 +267,7 @@ def run_scenario(
             nu0=nu0,
             recorders=recs,
             name=scenario.name,
-            metadata=run_metadata(scenario, plant, n_steps, toml_text),
+            metadata=metadata,
             attachments={
                 "scenario.toml": toml_text.encode("utf-8"),
                 "modelDescription.xml": plant.model_description_xml,
@@ -243,16 +275,14 @@ def run_scenario(
             path_ned=traj.path_points(max(2000, traj.segment_times.size)),  # >= 1 per segment
             progress=progress,
         )
-    data = memory.data()
-    if data.t.size:
-        metrics = compute_metrics(data)
-    else:  # the FMU refused to initialize: no sample, no statistics
-        metrics = Metrics(math.nan, math.nan, math.nan, MIN_FROM_S, 0.0, 0, 0)
     return RunResult(
-        data=data,
-        metrics=metrics,
+        data=None if memory is None else memory.data(),
+        metrics=metrics.metrics(),
         status=outcome.status,
         message=outcome.message,
         path=out_path,
         compiled_samples=outcome.compiled_samples,
+        events=metrics.events,
+        loop_s=outcome.loop_s,
+        metadata=metadata,
     )
