@@ -24,13 +24,20 @@ from cosim.errors import ScenarioError
 from cosim.model_description import REAL_TYPES, fmu_variables
 from cosim.scenario import Scenario, scenario_from_dict, toml_text
 
-__all__ = ["Axis", "Study", "StudyError", "StudyRun", "load_study", "run_id_of"]
+__all__ = ["MAX_STUDY_BYTES", "RESERVED_COLUMNS", "Axis", "Study", "StudyError", "StudyRun",
+           "fmu_identity", "load_study", "run_id_of", "study_copy_text"]
 
 _STUDY_KEYS = ("name", "base", "duration", "axis", "vary", "random")
 _AXIS_KEYS = ("key", "keys", "values", "scale", "name", "labels")
 _RANDOM_KEYS = ("n", "seed", "keys")
 _DISTRIBUTIONS = ("uniform", "normal")
 _MAX_RUNS = 100_000
+#: Largest study file [bytes], as for a scenario (cosim.scenario.MAX_SCENARIO_BYTES): the
+#: copy in a results folder embeds its base scenario, so it may be that much larger.
+MAX_STUDY_BYTES = 2 << 20
+#: Columns every results table has besides the swept ones (an axis may not take their name).
+RESERVED_COLUMNS = ("run_id", "status", "rms_m", "max_m", "min_m", "final_rules", "wall_s",
+                    "message")
 
 
 class StudyError(ScenarioError):
@@ -83,6 +90,9 @@ class Study:
     runs: tuple[StudyRun, ...] = field(repr=False)
     #: the [[vary]] columns and their values at the base point
     vary_base: dict[str, Any] = field(default_factory=dict)
+    #: the study file's data with ``base`` replaced by the base scenario's (see
+    #: :func:`study_copy_text`)
+    embedded: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 def _split_key(key: str) -> list[str]:
@@ -93,6 +103,35 @@ def _split_key(key: str) -> list[str]:
     if not key or any(not p for p in parts):
         raise ValueError("not a dotted scenario key")
     return parts
+
+
+def _checked_parts(where: str, key: Any) -> list[str]:
+    """Return the parts of a scenario key, or raise a StudyError naming ``where`` and the key."""
+    if not isinstance(key, str):
+        raise StudyError(f"{where}: keys must be strings, got {key!r}")
+    try:
+        return _split_key(key)
+    except ValueError as exc:
+        raise StudyError(f"{where}: {key!r}: {exc} (e.g. controller.options.gamma_w)") from None
+
+
+def _check_overlaps(tables: Sequence[tuple[str, Sequence[str]]]) -> None:
+    """Refuse a scenario key set by two tables (or a key and a table that holds it).
+
+    Two setters of one key would overwrite each other in file order, so runs would merge and
+    their columns would name values the runs do not have.
+    """
+    seen: list[tuple[tuple[str, ...], str, str]] = []
+    for where, keys in tables:
+        for key in keys:
+            parts = tuple(_split_key(key))
+            for other, owhere, okey in seen:
+                n = min(len(parts), len(other))
+                if parts[:n] == other[:n] and owhere != where:
+                    same = "the same key" if okey == key else f"{okey} and {key} overlap"
+                    raise StudyError(f"{where}: {key}: also set by {owhere} ({same}); a key "
+                                     "may be swept by one [[axis]], [[vary]] or [random] only")
+            seen.append((parts, where, key))
 
 
 def _get(data: Mapping[str, Any], parts: Sequence[str]) -> Any:
@@ -163,6 +202,8 @@ def _axis(where: str, table: Any, base: Scenario) -> Axis:
     if not isinstance(raw, list) or not raw:
         raise StudyError(f"{where}.keys: expected a non-empty list of scenario keys")
     keys = _expand_keys(where, raw, base)
+    for key in keys:
+        _checked_parts(where, key)
     values = table.get("values")
     if not isinstance(values, list):
         raise StudyError(f"{where}.values: expected a list")
@@ -184,13 +225,16 @@ def _axis(where: str, table: Any, base: Scenario) -> Axis:
     name = table.get("name", raw[0] if len(raw) == 1 else None)
     if not isinstance(name, str) or not name:
         raise StudyError(f"{where}.name: an axis of several keys needs a name (its column)")
+    if name in RESERVED_COLUMNS:
+        raise StudyError(f"{where}.name: {name!r} is a column of every results table "
+                         f"({', '.join(RESERVED_COLUMNS)}); give the axis another name")
     return Axis(name, keys, tuple(values), tuple(labels), scale)
 
 
 def _base_value(key: str, data: Mapping[str, Any], base: Scenario) -> Any:
     parts = _split_key(key)
     v = _get(data, parts)
-    if v is None and parts[:2] == ["plant", "parameters"]:
+    if v is None and parts[:2] == ["plant", "parameters"] and len(parts) == 3:
         var = fmu_variables(base.plant.path).get(parts[2])
         if var is not None and var.start is not None:
             v = float(var.start) if var.type in REAL_TYPES else var.start
@@ -214,6 +258,7 @@ def _random(table: Any) -> tuple[int, int, list[tuple[str, str, float, float]]]:
     out = []
     for key, dist in keys.items():
         where = f"random.keys.{key}"
+        _checked_parts(where, key)
         if not isinstance(dist, Mapping) or len(dist) != 1:
             raise StudyError(f"{where}: expected one distribution, e.g. {{ uniform = [a, b] }} "
                              f"(one of {', '.join(_DISTRIBUTIONS)})")
@@ -237,7 +282,7 @@ def _random(table: Any) -> tuple[int, int, list[tuple[str, str, float, float]]]:
 def _canonical(scenario: Scenario) -> str:
     d = scenario.to_dict()
     plant = d.setdefault("plant", {})
-    plant["fmu"] = "sha256:" + _file_sha256(scenario.plant.path)
+    plant["fmu"] = fmu_identity(scenario.plant.path)
     if plant.get("parameters"):  # a parameter at its start value changes nothing
         start = {n: v.start for n, v in fmu_variables(scenario.plant.path).items()}
         plant["parameters"] = {k: v for k, v in plant["parameters"].items()
@@ -256,15 +301,34 @@ def _same_value(value: Any, start: Any) -> bool:
         return False
 
 
-_SHA_CACHE: dict[tuple[str, int, int], str] = {}
+_ID_CACHE: dict[tuple[str, int, int], str] = {}
 
 
-def _file_sha256(path: Path) -> str:
+def fmu_identity(path: Path) -> str:
+    """Return what names the numbers an FMU gives: its interface and its model version.
+
+    ``"fmi<version>:<GUID or instantiationToken>:model-version=<version>"`` from the model
+    description: the GUID (FMI 2.0) or instantiation token (FMI 3.0) changes with the
+    interface, the ``version`` attribute with the model's numbers (fmu_src/README.md), so a
+    rebuilt identical FMU keeps its run ids and a changed model gets new ones. An FMU that
+    declares no ``version`` has nothing that says its numbers stayed: the SHA-256 of its file.
+    """
+    from fmpy import read_model_description
+
     st = path.stat()
     key = (str(path), st.st_mtime_ns, st.st_size)
-    if key not in _SHA_CACHE:
-        _SHA_CACHE[key] = hashlib.sha256(path.read_bytes()).hexdigest()
-    return _SHA_CACHE[key]
+    if key not in _ID_CACHE:
+        try:
+            md = read_model_description(str(path))
+        except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception for bad archives
+            raise StudyError(f"plant.fmu: cannot read {path.name}: "
+                             f"{' '.join(str(exc).split())}") from None
+        token = md.guid if md.fmiVersion.startswith("2") else md.instantiationToken
+        if md.version and token:
+            _ID_CACHE[key] = f"fmi{md.fmiVersion}:{token}:model-version={md.version}"
+        else:
+            _ID_CACHE[key] = "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
+    return _ID_CACHE[key]
 
 
 def run_id_of(scenario: Scenario) -> str:
@@ -281,30 +345,15 @@ def load_study(path: str | Path) -> Study:
         A missing or invalid file, an unknown key, a bad distribution, an empty axis, or a
         value the scenario refuses (the message names the study key and the scenario key).
     """
-    from cosim.scenario import load_scenario
-
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-        top = tomllib.loads(text)
-    except FileNotFoundError:
-        raise StudyError(f"study file {str(p)!r} not found") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise StudyError(f"study file {str(p)!r} is not valid TOML: {exc}") from None
+    text, top = _read_study_file(p)
     for k in top:
         if k not in _STUDY_KEYS:
             raise StudyError(f"{k}: unknown key (allowed: {', '.join(_STUDY_KEYS)})")
     name = top.get("name", p.stem)
     if not isinstance(name, str) or not name.strip():
         raise StudyError("name: expected a non-empty string")
-    base_rel = top.get("base")
-    if not isinstance(base_rel, str):
-        raise StudyError("base: expected the path of the base scenario (relative to the study)")
-    base_path = (p.parent / base_rel).resolve()
-    try:
-        base = load_scenario(base_path)
-    except ScenarioError as exc:
-        raise StudyError(f"base: {exc}") from None
+    base = _load_base(top.get("base"), p)
     base_data = base.to_dict()
     if base.plant.fmu is not None:
         base_data["plant"]["fmu"] = base.plant.fmu
@@ -317,6 +366,25 @@ def load_study(path: str | Path) -> Study:
     axes = [_axis(f"axis[{i}]", t, base) for i, t in enumerate(_list_of_tables("axis", top))]
     vary = [_axis(f"vary[{i}]", t, base) for i, t in enumerate(_list_of_tables("vary", top))]
     n, seed, rkeys = _random(top["random"]) if "random" in top else (1, 0, [])
+    _check_overlaps([(f"axis[{i}]", a.keys) for i, a in enumerate(axes)]
+                    + [(f"vary[{i}]", v.keys) for i, v in enumerate(vary)]
+                    + [(f"random.keys.{k}", [k]) for k, *_ in rkeys])
+    columns = [a.name for a in axes + vary] + [k for k, *_ in rkeys]
+    if rkeys:
+        columns.append("draw")
+    for c in columns:
+        if c in RESERVED_COLUMNS:  # a [random] key named like a results column
+            raise StudyError(f"random.keys.{c}: {c!r} is a column of every results table")
+    dup = next((c for i, c in enumerate(columns) if c in columns[:i]), None)
+    if dup is not None:
+        raise StudyError(f"axis: two axes share the column name {dup!r}; give them distinct "
+                         "names")
+    # the run count before any draw: n = 1e11 must not allocate 745 GiB first
+    n_points = math.prod(len(a.values) for a in axes) * (1 + sum(len(v.values) for v in vary))
+    if n_points * n > _MAX_RUNS:
+        where = "random.n" if n > 1 and n_points * n > _MAX_RUNS >= n_points else "axis"
+        raise StudyError(f"{where}: {n_points} points x {n} draws = {n_points * n} runs; a "
+                         f"study is limited to {_MAX_RUNS}")
     draws: np.ndarray = np.zeros((n, 0))
     if rkeys:
         rng = np.random.default_rng(seed)
@@ -324,14 +392,6 @@ def load_study(path: str | Path) -> Study:
         for i in range(n):
             for j, (_, kind, p1, p2) in enumerate(rkeys):
                 draws[i, j] = rng.uniform(p1, p2) if kind == "uniform" else rng.normal(p1, p2)
-    columns = [a.name for a in axes + vary] + [k for k, *_ in rkeys]
-    if rkeys:
-        columns.append("draw")
-    if len(set(columns)) != len(columns):
-        raise StudyError("axis: two axes share a column name; give them distinct names")
-    n_points = math.prod(len(a.values) for a in axes) * (1 + sum(len(v.values) for v in vary))
-    if n_points * n > _MAX_RUNS:
-        raise StudyError(f"axis: {n_points * n} runs; a study is limited to {_MAX_RUNS}")
 
     def apply(data: dict[str, Any], axis: Axis, value: Any, where: str) -> None:
         for key in axis.keys:
@@ -385,7 +445,89 @@ def load_study(path: str | Path) -> Study:
                 runs.setdefault(rid, StudyRun(rid, values, scenario))
     vary_base = {va.name: 1.0 if va.scale else _label(_base_value(va.keys[0], base_data, base))
                  for va in vary}
-    return Study(name, p, text, base, tuple(columns), tuple(runs.values()), vary_base)
+    embedded = {**top, "base": _deep_copy(base.to_dict())}
+    return Study(name, p, text, base, tuple(columns), tuple(runs.values()),
+                 vary_base, embedded)
+
+
+def _read_study_file(p: Path) -> tuple[str, dict[str, Any]]:
+    """Return the text and data of a study file: a regular file of at most MAX_STUDY_BYTES."""
+    from cosim.files import read_bounded
+
+    try:
+        raw = read_bounded(p, MAX_STUDY_BYTES)
+    except FileNotFoundError:
+        raise StudyError(f"study file {str(p)!r} not found") from None
+    except ValueError as exc:
+        raise StudyError(f"study file {str(p)!r} {exc} (MAX_STUDY_BYTES)"
+                         if "limit" in str(exc) else f"study file {str(p)!r} {exc}") from None
+    except OSError as exc:
+        raise StudyError(f"study file {str(p)!r}: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+        data = tomllib.loads(text)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise StudyError(f"study file {str(p)!r} is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise StudyError(f"study file {str(p)!r}: arrays or tables nested too deeply for the "
+                         "TOML parser") from None
+    return text, data
+
+
+def _load_base(base_rel: Any, p: Path) -> Scenario:
+    """Return the base scenario: a file named relative to the study, or an inline table."""
+    from cosim.scenario import load_scenario
+
+    if isinstance(base_rel, Mapping):  # embedded (the copy in a results folder)
+        try:
+            return scenario_from_dict(base_rel, default_name=str(base_rel.get("name", "base")),
+                                      base_dir=p.parent)
+        except ScenarioError as exc:
+            raise StudyError(f"base.{exc}") from None
+    if not isinstance(base_rel, str) or not base_rel:
+        raise StudyError("base: expected the path of the base scenario (relative to the study) "
+                         "or the scenario as a table")
+    if "\0" in base_rel:
+        raise StudyError(f"base: {base_rel!r} holds a NUL character")
+    base_path = (p.parent / base_rel).resolve()
+    if base_path == p.resolve():
+        raise StudyError(f"base: {base_rel!r} is this study file; name a scenario file")
+    if base_path.exists() and not base_path.is_file():
+        raise StudyError(f"base: {base_rel!r} is not a regular file")
+    try:
+        return load_scenario(base_path)
+    except ScenarioError as exc:
+        if _is_study(base_path):
+            raise StudyError(f"base: {base_rel!r} is a study file (it has "
+                             f"{', '.join(_STUDY_ONLY_KEYS)}); name a scenario file") from None
+        raise StudyError(f"base: {exc}") from None
+
+
+_STUDY_ONLY_KEYS = ("base", "axis", "vary", "random")
+
+
+def _is_study(path: Path) -> bool:
+    try:
+        return bool(set(_read_study_file(path)[1]) & set(_STUDY_ONLY_KEYS))
+    except StudyError:
+        return False
+
+
+def study_copy_text(study: Study) -> str:
+    """Return the self-contained copy of ``study`` that a results folder keeps.
+
+    The study file's keys as they are, with ``base`` replaced by the base scenario itself (a
+    table; its plant FMU path, if any, absolute), so the copy reruns and resumes from any
+    working directory and on any machine that has the FMU: ``auv-cosim sweep DIR/study.toml
+    --out-dir DIR``. The text depends on the study only (not on where its file was), so
+    the same study run again leaves the copy as it is.
+    """
+    import tomli_w
+
+    head = (f"# The study {study.name!r} as run into this folder, its base scenario embedded:\n"
+            "# `auv-cosim sweep THIS_FILE --out-dir THIS_FOLDER` resumes it from anywhere\n"
+            "# (written by auv-cosim sweep).\n")
+    return head + tomli_w.dumps(study.embedded)
 
 
 def _list_of_tables(key: str, top: Mapping[str, Any]) -> list[Any]:
