@@ -430,10 +430,12 @@ def _warn_past_path_end(scenario: Scenario, duration: float) -> None:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from cosim.paper import paper_tasks, recorded_samples, run_paper
     from cosim.recording.size import estimated_bytes
+    from cosim.study import make_out_dir
 
     if args.jobs is not None and args.jobs < 1:
         raise _UserError(f"--jobs: must be >= 1, got {args.jobs}")
     out_dir = Path(args.out_dir)
+    make_out_dir(out_dir)
     _, _, _, tasks = paper_tasks(out_dir, quick=args.quick, main_only=args.main_only,
                                  record=args.record)
     print(f"paper: {len(tasks)} runs", file=sys.stderr, flush=True)
@@ -461,12 +463,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from cosim.recording.size import estimated_bytes
-    from cosim.study import load_study, run_study
+    from cosim.study import load_study, make_out_dir, run_study
 
     if args.workers is not None and args.workers < 1:
         raise _UserError(f"--workers: must be >= 1, got {args.workers}")
     study = load_study(args.study)
     out_dir = Path(args.out_dir)
+    make_out_dir(out_dir)
     print(f"study {study.name}: {len(study.runs)} runs -> {out_dir}", file=sys.stderr, flush=True)
     if args.record == "all":
         n = sum(r.scenario.n_samples for r in study.runs)
@@ -485,6 +488,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.record != "none" and any((out_dir / "runs").glob("*.mcap")):
         print(f"recordings: {out_dir / 'runs'}")
     return 0
+
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -533,6 +537,56 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return rc
 
 
+class _PipeSafe:
+    """A text stream (stdout, stderr) that outlives its reader: ``paper ... | head -3``.
+
+    A study's files are written before the command says where they are, and its progress
+    and log lines go to stderr while it runs, so a pipe whose reader went away must not end
+    it: on the first BrokenPipeError the stream's descriptor is pointed at the null device
+    and the command carries on to its usual exit status (what it would have printed is lost,
+    the files are not).
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return int(self._stream.write(text))
+        except BrokenPipeError:
+            self._reader_gone()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._reader_gone()
+
+    def _reader_gone(self) -> None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, self._stream.fileno())
+        finally:
+            os.close(devnull)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _pipe_safe_output() -> Iterator[None]:
+    old = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _PipeSafe(sys.stdout), _PipeSafe(sys.stderr)
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = old
+
+
+#: The commands that run many runs and write tables (their output survives a closed pipe).
+_TABLE_COMMANDS = ("paper", "sweep")
+
 #: The commands that step controllers (and so compile their kernels or not: controllers.jit).
 _RUNS_CONTROLLERS = ("run", "paper", "sweep")
 
@@ -559,6 +613,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # cleanly through its own handler), also when the process inherited SIGINT ignored,
         # as a background job of a non-interactive shell does
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    with _pipe_safe_output() if args.command in _TABLE_COMMANDS else contextlib.nullcontext():
+        return _dispatch(args)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the command; map its errors to one line on stderr and the exit status."""
     try:
         if args.command in _RUNS_CONTROLLERS:
             _check_jit_mode()

@@ -12,7 +12,7 @@ import contextlib
 import math
 import os
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from cosim.scenario import Scenario
 from cosim.study.spec import StudyError
 
 __all__ = [
+    "ALLOWED_FAILURES",
     "RECORD_CHOICES",
     "RunTask",
     "dashboard_address",
@@ -35,6 +36,10 @@ __all__ = [
 
 #: Which recordings a study keeps (``auv-cosim sweep --record``).
 RECORD_CHOICES = ("none", "failed", "all")
+
+#: How often a LocalCluster runs a task again after its worker process died (then: a
+#: "failed" row); a running scheduler (``--scheduler``) applies its own setting.
+ALLOWED_FAILURES = 3
 
 #: Test-only hook: if this environment variable names a file that does not exist, the first
 #: run task that sees it creates the file and kills its own worker process (os._exit), so
@@ -191,7 +196,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     _quiet_dask_logging()
     # the workers' statistical profiler samples every thread's stack each 10 ms, which costs
     # the runs' thread its GIL: off (the dashboard then lacks its profile page)
-    with dask.config.set({"distributed.scheduler.allowed-failures": 3,
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
                           "distributed.worker.profile.enabled": False,
                           "distributed.admin.system-monitor.gil.enabled": False}):
         if scheduler is not None:
@@ -225,12 +230,15 @@ def dashboard_address(client: Any) -> str | None:
         return None
 
 
-def run_many(tasks: Iterable[RunTask], client: Any = None) -> Iterator[dict[str, Any]]:
+def run_many(tasks: Iterable[RunTask], client: Any = None,
+             log: Callable[[str], None] | None = None) -> Iterator[dict[str, Any]]:
     """Run tasks and yield their result rows as they finish.
 
     With ``client`` None the tasks run one after the other in this process; with a Dask
-    client each is a task on its cluster (a task whose worker died too often is a "failed"
-    row saying so).
+    client each is a task on its cluster. A task whose worker process dies is run again on
+    another worker, up to :data:`ALLOWED_FAILURES` times, each retry announced on ``log`` in
+    one line naming the run (from the scheduler's ``remove-worker`` events); after that it is
+    a "failed" row saying so.
     """
     if client is None:
         for t in tasks:
@@ -243,14 +251,32 @@ def run_many(tasks: Iterable[RunTask], client: Any = None) -> Iterator[dict[str,
     for t in tasks:
         fut = client.submit(run_task, t, pure=False, key=f"run-{t.run_id}-{os.urandom(4).hex()}")
         pending[fut.key] = (fut, t)
+    deaths: dict[str, int] = {}
+
+    def on_event(event: tuple[float, Any]) -> None:
+        msg = event[1]
+        if (not isinstance(msg, dict) or msg.get("action") != "remove-worker"
+                or msg.get("expected")):
+            return
+        for key in msg.get("processing-tasks", ()):
+            entry = pending.get(key)
+            if entry is None or log is None:
+                continue
+            n = deaths[key] = deaths.get(key, 0) + 1
+            if n <= ALLOWED_FAILURES:
+                log(f"run {entry[1].run_id}: the worker process it was on died "
+                    f"({msg.get('worker', 'a worker')}); running it again on another worker "
+                    f"(retry {n} of {ALLOWED_FAILURES})")
+
+    client.subscribe_topic("all", on_event)
     try:
         for fut in as_completed([f for f, _ in pending.values()]):
             _, task = pending.pop(fut.key)
             try:
                 row = fut.result()
             except KilledWorker:
-                row = _metrics_row(task, "failed", "the worker process running it died "
-                                   "(every retry)", None, math.nan)
+                row = _metrics_row(task, "failed", "the worker process it was on died "
+                                   f"{ALLOWED_FAILURES + 1} times", None, math.nan)
             except Exception as exc:  # noqa: BLE001 - the row carries the error
                 row = _metrics_row(task, "failed", f"{type(exc).__name__}: "
                                    f"{' '.join(str(exc).split())}", None, math.nan)
@@ -259,3 +285,5 @@ def run_many(tasks: Iterable[RunTask], client: Any = None) -> Iterator[dict[str,
     finally:
         for fut, _ in pending.values():
             fut.cancel()
+        with contextlib.suppress(Exception):
+            client.unsubscribe_topic("all")

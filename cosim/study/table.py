@@ -23,14 +23,16 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     import pyarrow as pa
 
-__all__ = ["METRIC_COLUMNS", "appender", "read_rows", "table_schema", "write_csv",
-           "write_parquet"]
+__all__ = ["METRIC_COLUMNS", "TableError", "appender", "expected_cell", "read_rows",
+           "read_table", "table_schema", "write_csv", "write_parquet"]
 
 #: Columns after the swept ones, in this order.
 METRIC_COLUMNS = ("status", "rms_m", "max_m", "min_m", "final_rules", "wall_s", "message")
 _TEXT = ("run_id", "status", "message")
 _METRICS_FLOAT = ("rms_m", "max_m", "min_m", "wall_s")
 _STATUSES = ("completed", "failed", "interrupted")
+#: Longest line of a results.csv read (a row is ~200 bytes; a message at most a few KiB).
+_MAX_LINE_BYTES = 1 << 20
 
 
 def _column_type(values: Sequence[Any]) -> pa.DataType:
@@ -92,9 +94,10 @@ def write_csv(path: Path, rows: Sequence[Mapping[str, Any]], schema: pa.Schema) 
     """Write the header and ``rows`` to ``path`` (a new file, then renamed over the old)."""
     import pyarrow.csv as pacsv
 
-    tmp = path.with_name(path.name + ".tmp")
-    pacsv.write_csv(_table(rows, schema), tmp, write_options=_options(True))
-    os.replace(tmp, path)
+    from cosim.files import write_atomic
+
+    write_atomic(path, lambda tmp: pacsv.write_csv(_table(rows, schema), tmp,
+                                                   write_options=_options(True)))
 
 
 @contextmanager
@@ -122,50 +125,140 @@ def _parse_cell(text: str) -> Any:
     return {"True": True, "False": False, "true": True, "false": False}.get(text, text)
 
 
+class TableError(ValueError):
+    """A results.csv that cannot be read as this study's table (the message names the line)."""
+
+
 def read_rows(path: Path, schema: pa.Schema) -> list[dict[str, Any]]:
     """Read the complete rows of a results.csv (a torn last line is dropped).
 
     Raises
     ------
-    ValueError
-        If the file's columns are not the schema's (the message names the file).
+    TableError
+        See :func:`read_table`.
+    """
+    return [row for _, row in read_table(path, schema)]
+
+
+def read_table(path: Path, schema: pa.Schema) -> list[tuple[int, dict[str, Any]]]:
+    """Read a results.csv: ``(line number, row)`` of every complete row, typed by ``schema``.
+
+    The last line is dropped if it is incomplete and the file does not end with a newline (a
+    row torn by a kill mid-write). Any other line that is not a row of the schema is damage,
+    refused with the line's number: a cell that is not a number where one belongs, a status
+    other than completed / failed / interrupted, a wrong cell count, a byte that is not UTF-8,
+    a field over the csv module's 128 KiB limit. A missing file has no rows.
+
+    Raises
+    ------
+    TableError
+        If ``path`` is not a regular file, its header is not the schema's columns, or a line
+        is damaged (the message names the file and the line).
     """
     import pyarrow as pa
 
+    if not path.exists():
+        return []
     if not path.is_file():
-        return []
-    with path.open(newline="") as f:
-        lines = list(csv.reader(f))
-    if not lines:
-        return []
+        raise TableError(f"{path}: not a regular file (a results table is a CSV file); move it "
+                         "away or use another --out-dir")
+    with path.open("rb") as fb:
+        fb.seek(0, os.SEEK_END)
+        size = fb.tell()
+        if size:
+            fb.seek(-1, os.SEEK_END)
+        ends_whole = size == 0 or fb.read(1) == b"\n"
     header = schema.names
-    if lines[0] != header:
-        raise ValueError(f"{path}: its columns are not this study's ({', '.join(lines[0])}); "
-                         "use another --out-dir")
     types = {f.name: f.type for f in schema}
     status = header.index("status")
+    raw: list[tuple[int, list[str]]] = []
+    line_no = [0]
+
+    def lines(fb: Any) -> Iterator[str]:
+        # decoded line by line, so that a bad byte is blamed on its own line
+        while chunk := fb.readline(_MAX_LINE_BYTES + 1):
+            line_no[0] += 1
+            if len(chunk) > _MAX_LINE_BYTES:
+                raise TableError(f"{path} line {line_no[0]}: longer than {_MAX_LINE_BYTES} "
+                                 "bytes; the table is damaged (fix or delete the line)")
+            try:
+                yield chunk.decode("utf-8")
+            except UnicodeDecodeError:
+                raise TableError(f"{path} line {line_no[0]}: a byte that is not UTF-8; the "
+                                 "table is damaged (fix or delete the line)") from None
+
+    with path.open("rb") as fb:
+        reader = csv.reader(lines(fb))
+        try:
+            for cells in reader:
+                raw.append((line_no[0], cells))
+        except csv.Error as exc:
+            raise TableError(f"{path} line {line_no[0]}: {exc}; the table is damaged (fix "
+                             "or delete the line)") from None
+    if not raw:
+        return []
+    if raw[0][1] != header:
+        raise TableError(f"{path}: its columns are not this study's "
+                         f"({', '.join(raw[0][1])[:300]}); use another --out-dir")
     rows = []
-    for cells in lines[1:]:
-        if len(cells) != len(header) or cells[status] not in _STATUSES:
-            continue
-        typed: dict[str, Any] = {}
-        for k, v in zip(header, cells, strict=True):
-            if k in _TEXT:
-                typed[k] = v
-            elif k in _METRICS_FLOAT:
-                typed[k] = float(v) if v else math.nan
-            elif k == "final_rules":
-                typed[k] = int(v)
-            elif types[k] == pa.float64():
-                typed[k] = float(v) if v else None
-            else:
-                typed[k] = _parse_cell(v)
-        rows.append(typed)
+    for i, (line, cells) in enumerate(raw[1:], start=1):
+        try:
+            if len(cells) != len(header):
+                raise ValueError(f"{len(cells)} cells for {len(header)} columns")
+            if cells[status] not in _STATUSES:
+                raise ValueError(f"status {cells[status][:40]!r} is none of "
+                                 f"{', '.join(_STATUSES)}")
+            rows.append((line, _typed(header, cells, types, pa)))
+        except ValueError as exc:
+            if i == len(raw) - 1 and not ends_whole:
+                break  # torn by a kill mid-write: the run is redone
+            raise TableError(f"{path} line {line}: {exc}; the table is damaged (fix or delete "
+                             "the line; a deleted row's run is redone)") from None
     return rows
+
+
+def _typed(header: Sequence[str], cells: Sequence[str], types: Mapping[str, Any],
+           pa: Any) -> dict[str, Any]:
+    def number(k: str, v: str, conv: Any) -> Any:
+        try:
+            return conv(v)
+        except ValueError:
+            raise ValueError(f"{k} = {v[:40]!r} is not a number") from None
+
+    typed: dict[str, Any] = {}
+    for k, v in zip(header, cells, strict=True):
+        if k in _TEXT:
+            typed[k] = v
+        elif k in _METRICS_FLOAT:
+            typed[k] = number(k, v, float) if v else math.nan
+        elif k == "final_rules":
+            typed[k] = number(k, v, int)
+        elif types[k] == pa.float64():
+            typed[k] = number(k, v, float) if v else None
+        elif types[k] == pa.int64():
+            typed[k] = number(k, v, int) if v else None
+        else:
+            typed[k] = _parse_cell(v)
+    return typed
 
 
 def write_parquet(path: Path, rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> None:
     """Write the rows (dicts with the schema's keys) as a Parquet table of ``schema``."""
     import pyarrow.parquet as pq
 
-    pq.write_table(_table(rows, schema), path)
+    from cosim.files import write_atomic
+
+    write_atomic(path, lambda tmp: pq.write_table(_table(rows, schema), tmp))
+
+
+def expected_cell(value: Any, type_: Any) -> Any:
+    """Return a swept value as :func:`read_table` gives it back from a column of ``type_``."""
+    import pyarrow as pa
+
+    if value is None:
+        return None
+    if type_ == pa.string():
+        return _text(value)
+    if type_ == pa.float64():
+        return float(value)
+    return value

@@ -106,16 +106,42 @@ seed = 7
     assert [x.run_id for x in load_study(path).runs] == [x.run_id for x in s.runs]
 
 
-def test_run_id_hashes_the_fmu_bytes_not_its_path(fmu_file: Path, tmp_path: Path) -> None:
-    import shutil
+def _repacked(fmu: Path, out: Path, edit_md=None) -> Path:
+    """Rebuild ``fmu`` as another archive: other bytes (compression, order), same content."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as dst:
+        for info in reversed(src.infolist()):
+            data = src.read(info.filename)
+            if info.filename == "modelDescription.xml" and edit_md is not None:
+                data = edit_md(data)
+            dst.writestr(info.filename, data)
+    return out
+
+
+def test_run_id_names_the_model_not_the_fmu_file(fmu_file: Path, tmp_path: Path) -> None:
+    import re
 
     s = load_study(write_study(tmp_path, '[[axis]]\nkey = "plant.parameters.m"\n'
                                          'values = [5000.0]\n'))
     scen = s.runs[0].scenario
-    copy = tmp_path / "copy.fmu"
-    shutil.copyfile(fmu_file, copy)
-    moved = scen.replace(plant=type(scen.plant)(fmu=str(copy), parameters={"m": 5000.0}))
-    assert run_id_of(moved) == run_id_of(scen)
+
+    def on(fmu: Path):
+        return scen.replace(plant=type(scen.plant)(fmu=str(fmu), parameters={"m": 5000.0}))
+
+    # moved, or rebuilt into other bytes with the same GUID and model version: the same id
+    rebuilt = _repacked(fmu_file, tmp_path / "rebuilt.fmu")
+    assert rebuilt.read_bytes() != fmu_file.read_bytes()
+    assert run_id_of(on(rebuilt)) == run_id_of(scen)
+    # a new model version (the model's numbers changed): new ids
+    bumped = _repacked(fmu_file, tmp_path / "bumped.fmu", lambda b: re.sub(
+        rb'(<fmiModelDescription[^>]*\sversion=")([^"]*)"', rb'\g<1>\g<2>.1"', b, count=1))
+    assert run_id_of(on(bumped)) != run_id_of(scen)
+    # an FMU that declares no model version: its file's bytes name it
+    unversioned = _repacked(fmu_file, tmp_path / "unversioned.fmu", lambda b: re.sub(
+        rb'(<fmiModelDescription[^>]*)\sversion="[^"]*"', rb"\g<1>", b, count=1))
+    again = _repacked(unversioned, tmp_path / "unversioned2.fmu")
+    assert run_id_of(on(unversioned)) != run_id_of(on(again))
     assert run_id_of(scen.replace(duration=4.0)) != run_id_of(scen)
 
 
@@ -168,7 +194,9 @@ values = [4000.0, 7000.0]
     assert sorted(x["run_id"] for x in rows) == sorted(x.run_id for x in s.runs)
     table = pq.read_table(out / "results.parquet").to_pylist()
     assert [x["run_id"] for x in table] == [x.run_id for x in s.runs]
-    assert (out / "study.toml").read_text() == path.read_text()
+    # the folder's copy embeds the base scenario and names the same runs
+    assert "[base.trajectory]" in (out / "study.toml").read_text()
+    assert [x.run_id for x in load_study(out / "study.toml").runs] == [x.run_id for x in s.runs]
     assert (out / "rms.png").read_bytes()[:4] == b"\x89PNG"
     for run in s.runs:
         row = next(x for x in rows if x["run_id"] == run.run_id)
@@ -353,10 +381,13 @@ def test_readme_study_is_valid(fmu_file: Path, tmp_path: Path) -> None:
 def test_committed_robustness_study_matches_its_table() -> None:
     s = load_study(ROOT / "results/robustness/study.toml")
     rows = read_csv(ROOT / "results/robustness/results.csv")
-    # the run ids hash the FMU build, so compare the swept values
-    def point(values: dict) -> tuple:
-        return tuple(str(values[c]) for c in s.columns)
+    # the run ids name the model (GUID and model version), not the FMU build
+    assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in s.runs)
 
-    assert sorted(point(r) for r in rows) == sorted(point(r.values) for r in s.runs)
+    def point(values: dict) -> tuple:
+        return tuple(float(values[c]) if c != "controller" else values[c] for c in s.columns)
+
+    by_id = {r.run_id: r for r in s.runs}
+    assert all(point(r) == point(by_id[r["run_id"]].values) for r in rows)
     assert all(r["status"] == "completed" for r in rows)
     assert len(pq.read_table(ROOT / "results/robustness/results.parquet")) == len(rows)

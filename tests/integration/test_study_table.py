@@ -1,8 +1,8 @@
 """The results table of a study: pyarrow's CSV writer, read back by the resume logic.
 
-The committed results/robustness/results.csv was written by the earlier hand-written writer
-(text unquoted, Python's repr of floats): it reads back, is rewritten by pyarrow, and reads
-back to the same rows. A row is on disk as soon as it is appended (a killed study keeps it),
+The committed results/robustness/results.csv reads back, is rewritten by pyarrow, and reads
+back to the same rows; so does a table of the earlier hand-written writer (text unquoted,
+Python's repr of floats). A row is on disk as soon as it is appended (a killed study keeps it),
 a torn last line is dropped, text with commas, quotes and newlines survives, and the
 Parquet file carries the same types.
 """
@@ -49,6 +49,18 @@ def test_the_committed_table_reads_back_through_the_pyarrow_writer(fmu_file: Pat
     head, row = path.read_text().splitlines()[:2]
     assert head.startswith('"run_id","controller","mass_inertia_scale"')
     assert row.startswith(f'"{first["run_id"]}","pd",1,1,0,"completed",')  # pyarrow's numbers
+
+
+def test_a_table_of_the_earlier_writer_reads_back_the_same(fmu_file: Path,
+                                                           tmp_path: Path) -> None:
+    schema, rows = _robustness()
+    path = tmp_path / "results.csv"
+    cell = {float: repr, int: str, str: str}
+    path.write_text("\n".join([",".join(schema.names)] + [
+        ",".join(cell[type(r[k])](r[k]) for k in schema.names) for r in rows]) + "\n")
+    assert '"' not in path.read_text() and ",1.0,1.0,0.0," in path.read_text()
+    back = read_rows(path, schema)
+    assert len(back) == 39 and all(_same(a, b) for a, b in zip(rows, back, strict=True))
 
 
 def test_appended_rows_are_on_disk_at_once_and_a_torn_line_is_dropped(tmp_path: Path) -> None:
