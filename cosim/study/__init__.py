@@ -121,6 +121,7 @@ __all__ = [
     "check_copy",
     "dask_client",
     "dask_setup",
+    "expected_cell",
     "load_study",
     "make_out_dir",
     "resumable_rows",
@@ -128,6 +129,7 @@ __all__ = [
     "run_many",
     "run_study",
     "run_task",
+    "table_schema",
 ]
 
 

@@ -438,9 +438,12 @@ def load_study(path: str | Path) -> Study:
                     values["draw"] = d
                 try:
                     scenario = scenario_from_dict(data, default_name=base.name)
-                except ScenarioError as exc:
+                except ValueError as exc:
+                    # ScenarioError; and a value the checks let through that a controller's
+                    # own check then refuses (a huge parameter in the stability bound)
                     where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-                    raise StudyError(f"{exc} (in the run {where})") from None
+                    msg = " ".join(str(exc).split())
+                    raise StudyError(f"{msg} (in the run {where})") from None
                 rid = run_id_of(scenario)
                 runs.setdefault(rid, StudyRun(rid, values, scenario))
     vary_base = {va.name: 1.0 if va.scale else _label(_base_value(va.keys[0], base_data, base))

@@ -7,6 +7,10 @@ real recording with one damage (byte flips, truncation, chunk records swapped, d
 or dropped, a byte of a metadata, schema, channel or attachment record changed, a metadata
 value rewritten with consistent lengths), then ``read_run`` and ``auv-cosim replay``.
 
+Study and resume-file cases (``fuzz_study.py``): mutated study files through the loader;
+a finished study's folder with one damage to its table or its copy of the study, through
+the resume checks and ``auv-cosim sweep``.
+
 Live server cases (``fuzz_live.py``): hostile clients, one after the other, against one
 live server serving a synthetic run (raw bytes, random subprotocols and origins, invalid
 frames, oversized messages, clients that vanish or stop reading).
@@ -19,7 +23,8 @@ prefix of it: damage is either reported or harmless, never silently wrong data.
 
 Run it stand-alone for a bigger campaign::
 
-    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --live 300 --seed 1
+    python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --live 300 \
+        --studies 600 --resumes 300 --seed 1
 """
 
 from __future__ import annotations
@@ -481,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", type=int, default=500)
     ap.add_argument("--recordings", type=int, default=230)
     ap.add_argument("--live", type=int, default=300, help="live server cases")
+    ap.add_argument("--studies", type=int, default=600, help="study file cases")
+    ap.add_argument("--resumes", type=int, default=300, help="damaged results folder cases")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -503,7 +510,10 @@ def main(argv: list[str] | None = None) -> int:
     live = live_campaign(args.live, args.seed)
     _report(f"live server ({args.live} cases, seed {args.seed}, "
             f"{time.perf_counter() - t3:.1f} s)", live)
-    return 1 if s.bad or r.bad or live.bad else 0
+    from fuzz_study import run_study_campaigns
+
+    studies = run_study_campaigns(args.studies, args.resumes, args.seed, _report)
+    return 1 if s.bad or r.bad or live.bad or any(t.bad for t in studies) else 0
 
 
 if __name__ == "__main__":

@@ -406,3 +406,17 @@ def test_a_closed_pipe_does_not_lose_the_table(fmu_file: Path, tmp_path: Path,
     assert not err or b"Traceback" not in err
     assert len((out / "results.csv").read_text().splitlines()) == 4
     assert len(pq.read_table(out / "results.parquet")) == 3
+
+
+def test_fuzz_resume_files(done_folder: Path, tmp_path: Path, monkeypatch) -> None:
+    """The campaign's resume surface at the suite's size (stand-alone: fuzz_campaign.py)."""
+    from fuzz_campaign import _report
+    from fuzz_study import resume_campaign
+
+    monkeypatch.chdir(tmp_path)
+    tally = resume_campaign(60, 1, done_folder / "out", done_folder / "study.toml", tmp_path)
+    _report("resume files (60 cases, seed 1)", tally)
+    assert not tally.bad, tally.bad[:3]
+    refused = sum(v for k, v in tally.outcomes.items() if k.startswith("resume: refused"))
+    accepted = sum(v for k, v in tally.outcomes.items() if k.startswith("resume: accepted"))
+    assert refused > 20 and accepted > 5, tally.outcomes

@@ -246,3 +246,16 @@ def test_seeded_random_study_keys_never_give_a_traceback(fmu_file: Path, tmp_pat
             assert "\n" not in str(exc) and str(exc), (key, exc)
             outcomes["refused"] += 1
     assert outcomes["refused"] > 30, outcomes
+
+
+def test_fuzz_study_files(fmu_file: Path, tmp_path: Path, monkeypatch) -> None:
+    """The campaign's study surface at the suite's size (stand-alone: fuzz_campaign.py)."""
+    from fuzz_campaign import _report
+    from fuzz_study import BASE as FUZZ_BASE
+    from fuzz_study import study_campaign
+
+    monkeypatch.chdir(tmp_path)
+    tally = study_campaign(300, 1, tmp_path, FUZZ_BASE)
+    _report("studies (300 cases, seed 1)", tally)
+    assert not tally.bad, tally.bad[:3]
+    assert tally.outcomes["load_study: refused"] > 200 and tally.outcomes["load_study: ok"] > 0
