@@ -406,7 +406,8 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
     Parameters
     ----------
     out_dir : Path
-        Output folder (created); recordings go to ``out_dir/runs``.
+        Output folder (created, and locked while the command runs: a second ``paper`` or
+        ``sweep`` into it is refused); recordings go to ``out_dir/runs``.
     jobs : int
         Worker processes of the Dask LocalCluster (ignored if ``client`` is given).
     quick : bool
@@ -428,11 +429,22 @@ def run_paper(out_dir: Path, *, jobs: int = 1, quick: bool = False, main_only: b
     dict
         Run name -> result (status, metrics, wall time).
     """
+    from cosim.study import folder_lock, make_out_dir
+
+    make_out_dir(out_dir)
+    with folder_lock(out_dir):  # a second paper or sweep into the folder is refused
+        return _run_paper_locked(out_dir, jobs=jobs, quick=quick, main_only=main_only,
+                                 record=record, log=log, progress=progress, client=client)
+
+
+def _run_paper_locked(out_dir: Path, *, jobs: int, quick: bool, main_only: bool, record: str,
+                      log: Callable[[str], None],
+                      progress: Callable[[int, int, int], None] | None,
+                      client: Any) -> dict[str, dict[str, Any]]:
     import contextlib
 
     from cosim.study import dask_client, run_many
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     runs, sens, reg, tasks = paper_tasks(out_dir, quick=quick, main_only=main_only,
                                          record=record)
     if record != "none":

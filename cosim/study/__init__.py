@@ -122,6 +122,7 @@ __all__ = [
     "dask_client",
     "dask_setup",
     "expected_cell",
+    "folder_lock",
     "load_study",
     "make_out_dir",
     "resumable_rows",
@@ -140,8 +141,25 @@ class StudyWriteError(CosimError):
     """
 
 
-#: The lock file that keeps a second ``sweep`` out of a results folder in use.
-LOCK_NAME = ".auv-cosim-study.lock"
+#: The lock file that keeps a second ``sweep`` or ``paper`` out of a results folder in use.
+LOCK_NAME = ".auv-cosim.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: Path) -> Iterator[None]:
+    """Hold the results folder's lock (:data:`LOCK_NAME`); a second holder is a StudyError."""
+    try:
+        lock = exclusive_lock(out_dir / LOCK_NAME)
+        lock.__enter__()
+    except LockedError as exc:
+        raise StudyError(f"--out-dir: {out_dir} is in use by another auv-cosim sweep or paper "
+                         f"({exc}); wait for it to finish or use another --out-dir") from None
+    except OSError as exc:
+        raise StudyError(f"--out-dir: cannot lock {out_dir}: {exc.strerror or exc}") from None
+    try:
+        yield
+    finally:
+        lock.__exit__(None, None, None)
 
 
 def run_study(
@@ -192,19 +210,9 @@ def run_study(
     if record not in RECORD_CHOICES:
         raise StudyError(f"--record: must be one of {', '.join(RECORD_CHOICES)}; got {record!r}")
     make_out_dir(out_dir)
-    try:
-        lock = exclusive_lock(out_dir / LOCK_NAME)
-        lock.__enter__()
-    except LockedError as exc:
-        raise StudyError(f"--out-dir: {out_dir} is in use by another auv-cosim sweep ({exc}); "
-                         "wait for it to finish or use another --out-dir") from None
-    except OSError as exc:
-        raise StudyError(f"--out-dir: cannot lock {out_dir}: {exc.strerror or exc}") from None
-    try:
+    with folder_lock(out_dir):
         return _run_locked(study, out_dir, workers=workers, scheduler=scheduler,
                            record=record, progress=progress, log=log, client=client)
-    finally:
-        lock.__exit__(None, None, None)
 
 
 def make_out_dir(out_dir: Path, key: str = "--out-dir") -> None:

@@ -115,7 +115,7 @@ def test_a_second_sweep_on_a_folder_in_use_is_refused(fmu_file: Path, tmp_path: 
             _, err = p.communicate(timeout=300)
             assert p.returncode == 2, err
             line = one_error_line(err)
-            assert f"--out-dir: {out} is in use by another auv-cosim sweep" in line
+            assert f"--out-dir: {out} is in use by another auv-cosim sweep or paper" in line
             assert f"(pid {first.pid})" in line
         still_running = first.poll() is None
         out1, err1 = first.communicate(timeout=600)
@@ -420,3 +420,34 @@ def test_fuzz_resume_files(done_folder: Path, tmp_path: Path, monkeypatch) -> No
     refused = sum(v for k, v in tally.outcomes.items() if k.startswith("resume: refused"))
     accepted = sum(v for k, v in tally.outcomes.items() if k.startswith("resume: accepted"))
     assert refused > 20 and accepted > 5, tally.outcomes
+
+
+def test_paper_piped_to_head_keeps_its_tables(fmu_file: Path, tmp_path: Path) -> None:
+    """`auv-cosim paper ... 2>&1 | head -3`: the reader goes after 3 lines; the tables stay."""
+    out = tmp_path / "paper"
+    read, write = os.pipe()
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "paper", "--quick",
+                             "--main-only", "--record", "none", "--out-dir", str(out)],
+                            stdout=write, stderr=write, env=env_with_root())
+    os.close(write)
+    with os.fdopen(read, "rb") as f:
+        head = [f.readline() for _ in range(3)]
+    assert head[0].startswith(b"paper: 16 runs"), head
+    assert proc.wait(timeout=900) == 0
+    assert "| rectangle |" in (out / "table1.md").read_text()
+    assert len((out / "table1.csv").read_text().splitlines()) >= 5
+    assert (out / "regression.json").stat().st_size > 0
+
+
+def test_a_paper_into_a_folder_in_use_is_refused(fmu_file: Path, tmp_path: Path,
+                                                 capsys) -> None:
+    from cosim.study import folder_lock
+
+    out = tmp_path / "busy"
+    out.mkdir()
+    with folder_lock(out):  # as a sweep or paper running there holds it
+        rc = cli.main(["paper", "--quick", "--record", "none", "--out-dir", str(out)])
+    assert rc == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert f"--out-dir: {out} is in use by another auv-cosim sweep or paper" in line
+    assert not (out / "table1.md").exists()
