@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 from fuzz_campaign import Deep, Tally, _cli, _guard, _one_line_error, to_toml
+from study_helpers import BASE as STUDY_BASE
 
 
 def _without_header(stderr: str) -> str:
@@ -275,18 +276,7 @@ def resume_campaign(n: int, seed: int, folder: Path, study_path: Path, workdir: 
     return tally
 
 
-BASE = """
-name = "base"
-duration = 2.0
-[trajectory]
-kind = "rectangle"
-radius = 10.0
-[trajectory.geometry]
-length = 200.0
-width = 100.0
-[controller]
-kind = "pd"
-"""
+BASE = STUDY_BASE.format(duration=2.0)
 STUDY = 'name = "f"\nbase = "base.toml"\n[[axis]]\nkey = "plant.parameters.m"\n' \
         'values = [4000.0, 5000.0, 6000.0]\n'
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import os
 import signal
 import subprocess
 import sys
@@ -14,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from study_helpers import BASE, env_with_root
 
 from cosim import cli
 from cosim.analysis import compute_metrics
@@ -24,18 +24,6 @@ from cosim.study import runs as study_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 
-BASE = """
-name = "base"
-duration = {duration}
-[trajectory]
-kind = "rectangle"
-radius = 10.0
-[trajectory.geometry]
-length = 200.0
-width = 100.0
-[controller]
-kind = "pd"
-"""
 
 
 def write_study(d: Path, body: str, duration: float = 3.0) -> Path:
@@ -43,12 +31,6 @@ def write_study(d: Path, body: str, duration: float = 3.0) -> Path:
     path = d / "study.toml"
     path.write_text('name = "t"\nbase = "base.toml"\n' + body)
     return path
-
-
-def env_with_root() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    return env
 
 
 def cli_run(*args: str, **kw) -> subprocess.CompletedProcess:

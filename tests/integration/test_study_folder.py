@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from study_helpers import BASE, env_with_root
 
 from cosim import cli
 from cosim.study import LOCK_NAME, load_study, run_study
@@ -31,18 +32,6 @@ from cosim.study import runs as study_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 
-BASE = """
-name = "base"
-duration = {duration}
-[trajectory]
-kind = "rectangle"
-radius = 10.0
-[trajectory.geometry]
-length = 200.0
-width = 100.0
-[controller]
-kind = "pd"
-"""
 MASSES = '[[axis]]\nkey = "plant.parameters.m"\nvalues = [{values}]\n'
 
 
@@ -52,10 +41,6 @@ def write_study(d: Path, values: str = "4000.0, 5000.0, 6000.0", duration: float
     path = d / name
     path.write_text('name = "t"\nbase = "base.toml"\n' + MASSES.format(values=values))
     return path
-
-
-def env_with_root() -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
 def cli_run(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedProcess[str]:

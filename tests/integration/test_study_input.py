@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from study_helpers import BASE as STUDY_BASE
+from study_helpers import env_with_root
 
 from cosim import cli
 from cosim.study import RESERVED_COLUMNS, StudyError, load_study
@@ -22,18 +24,7 @@ from cosim.study import spec as study_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 
-BASE = """
-name = "base"
-duration = 3.0
-[trajectory]
-kind = "rectangle"
-radius = 10.0
-[trajectory.geometry]
-length = 200.0
-width = 100.0
-[controller]
-kind = "pd"
-"""
+BASE = STUDY_BASE.format(duration=3.0)
 
 
 def write_study(d: Path, body: str, base: str = "base.toml") -> Path:
@@ -159,10 +150,9 @@ def test_a_study_file_over_the_size_limit_is_refused_unread(tmp_path: Path, caps
 
 
 def _cli_subprocess(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     # a subprocess with a timeout: a FIFO that is opened would block forever
     return subprocess.run([sys.executable, "-m", "cosim.cli", *args], capture_output=True,
-                          text=True, env=env, timeout=120, cwd=cwd)
+                          text=True, env=env_with_root(), timeout=120, cwd=cwd)
 
 
 @pytest.mark.parametrize("kind", ["dev_zero", "fifo", "directory"])
