@@ -27,6 +27,10 @@ A study file (TOML)::
     "plant.parameters.m" = { uniform = [4000.0, 7000.0] }
     "current.speed_kn" = { normal = [0.5, 0.1] }
 
+``base`` may also be the scenario itself, as a table (``[base]``, ``[base.trajectory]``, ...;
+a relative ``plant.fmu`` in it is relative to the study file): the copy a results folder
+keeps is written so (:func:`cosim.study.spec.study_copy_text`).
+
 Keys are dotted scenario paths (``controller.options.gamma_w``, ``current.speed_kn``,
 ``trajectory.geometry.side``); under ``plant.parameters.`` and ``plant.variables.`` the rest
 is one FMI name (``plant.parameters.r_g.x``), and ``*`` matches any characters of a
