@@ -373,3 +373,21 @@ def test_committed_robustness_study_matches_its_table() -> None:
     assert all(point(r) == point(by_id[r["run_id"]].values) for r in rows)
     assert all(r["status"] == "completed" for r in rows)
     assert len(pq.read_table(ROOT / "results/robustness/results.parquet")) == len(rows)
+
+
+def test_the_folder_copy_names_the_same_runs(fmu_file: Path, tmp_path: Path) -> None:
+    """The copy a results folder keeps (base embedded) loads to the same runs and columns."""
+    from cosim.study import study_copy_text
+
+    (block,) = [b for b in _readme_toml_blocks() if b.startswith('name = "robustness"')]
+    readme_study = tmp_path / "readme_study.toml"
+    readme_study.write_text(block.replace('"../scenarios/rectangle_adaptive.toml"', '"' + (
+        ROOT / "results/scenarios/rectangle_adaptive.toml").as_posix() + '"'))
+    for path in (ROOT / "results/robustness/study.toml", readme_study):
+        s = load_study(path)
+        copy = tmp_path / "copy" / path.name
+        copy.parent.mkdir(exist_ok=True)
+        copy.write_text(study_copy_text(s))
+        c = load_study(copy)
+        assert c.columns == s.columns
+        assert [(r.run_id, r.values) for r in c.runs] == [(r.run_id, r.values) for r in s.runs]
