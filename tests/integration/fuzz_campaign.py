@@ -14,6 +14,10 @@ entries added, an entry dropped, ``modelDescription.xml`` edited: attributes rem
 changed, text cut, deep nesting), then the scenario's view of it (``fmu_variables``) and
 ``auv-cosim run --fmu CASE.fmu --duration 0.02``.
 
+Study and resume-file cases (``fuzz_study.py``): mutated study files through the loader;
+a finished study's folder with one damage to its table or its copy of the study, through
+the resume checks and ``auv-cosim sweep``.
+
 Live server cases (``fuzz_live.py``): hostile clients, one after the other, against one
 live server serving a synthetic run (raw bytes, random subprotocols and origins, invalid
 frames, oversized messages, clients that vanish or stop reading).
@@ -27,7 +31,7 @@ prefix of it: damage is either reported or harmless, never silently wrong data.
 Run it stand-alone for a bigger campaign::
 
     python tests/integration/fuzz_campaign.py --scenarios 500 --recordings 230 --fmus 200 \
-        --live 300 --seed 1
+        --live 300 --studies 600 --resumes 300 --seed 1
 """
 
 from __future__ import annotations
@@ -688,6 +692,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recordings", type=int, default=230)
     ap.add_argument("--fmus", type=int, default=200, help="FMU archive cases")
     ap.add_argument("--live", type=int, default=300, help="live server cases")
+    ap.add_argument("--studies", type=int, default=600, help="study file cases")
+    ap.add_argument("--resumes", type=int, default=300, help="damaged results folder cases")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -713,7 +719,10 @@ def main(argv: list[str] | None = None) -> int:
     live = live_campaign(args.live, args.seed)
     _report(f"live server ({args.live} cases, seed {args.seed}, "
             f"{time.perf_counter() - t3:.1f} s)", live)
-    return 1 if s.bad or r.bad or f.bad or live.bad else 0
+    from fuzz_study import run_study_campaigns
+
+    studies = run_study_campaigns(args.studies, args.resumes, args.seed, _report)
+    return 1 if s.bad or r.bad or f.bad or live.bad or any(t.bad for t in studies) else 0
 
 
 if __name__ == "__main__":

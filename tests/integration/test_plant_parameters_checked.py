@@ -84,3 +84,23 @@ def test_valid_parameters_pass_and_run() -> None:
                                 "plant": {"parameters": {"m": 7000.0, "I_o[3,3]": 14000.0}}})
     check_with_fmu(heavy.plant)
     assert run_scenario(heavy).status == "completed"
+
+
+def test_a_sweep_with_a_value_the_fmu_refuses_runs_nothing(tmp_path: Path) -> None:
+    """Every run of a study is asked of the FMU before the first starts: one run's asymmetric
+    inertia tensor refuses the whole sweep (exit 2, the run and its value named, no table)."""
+    base = _scenario_file(tmp_path, {"I_o[1,2]": 1.0, "I_o[2,1]": 1.0})
+    study = tmp_path / "study.toml"
+    study.write_text(f'name = "refused"\nbase = "{base.name}"\nduration = 1.0\n\n'
+                     '[[axis]]\nname = "i12"\nkey = "plant.parameters.I_o[1,2]"\n'
+                     'values = [1.0, 50.0]\n')
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(study), "--out-dir",
+                        str(out), "--workers", "1", "--record", "none"],
+                       capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr
+    assert "i12=50.0" in err[-1] and "plant.parameters" in err[-1] and "symmetric" in err[-1]
+    assert not (out / "results.csv").exists()  # no run started
