@@ -248,7 +248,11 @@ void PlantSlave::reset() {
 
 void PlantSlave::save_state(unsigned char* out) const { std::memcpy(out, &s_, sizeof s_); }
 
-bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::string& error) {
+bool PlantSlave::load_state(const unsigned char* in, std::size_t size, bool initialized, std::string& error) {
+    if (size != sizeof(PlantState)) {
+        error = "a plant state has " + std::to_string(sizeof(PlantState)) + " bytes, this one " + std::to_string(size);
+        return false;
+    }
     PlantState s;
     std::memcpy(&s, in, sizeof s);
     if (s.munk > 1u) {
@@ -279,8 +283,6 @@ bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::stri
 }  // namespace auv6dof
 
 namespace fmicore {
-
-const ModelInfo& model_info() { return auv6dof::table(); }
 
 std::unique_ptr<Slave> create_slave() { return std::make_unique<auv6dof::PlantSlave>(); }
 

@@ -47,7 +47,7 @@ public:
     void reset() override;
     std::size_t state_size() const override { return sizeof(PlantState); }
     void save_state(unsigned char* out) const override;
-    bool load_state(const unsigned char* in, bool initialized, std::string& error) override;
+    bool load_state(const unsigned char* in, std::size_t size, bool initialized, std::string& error) override;
 
 private:
     PlantState s_;

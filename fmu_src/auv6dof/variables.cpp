@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "../fmicore/slave.hpp"
 #include "../model/auv_model.hpp"
 
 #ifndef AUV6DOF_VERSION
@@ -180,3 +181,10 @@ const fmicore::ModelInfo& table() {
 }
 
 }  // namespace auv6dof
+
+// the table is what the FMU binary and the build-time tools know of the model
+namespace fmicore {
+
+const ModelInfo& model_info() { return auv6dof::table(); }
+
+}  // namespace fmicore

@@ -45,7 +45,6 @@ fmi2Status unsupported(fmi2Component c, const char* fn, unsigned allowed, const 
     return st(core::unsupported(c, fn, allowed, why));
 }
 
-const std::uint32_t* vrs(const fmi2ValueReference* vr) { return reinterpret_cast<const std::uint32_t*>(vr); }
 
 }  // namespace
 
@@ -125,7 +124,8 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     const char* fn = "fmi2GetInteger";
     return call(c, fn, core::kGetValues, [&](Instance& in) {
-        return core::no_variables_of_type(in, fn, "Integer", vrs(vr), nvr, !value, false);
+        return core::get_values(in, fn, Type::Int32, "Integer", vr, nvr, value, nvr,
+                                [](const core::Slave& s, std::size_t k) -> fmi2Integer { return s.get_int32(k); });
     });
 }
 
@@ -142,7 +142,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     const char* fn = "fmi2GetString";
     return call(c, fn, core::kGetValues, [&](Instance& in) {
-        return core::no_variables_of_type(in, fn, "String", vrs(vr), nvr, !value, false);
+        return core::get_values(in, fn, Type::String, "String", vr, nvr, value, nvr,
+                                [](const core::Slave& s, std::size_t k) -> fmi2String { return s.get_string(k); });
     });
 }
 
@@ -158,7 +159,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     const char* fn = "fmi2SetInteger";
     return call(c, fn, core::kSetValues, [&](Instance& in) {
-        return core::no_variables_of_type(in, fn, "Integer", vrs(vr), nvr, !value, true);
+        return core::set_values(
+            in, fn, Type::Int32, "Integer", vr, nvr, value, nvr, [](fmi2Integer) { return true; },
+            [](core::Slave& s, std::size_t k, fmi2Integer x) { s.set_int32(k, x); });
     });
 }
 
@@ -174,7 +177,9 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     const char* fn = "fmi2SetString";
     return call(c, fn, core::kSetValues, [&](Instance& in) {
-        return core::no_variables_of_type(in, fn, "String", vrs(vr), nvr, !value, true);
+        return core::set_values(
+            in, fn, Type::String, "String", vr, nvr, value, nvr, [](fmi2String x) { return x != nullptr; },
+            [](core::Slave& s, std::size_t k, fmi2String x) { s.set_string(k, x); });
     });
 }
 

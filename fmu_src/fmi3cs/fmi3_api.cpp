@@ -188,26 +188,60 @@ fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     });
 }
 
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
+                        size_t nValues) {
+    const char* fn = "fmi3GetInt32";
+    return call(c, fn, core::kGetValues, [&](Instance& in) {
+        return core::get_values(in, fn, Type::Int32, "Int32", vr, nvr, values, nValues,
+                                [](const core::Slave& s, std::size_t k) { return s.get_int32(k); });
+    });
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
+                        size_t nValues) {
+    const char* fn = "fmi3SetInt32";
+    return call(c, fn, core::kSetValues, [&](Instance& in) {
+        return core::set_values(
+            in, fn, Type::Int32, "Int32", vr, nvr, values, nValues, [](fmi3Int32) { return true; },
+            [](core::Slave& s, std::size_t k, fmi3Int32 x) { s.set_int32(k, x); });
+    });
+}
+
+fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
+                         size_t nValues) {
+    const char* fn = "fmi3GetString";
+    return call(c, fn, core::kGetValues, [&](Instance& in) {
+        return core::get_values(in, fn, Type::String, "String", vr, nvr, values, nValues,
+                                [](const core::Slave& s, std::size_t k) -> fmi3String { return s.get_string(k); });
+    });
+}
+
+fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3String values[],
+                         size_t nValues) {
+    const char* fn = "fmi3SetString";
+    return call(c, fn, core::kSetValues, [&](Instance& in) {
+        return core::set_values(
+            in, fn, Type::String, "String", vr, nvr, values, nValues, [](fmi3String x) { return x != nullptr; },
+            [](core::Slave& s, std::size_t k, fmi3String x) { s.set_string(k, x); });
+    });
+}
+
 AUV_FMI3_GET_NONE(Float32, fmi3Float32)
 AUV_FMI3_GET_NONE(Int8, fmi3Int8)
 AUV_FMI3_GET_NONE(UInt8, fmi3UInt8)
 AUV_FMI3_GET_NONE(Int16, fmi3Int16)
 AUV_FMI3_GET_NONE(UInt16, fmi3UInt16)
-AUV_FMI3_GET_NONE(Int32, fmi3Int32)
 AUV_FMI3_GET_NONE(UInt32, fmi3UInt32)
 AUV_FMI3_GET_NONE(Int64, fmi3Int64)
 AUV_FMI3_GET_NONE(UInt64, fmi3UInt64)
-AUV_FMI3_GET_NONE(String, fmi3String)
 AUV_FMI3_SET_NONE(Float32, fmi3Float32)
 AUV_FMI3_SET_NONE(Int8, fmi3Int8)
 AUV_FMI3_SET_NONE(UInt8, fmi3UInt8)
 AUV_FMI3_SET_NONE(Int16, fmi3Int16)
 AUV_FMI3_SET_NONE(UInt16, fmi3UInt16)
-AUV_FMI3_SET_NONE(Int32, fmi3Int32)
 AUV_FMI3_SET_NONE(UInt32, fmi3UInt32)
 AUV_FMI3_SET_NONE(Int64, fmi3Int64)
 AUV_FMI3_SET_NONE(UInt64, fmi3UInt64)
-AUV_FMI3_SET_NONE(String, fmi3String)
 
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues) {

@@ -50,6 +50,13 @@ std::string model_description_xml(const ModelInfo& info) {
              "\" valueReference=\"" + std::to_string(v.vr) + "\" description=\"" + esc(v.description) +
              "\" causality=\"" + to_string(v.causality) + "\" variability=\"" + to_string(v.variability) + "\"";
         if (v.initial != Initial::none) x += std::string(" initial=\"") + to_string(v.initial) + "\"";
+        if (v.type == fmicore::Type::String) {  // FMI 3.0: the start value of a String is an element
+            if (v.has_start())
+                x += "><Start value=\"" + esc(v.start_text) + "\"/></String>\n";
+            else
+                x += "/>\n";
+            continue;
+        }
         x += fmicore::xml_value_attributes(v);
         x += "/>\n";
     }

@@ -116,13 +116,16 @@ bool check_blob(const Instance& in, const unsigned char* bytes, std::size_t size
               std::to_string(kBlobVersion);
         return false;
     }
-    const std::size_t payload = sizeof(GenericState) + in.slave->state_size();
-    if (h.header_size != sizeof(BlobHeader) || h.payload_size != payload || size != sizeof(BlobHeader) + payload) {
-        why = "size check failed: " + std::to_string(size) + " bytes with payload size " +
-              std::to_string(h.payload_size) + ", expected " + std::to_string(sizeof(BlobHeader) + payload) +
-              " bytes with payload size " + std::to_string(payload);
+    // the model's part may have any size (a grown rule base); the model checks it (load_state)
+    if (h.header_size != sizeof(BlobHeader) || h.payload_size < sizeof(GenericState) ||
+        h.payload_size > size || size != sizeof(BlobHeader) + h.payload_size) {
+        why = "size check failed: " + std::to_string(size) + " bytes with header size " +
+              std::to_string(h.header_size) + " and payload size " + std::to_string(h.payload_size) + ", expected " +
+              std::to_string(sizeof(BlobHeader)) + " + the payload size (at least " +
+              std::to_string(sizeof(GenericState)) + ")";
         return false;
     }
+    const std::size_t payload = static_cast<std::size_t>(h.payload_size);
     char expected_guid[sizeof h.guid] = {};
     std::snprintf(expected_guid, sizeof expected_guid, "%s", in.token.c_str());
     if (std::memcmp(expected_guid, h.guid, sizeof h.guid) != 0) {  // the whole field, padding included
@@ -148,17 +151,19 @@ bool check_blob(const Instance& in, const unsigned char* bytes, std::size_t size
     // dry run of the slave's own checks on a scratch slave
     std::unique_ptr<Slave> scratch = create_slave();
     std::string e;
-    if (!scratch->load_state(p + sizeof g, g.machine != kInstantiated && g.machine != kInitializationMode, e)) {
+    if (!scratch->load_state(p + sizeof g, payload - sizeof g, g.machine != kInstantiated && g.machine != kInitializationMode,
+                             e)) {
         why = "content check failed: " + e;
         return false;
     }
     return true;
 }
 
-void apply_blob(Instance& in, const unsigned char* bytes, const GenericState& g) {
+void apply_blob(Instance& in, const unsigned char* bytes, std::size_t size, const GenericState& g) {
     std::string e;
     const unsigned char* p = bytes + sizeof(BlobHeader) + sizeof(GenericState);
-    if (!in.slave->load_state(p, g.machine != kInstantiated && g.machine != kInitializationMode, e))
+    const std::size_t slave_size = size - sizeof(BlobHeader) - sizeof(GenericState);
+    if (!in.slave->load_state(p, slave_size, g.machine != kInstantiated && g.machine != kInitializationMode, e))
         throw std::runtime_error("state passed its checks but failed to load: " + e);
     in.state = g.machine;
     in.stop_defined = g.stop_defined != 0;
@@ -237,6 +242,12 @@ Status unsupported(void* handle, const char* fn, unsigned allowed, const char* w
 }
 
 std::string not_finite_text(double x) { return fmt_g(x) + " is not finite"; }
+std::string not_finite_text(const char*) { return "NULL, not a string"; }
+
+void Slave::set_int32(std::size_t, std::int32_t) { throw std::logic_error("the model has no Int32 variable"); }
+void Slave::set_string(std::size_t, const char*) { throw std::logic_error("the model has no String variable"); }
+std::int32_t Slave::get_int32(std::size_t) const { throw std::logic_error("the model has no Int32 variable"); }
+const char* Slave::get_string(std::size_t) const { throw std::logic_error("the model has no String variable"); }
 
 Instance* instantiate(const char* fn, FmiVersion version, const char* instance_name, const char* token,
                       const char* token_name, const LogSink& sink_in, bool logging_on) noexcept {
@@ -266,7 +277,7 @@ Instance* instantiate(const char* fn, FmiVersion version, const char* instance_n
         in->logging_on = logging_on;
         for (std::size_t i = 0; i < info.variables.size(); ++i) {
             const Variable& v = info.variables[i];
-            std::vector<long>& t = v.type == Type::Float64 ? in->float_index : in->bool_index;
+            std::vector<long>& t = index_table(*in, v.type);
             if (t.size() <= v.vr) t.resize(v.vr + 1, -1);
             t[v.vr] = static_cast<long>(i);
         }
@@ -330,6 +341,7 @@ Status setup_experiment(Instance& in, const char* fn, double start_time, bool st
 }
 
 Status enter_initialization(Instance& in) {
+    in.slave->set_start_time(in.start_time);
     in.state = kInitializationMode;
     return Status::OK;
 }
@@ -359,7 +371,7 @@ Status reset(Instance& in) {
 
 long lookup(const Instance& in, Type type, std::uint32_t vr) {
     if (type == Type::Float64 && in.version != FmiVersion::v2 && vr == in.info->time_vr) return kTimeIndex;
-    const std::vector<long>& table = type == Type::Float64 ? in.float_index : in.bool_index;
+    const std::vector<long>& table = index_table(in, type);
     if (vr >= table.size()) return -1;
     return table[vr];
 }
@@ -447,7 +459,7 @@ Status set_state(Instance& in, const char* fn, void* state) {
     GenericState g{};
     std::string why;
     if (!check_blob(in, st->blob.data(), st->blob.size(), g, why)) return fail(in, fn, why);
-    apply_blob(in, st->blob.data(), g);
+    apply_blob(in, st->blob.data(), st->blob.size(), g);
     return Status::OK;
 }
 

@@ -14,6 +14,7 @@
 #include <new>
 #include <set>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "model_info.hpp"
@@ -77,9 +78,25 @@ struct Instance {
     std::string token;  ///< GUID (FMI 2.0) or instantiationToken (FMI 3.0)
     std::vector<long> float_index;  ///< vr -> index into info->variables, or -1
     std::vector<long> bool_index;
+    std::vector<long> int_index;
+    std::vector<long> string_index;
     std::unique_ptr<Slave> slave;
     std::set<StoredState*> states;
 };
+
+/// The vr -> table index map of one type.
+inline std::vector<long>& index_table(Instance& in, Type type) {
+    switch (type) {
+        case Type::Float64: return in.float_index;
+        case Type::Boolean: return in.bool_index;
+        case Type::Int32: return in.int_index;
+        case Type::String: break;
+    }
+    return in.string_index;
+}
+inline const std::vector<long>& index_table(const Instance& in, Type type) {
+    return index_table(const_cast<Instance&>(in), type);
+}
 
 /// The state's name in the FMI version of the instance ("StepComplete" / "StepMode", ...).
 const char* state_name(const Instance& in, unsigned state);
@@ -149,8 +166,9 @@ bool check_settable(const Instance& in, const Variable& v, std::string& why);
 /// The scalar-count check of FMI 3.0 (nValues == nValueReferences); FMI 2.0 passes nvr.
 Status check_counts(const Instance& in, const char* fn, std::size_t nvr, std::size_t nvalues);
 
-/// "<x> is not finite" for set_values' message.
+/// "<x> is not finite" for set_values' message (a NULL string for String values).
 std::string not_finite_text(double x);
+std::string not_finite_text(const char* x);
 
 /// Gets values of variables of one type; read(slave, index) reads one and converts it.
 template <class VR, class T, class Read>
@@ -172,7 +190,13 @@ Status get_values(Instance& in, const char* fn, Type type, const char* type_name
     }
     for (std::size_t i = 0; i < nvr; ++i) {
         const long k = lookup(in, type, vr[i]);
-        value[i] = k == kTimeIndex ? static_cast<T>(in.time) : read(*in.slave, static_cast<std::size_t>(k));
+        if constexpr (std::is_arithmetic<T>::value) {
+            if (k == kTimeIndex) {  // only a Float64 reference can be the independent variable
+                value[i] = static_cast<T>(in.time);
+                continue;
+            }
+        }
+        value[i] = read(*in.slave, static_cast<std::size_t>(k));
     }
     return Status::OK;
 }

@@ -11,6 +11,8 @@ const char* type_name(Type t, FmiVersion version) {
     switch (t) {
         case Type::Float64: return version == FmiVersion::v2 ? "Real" : "Float64";
         case Type::Boolean: return "Boolean";
+        case Type::Int32: return version == FmiVersion::v2 ? "Integer" : "Int32";
+        case Type::String: return "String";
     }
     return "?";
 }
@@ -30,6 +32,7 @@ const char* to_string(Variability v) {
     switch (v) {
         case Variability::fixed: return "fixed";
         case Variability::tunable: return "tunable";
+        case Variability::discrete: return "discrete";
         case Variability::continuous: return "continuous";
     }
     return "?";
@@ -150,10 +153,25 @@ std::string xml_value_attributes(const Variable& v) {
         if (!v.unit.empty()) x += " unit=\"" + xml_escape(v.unit) + "\"";
         if (!v.display_unit.empty()) x += " displayUnit=\"" + xml_escape(v.display_unit) + "\"";
         if (v.has_start()) x += " start=\"" + shortest(v.start) + "\"";
-    } else if (v.has_start()) {
+    } else if (v.type == Type::Boolean && v.has_start()) {
         x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
+    } else if (v.type == Type::Int32 && v.has_start()) {
+        x += " start=\"" + std::to_string(static_cast<long long>(v.start)) + "\"";
+    } else if (v.type == Type::String && v.has_start()) {
+        x += " start=\"" + xml_escape(v.start_text) + "\"";
     }
     return x;
+}
+
+std::string start_text(const Variable& v) {
+    if (!v.has_start()) return "";
+    switch (v.type) {
+        case Type::Boolean: return v.start != 0.0 ? "true" : "false";
+        case Type::Int32: return std::to_string(static_cast<long long>(v.start));
+        case Type::String: return v.start_text;
+        case Type::Float64: break;
+    }
+    return shortest(v.start);
 }
 
 }  // namespace fmicore

@@ -10,15 +10,15 @@
 
 namespace fmicore {
 
-/// Variable types: Float64 (FMI 2.0 "Real") and Boolean. The names per version are in
-/// type_name().
-enum class Type { Float64, Boolean };
+/// Variable types: Float64 (FMI 2.0 "Real"), Boolean, Int32 (FMI 2.0 "Integer") and String. The
+/// names per version are in type_name().
+enum class Type { Float64, Boolean, Int32, String };
 enum class FmiVersion { v2, v3 };
 enum class Causality { parameter, input, output };
-enum class Variability { fixed, tunable, continuous };
+enum class Variability { fixed, tunable, discrete, continuous };
 enum class Initial { none, exact, calculated };
 
-/// "Real"/"Boolean" for FMI 2.0, "Float64"/"Boolean" for FMI 3.0.
+/// "Real"/"Boolean"/"Integer"/"String" for FMI 2.0, "Float64"/"Boolean"/"Int32"/"String" for FMI 3.0.
 const char* type_name(Type t, FmiVersion version);
 /// "2.0" or "3.0".
 const char* to_string(FmiVersion version);
@@ -36,7 +36,8 @@ struct Variable {
     std::string unit;          ///< Float64 only; empty for none
     std::string display_unit;  ///< Float64 only; empty for none
     std::string description;
-    double start = 0.0;        ///< used when initial is exact or for inputs
+    double start = 0.0;        ///< used when initial is exact or for inputs (Int32: the integer)
+    std::string start_text;    ///< the start value of a String
     /// Initial unknowns: value references of the knowns this output depends on at
     /// initialization; depends_on_all = true writes no dependencies attribute (all knowns).
     bool depends_on_all = true;
@@ -92,6 +93,9 @@ struct ModelInfo {
     /// FMI 2.0 <SourceFiles> of <CoSimulation>, relative to sources/ (FMI 3.0 lists them in
     /// sources/buildDescription.xml only)
     std::vector<std::string> source_files;
+    /// Markdown the VARIABLES page and documentation/index.html show before the variable table
+    /// (e.g. how a scenario's keys map to the variables); empty for none.
+    std::string variables_notes;
 };
 
 /// The FMU's interface hash (FMI 2.0 GUID, FMI 3.0 instantiationToken): two FNV-1a 64-bit hashes
@@ -100,7 +104,7 @@ struct ModelInfo {
 /// is the one every earlier release hashed, so the GUID is unchanged.
 std::string interface_guid(const ModelInfo& info, FmiVersion version);
 
-/// Index into info.variables of the Float64 or Boolean variable with value reference vr, or -1.
+/// Index into info.variables of the variable with value reference vr, or -1.
 long index_of(const ModelInfo& info, unsigned vr);
 
 /// FNV-1a 64-bit hash of a byte range (also the checksum of serialized FMU states).
@@ -115,7 +119,12 @@ std::string xml_escape(const std::string& s);
 std::string xml_shared_sections(const ModelInfo& info);
 
 /// The type-specific attributes of a variable's XML element, with a leading space each: unit,
-/// displayUnit and start of a Float64, start ("true"/"false") of a Boolean.
+/// displayUnit and start of a Float64, start ("true"/"false") of a Boolean, start of an Int32 and
+/// (FMI 2.0 only: FMI 3.0 writes a <Start> element) of a String.
 std::string xml_value_attributes(const Variable& v);
+
+/// The start value as the documentation shows it: "true"/"false", the integer, the text of a
+/// String, the shortest round-trip decimal of a Float64; empty without a start value.
+std::string start_text(const Variable& v);
 
 }  // namespace fmicore

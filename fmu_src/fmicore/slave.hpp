@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -22,6 +23,16 @@ public:
     virtual void set_boolean(std::size_t index, bool value) = 0;
     virtual double get_float64(std::size_t index) const = 0;
     virtual bool get_boolean(std::size_t index) const = 0;
+    /// Int32 and String variables (a model without them keeps these; the core never calls them then).
+    /// A String is copied; get_string's text stays valid until the variable is set again.
+    virtual void set_int32(std::size_t index, std::int32_t value);
+    virtual void set_string(std::size_t index, const char* value);
+    virtual std::int32_t get_int32(std::size_t index) const;
+    virtual const char* get_string(std::size_t index) const;
+
+    /// The experiment's start time, given on entering Initialization Mode (before any output is
+    /// read or the parameters are validated); a model whose outputs depend on time keeps it.
+    virtual void set_start_time(double /*start_time*/) {}
 
     /// Initialization Mode: make the outputs those of the initial state with the current
     /// parameters and inputs (called before outputs are read in that mode).
@@ -37,12 +48,14 @@ public:
     /// Back to the start values (the state after instantiation).
     virtual void reset() = 0;
 
-    /// Serialized state: a trivially copyable struct copied as bytes.
+    /// Serialized state: state_size() bytes now (a model with a growing state, such as a rule base,
+    /// gives its current size), written by save_state.
     virtual std::size_t state_size() const = 0;
     virtual void save_state(unsigned char* out) const = 0;
-    /// Restores a state saved by save_state; initialized says whether the slave will be past
-    /// Initialization Mode (derived data must then be rebuilt). All or nothing.
-    virtual bool load_state(const unsigned char* in, bool initialized, std::string& error) = 0;
+    /// Restores a state of size bytes saved by save_state (of this or another instance); initialized
+    /// says whether the slave will be past Initialization Mode (derived data must then be rebuilt).
+    /// Checks the size itself. All or nothing.
+    virtual bool load_state(const unsigned char* in, std::size_t size, bool initialized, std::string& error) = 0;
 };
 
 /// Provided by the binding: the variable table and a factory.
