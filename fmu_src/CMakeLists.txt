@@ -165,6 +165,9 @@ function(auv_harness name source include_dir)
   endif()
 endfunction()
 
+# the controller and mission FMUs: their cores, tables and libraries (cmake/models.cmake)
+include(cmake/models.cmake)
+
 if(AUV_LIBRARY_ONLY)
   if(AUV_BUILD_TESTS)
     auv_harness(fmi2_harness tests/harness.cpp "${FMI2_INCLUDE_DIR}")
@@ -207,7 +210,7 @@ if(NOT WIN32 AND NOT AUV_SANITIZE AND NOT AUV_FMU_WIN64 STREQUAL "OFF")
                  "-DFMI3_INCLUDE_DIR=${FMI3_INCLUDE_DIR}"
       INSTALL_COMMAND ""
       BUILD_ALWAYS ON
-      BUILD_BYPRODUCTS "${_win64_dll}" "${_win64_dll3}")
+      BUILD_BYPRODUCTS "${_win64_dll}" "${_win64_dll3}" ${AUV_MODEL_WIN64_DLLS})
     message(STATUS "AUV6DOF.fmu, AUV6DOF-fmi3.fmu: binaries/win64, binaries/x86_64-windows by ${AUV_MINGW_CXX}")
   elseif(AUV_FMU_WIN64 STREQUAL "ON")
     message(FATAL_ERROR "AUV_FMU_WIN64=ON but no x86_64-w64-mingw32-g++: apt-get install g++-mingw-w64-x86-64")
@@ -270,6 +273,7 @@ auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
 if(SKBUILD)
   install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
 endif()
+auv_model_fmus()  # the controller's and the mission's archives, installation and tests
 
 # ---- tests ----------------------------------------------------------------------------------------
 if(AUV_BUILD_TESTS)

@@ -324,9 +324,7 @@ std::string variable_table_html(const fmicore::ModelInfo& info, fmicore::FmiVers
     for (const fmicore::Variable& v : info.variables) {
         std::string unit = v.unit;
         if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
-        std::string start;
-        if (v.has_start())
-            start = v.type == fmicore::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : fmicore::shortest(v.start);
+        const std::string start = escape(fmicore::start_text(v));
         row(v.vr, v.name, fmicore::type_name(v.type, version), to_string(v.causality), to_string(v.variability),
             to_string(v.initial), unit, start, v.description);
     }

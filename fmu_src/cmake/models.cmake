@@ -1,0 +1,134 @@
+# The controller and mission FMUs (AUVController, AUVMission; FMI 2.0 and FMI 3.0 each) on the
+# plant's core, packaging and documentation generation. Two parts, so that the plant's
+# CMakeLists.txt takes them with one line each:
+#
+#   include(cmake/models.cmake)   before the library-only return: the model cores, tables and the
+#                                 FMU libraries of both versions (also in the nested Windows build)
+#   auv_model_fmus()              after the plant's archives: the build-time tools, the archives,
+#                                 their installation into cosim/ and the native tests
+#
+# AUV_MODEL_WIN64_DLLS lists the DLLs the nested Windows build makes (its BUILD_BYPRODUCTS).
+#
+# The model cores are compiled without floating-point contraction (-ffp-contract=off): a fused
+# multiply-add rounds once where the Python controllers round twice, so the FMUs would not give
+# the Python results bit for bit on a target with FMA (aarch64 contracts by default).
+
+set(AUV_MODELS AUVController AUVMission)
+set(AUV_AUVController_DIR auvcontroller)
+set(AUV_AUVController_CORE controller/fnn_controller.cpp)
+set(AUV_AUVController_BINDING auvcontroller/controller_slave.cpp)
+set(AUV_AUVController_README controller/README.md)
+set(AUV_AUVMission_DIR auvmission)
+set(AUV_AUVMission_CORE mission/mission.cpp)
+set(AUV_AUVMission_BINDING auvmission/mission_slave.cpp)
+set(AUV_AUVMission_README mission/README.md)
+# the README sections that go into documentation/index.html (its top always does)
+set(AUV_MODEL_DOC_SECTIONS "FMU interface" "Parameters" "Error behaviour" "fmi3:FMI 3.0")
+
+add_library(auv_exact_fp INTERFACE)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(auv_exact_fp INTERFACE -ffp-contract=off)
+endif()
+
+add_library(fmicore_table STATIC fmicore/table_slave.cpp)
+target_link_libraries(fmicore_table PRIVATE auv_options)
+
+set(AUV_MODEL_WIN64_DLLS "")
+foreach(_model IN LISTS AUV_MODELS)
+  set(_dir ${AUV_${_model}_DIR})
+  add_library(${_dir}_core STATIC ${AUV_${_model}_CORE})
+  target_link_libraries(${_dir}_core PRIVATE auv_options auv_exact_fp)
+  add_library(${_dir}_table STATIC ${_dir}/variables.cpp)
+  target_compile_definitions(${_dir}_table PRIVATE ${AUV_FMU_DEFINITIONS})
+  target_link_libraries(${_dir}_table PUBLIC fmicore_info ${_dir}_core PRIVATE auv_options)
+  # what builds the library and fills sources/ of the archives
+  set(AUV_${_model}_FMI2_SOURCES ${AUV_${_model}_CORE} ${AUV_CORE_INFO_SOURCES} ${AUV_CORE_SOURCES}
+      fmicore/table_slave.cpp ${AUV_FMI2_INFO_SOURCES} ${_dir}/variables.cpp fmi2cs/fmi2_api.cpp
+      ${AUV_${_model}_BINDING})
+  set(AUV_${_model}_FMI3_SOURCES ${AUV_${_model}_CORE} ${AUV_CORE_INFO_SOURCES} ${AUV_CORE_SOURCES}
+      fmicore/table_slave.cpp ${_dir}/variables.cpp fmi3cs/fmi3_api.cpp ${AUV_${_model}_BINDING})
+
+  add_library(${_model} SHARED fmi2cs/fmi2_api.cpp ${AUV_${_model}_BINDING})
+  target_include_directories(${_model} SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
+  target_link_libraries(${_model} PRIVATE fmicore fmicore_table fmi2cs_info ${_dir}_table auv_options auv_exact_fp)
+  set_target_properties(${_model} PROPERTIES OUTPUT_NAME ${_model}
+                        LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
+                        RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
+                        ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}")
+  auv_fmu_link_rules(${_model} "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+
+  add_library(${_model}_fmi3 SHARED fmi3cs/fmi3_api.cpp ${AUV_${_model}_BINDING})
+  target_include_directories(${_model}_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
+  target_link_libraries(${_model}_fmi3 PRIVATE fmicore fmicore_table ${_dir}_table auv_options auv_exact_fp)
+  set_target_properties(${_model}_fmi3 PROPERTIES OUTPUT_NAME ${_model}
+                        LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
+                        RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
+                        ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3")
+  auv_fmu_link_rules(${_model}_fmi3 "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map")
+  list(APPEND AUV_MODEL_WIN64_DLLS "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/${_model}.dll"
+       "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/fmi3/${_model}.dll")
+endforeach()
+
+function(auv_model_fmus)
+  set(_installed "")
+  foreach(_model IN LISTS AUV_MODELS)
+    set(_dir ${AUV_${_model}_DIR})
+    add_executable(${_dir}_model_description tools/model_description.cpp)
+    target_link_libraries(${_dir}_model_description PRIVATE ${_dir}_table fmi2cs_info fmi3cs_info auv_options)
+    add_executable(${_dir}_documentation tools/documentation.cpp tools/markdown_html.cpp)
+    target_link_libraries(${_dir}_documentation PRIVATE ${_dir}_table auv_options)
+
+    set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/${_model}.fmu")
+    set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/${_model}-fmi3.fmu")
+    set(_binaries2 "${AUV_FMI2_PLATFORM}|$<TARGET_FILE:${_model}>")
+    set(_binaries3 "${AUV_FMI3_PLATFORM}|$<TARGET_FILE:${_model}_fmi3>")
+    set(_depends2 ${_model})
+    set(_depends3 ${_model}_fmi3)
+    if(_win64_dll)  # the plant's nested MinGW-w64 build makes these DLLs too
+      set(_dll2 "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/${_model}.dll")
+      set(_dll3 "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/fmi3/${_model}.dll")
+      list(APPEND _binaries2 "win64|${_dll2}")
+      list(APPEND _binaries3 "x86_64-windows|${_dll3}")
+      list(APPEND _depends2 auv6dof_win64 "${_dll2}")
+      list(APPEND _depends3 auv6dof_win64 "${_dll3}")
+    endif()
+    set(_common MODEL ${_model} XML_TOOL ${_dir}_model_description DOC_TOOL ${_dir}_documentation
+                README "${CMAKE_CURRENT_SOURCE_DIR}/${AUV_${_model}_README}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS}
+                NO_EIGEN)
+    auv_fmu_archive(fmu_${_dir} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "-${_model}"
+      SOURCES ${AUV_${_model}_FMI2_SOURCES}
+      FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
+      BINARIES ${_binaries2} DEPENDS ${_depends2} ${_common})
+    auv_fmu_archive(fmu3_${_dir} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-${_model}-fmi3"
+      SOURCES ${AUV_${_model}_FMI3_SOURCES}
+      FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
+      BINARIES ${_binaries3} DEPENDS ${_depends3} ${_common})
+    list(APPEND _installed "${_fmu}" "${_fmu3}")
+
+    if(AUV_BUILD_TESTS)
+      string(REPLACE ";" "|" _sources_arg "${AUV_${_model}_FMI2_SOURCES}")
+      add_test(NAME model_descriptions_current_${_model}
+               COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_dir}_model_description>
+                       -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check_${_model}
+                       "-DSOURCES=${_sources_arg}"
+                       -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
+      add_test(NAME variables_md_current_${_model}
+               COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_dir}_model_description>
+                       -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/VARIABLES.md
+                       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES-${_model}.md
+                       -DCHECK=variables_md_current_${_model}
+                       -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
+    endif()
+  endforeach()
+  if(SKBUILD)
+    install(FILES ${_installed} DESTINATION cosim)
+  endif()
+  if(AUV_BUILD_TESTS)
+    add_executable(test_controller tests/test_controller.cpp)
+    target_link_libraries(test_controller PRIVATE auvcontroller_core auv_options auv_exact_fp)
+    add_test(NAME controller_core COMMAND test_controller)
+    add_executable(test_mission tests/test_mission.cpp)
+    target_link_libraries(test_mission PRIVATE auvmission_core auv_options auv_exact_fp)
+    add_test(NAME mission_core COMMAND test_mission)
+  endif()
+endfunction()
