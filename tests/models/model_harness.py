@@ -1,0 +1,225 @@
+"""The controller and mission FMUs through fmpy: the plant tests' harness (status codes and log
+messages kept, C-shaped fmpy calls) with the Integer/Int32 and String variables these FMUs add,
+and a fast path that moves whole input/output blocks through preallocated ctypes arrays.
+
+``open_model(fmu_dir, version)`` gives a :class:`Model2` (FMI 2.0) or :class:`Model3` (FMI 3.0)
+with the same methods, so every test runs on both versions.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fmi3_harness import Slave3
+from fmi_harness import OK, STATUS_NAMES, Slave, status_of
+from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2String, fmi2ValueReference
+from fmpy.fmi3 import fmi3Float64, fmi3Int32, fmi3String, fmi3ValueReference
+
+E6 = ("x", "y", "z", "phi", "theta", "psi")
+N6 = ("u", "v", "w", "p", "q", "r")
+T6 = ("X", "Y", "Z", "K", "M", "N")
+#: the controller's inputs in the order of ``step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot)``
+CONTROLLER_INPUTS = ([f"eta.{n}" for n in E6] + [f"nu.{n}" for n in N6]
+                     + [f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in E6])
+#: its Real outputs, in the order of :func:`python_row`
+CONTROLLER_REALS = ([f"{p}.{n}" for p in ("tau", "tau_pd", "f_hat", "alpha") for n in T6]
+                    + [f"s.{n}" for n in E6] + ["s_norm", "b_norm"] + [f"w_norm.{n}" for n in T6])
+CONTROLLER_INTEGERS = ["n_rules", "rules_added", "projection_active"]
+#: the mission's outputs: eta_d, eta_d_dot, eta_d_ddot, current speed and direction
+MISSION_OUTPUTS = ([f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in E6]
+                   + ["current.speed", "current.direction"])
+
+
+def python_row(diag: Mapping[str, Any]) -> tuple[np.ndarray, list[int]]:
+    """The Python controller's diagnostics() as (CONTROLLER_REALS, CONTROLLER_INTEGERS) values."""
+    s = np.asarray(diag["s"])
+    reals = np.concatenate([diag["tau"], diag["tau_pd"], diag["f_hat"], diag["alpha"], s,
+                            [np.sqrt(np.sum(s * s)), diag["b_norm"]], diag["w_norms"]])
+    return reals, [int(diag["n_rules"]), int(diag["rules_added"]), int(diag["projection_active"])]
+
+
+class _Typed:
+    """Set and get of every type by name; the FMI calls come from the version's subclass."""
+
+    kind: dict[str, str]
+    vr: dict[str, int]
+
+    def set(self, values: Mapping[str, Any]) -> int:  # type: ignore[override]
+        groups: dict[str, dict[str, Any]] = {}
+        for name, value in values.items():
+            groups.setdefault(self.kind[name], {})[name] = value
+        status = OK
+        for kind, group in groups.items():
+            status = max(status, self._setter(kind)(list(group), list(group.values())))
+        return status
+
+    def _setter(self, kind: str) -> Any:
+        if kind in ("Real", "Float64"):
+            return self.set_real  # type: ignore[attr-defined]
+        if kind in ("Integer", "Int32"):
+            return self.set_integer
+        if kind == "String":
+            return self.set_string
+        return self.set_boolean  # type: ignore[attr-defined]
+
+    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
+        raise NotImplementedError
+
+    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
+        raise NotImplementedError
+
+
+class Model2(_Typed, Slave):
+    """One FMI 2.0 instance of a model FMU."""
+
+    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2Integer * len(vr))(*[int(v) for v in values])
+        return status_of(self.fmu.fmi2SetInteger, self.c, vra, len(vr), va)
+
+    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2String * len(vr))(*[None if v is None else v.encode() for v in values])
+        return status_of(self.fmu.fmi2SetString, self.c, vra, len(vr), va)
+
+    def get_integer(self, names: Sequence[str]) -> list[int]:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2Integer * len(vr))()
+        status = status_of(self.fmu.fmi2GetInteger, self.c, vra, len(vr), va)
+        if status != OK:
+            raise RuntimeError(f"fmi2GetInteger returned {STATUS_NAMES[status]}")
+        return list(va)
+
+    def get_string(self, names: Sequence[str]) -> list[str]:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2String * len(vr))()
+        status = status_of(self.fmu.fmi2GetString, self.c, vra, len(vr), va)
+        if status != OK:
+            raise RuntimeError(f"fmi2GetString returned {STATUS_NAMES[status]}")
+        return [v.decode() for v in va]
+
+    def block(self, inputs: Sequence[str], outputs: Sequence[str]) -> Block:
+        return Block(self, inputs, outputs, fmi2ValueReference, fmi2Real,
+                     lambda vr, n, v: self.fmu.fmi2SetReal(self.c, vr, n, v),
+                     lambda vr, n, v: self.fmu.fmi2GetReal(self.c, vr, n, v))
+
+
+class Model3(_Typed, Slave3):
+    """One FMI 3.0 instance of a model FMU."""
+
+    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3Int32 * len(vr))(*[int(v) for v in values])
+        return status_of(self.fmu.fmi3SetInt32, self.c, vra, len(vr), va, len(vr))
+
+    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3String * len(vr))(*[None if v is None else v.encode() for v in values])
+        return status_of(self.fmu.fmi3SetString, self.c, vra, len(vr), va, len(vr))
+
+    def get_integer(self, names: Sequence[str]) -> list[int]:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3Int32 * len(vr))()
+        status = status_of(self.fmu.fmi3GetInt32, self.c, vra, len(vr), va, len(vr))
+        if status != OK:
+            raise RuntimeError(f"fmi3GetInt32 returned {STATUS_NAMES[status]}")
+        return list(va)
+
+    def get_string(self, names: Sequence[str]) -> list[str]:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3String * len(vr))()
+        status = status_of(self.fmu.fmi3GetString, self.c, vra, len(vr), va, len(vr))
+        if status != OK:
+            raise RuntimeError(f"fmi3GetString returned {STATUS_NAMES[status]}")
+        return [v.decode() for v in va]
+
+    def block(self, inputs: Sequence[str], outputs: Sequence[str]) -> Block:
+        return Block(self, inputs, outputs, fmi3ValueReference, fmi3Float64,
+                     lambda vr, n, v: self.fmu.fmi3SetFloat64(self.c, vr, n, v, n),
+                     lambda vr, n, v: self.fmu.fmi3GetFloat64(self.c, vr, n, v, n))
+
+
+Model = Model2 | Model3
+
+
+class Block:
+    """Fixed Real inputs and outputs moved through preallocated ctypes arrays (the fast path)."""
+
+    def __init__(self, model: Any, inputs: Sequence[str], outputs: Sequence[str], vr_type: Any,
+                 real_type: Any, set_fn: Any, get_fn: Any) -> None:
+        self.model = model
+        self.n_in, self.n_out = len(inputs), len(outputs)
+        self._vr_in = (vr_type * self.n_in)(*model.refs(inputs))
+        self._vr_out = (vr_type * self.n_out)(*model.refs(outputs))
+        self._in = np.zeros(self.n_in)
+        self._out = np.zeros(self.n_out)
+        self._in_c = self._in.ctypes.data_as(ctypes.POINTER(real_type))
+        self._out_c = self._out.ctypes.data_as(ctypes.POINTER(real_type))
+        self._set, self._get = set_fn, get_fn
+
+    def set(self, values: np.ndarray) -> None:
+        self._in[:] = values
+        self._set(self._vr_in, self.n_in, self._in_c)
+
+    def get(self) -> np.ndarray:
+        self._get(self._vr_out, self.n_out, self._out_c)
+        return self._out.copy()
+
+
+def open_model(fmu_dir: Path | str, version: str, name: str = "m") -> Model:
+    """An instance of the extracted FMU of that FMI version ("2.0" or "3.0"), instantiated."""
+    model: Model = Model2(fmu_dir, instance_name=name) if version == "2.0" else \
+        Model3(fmu_dir, instance_name=name)
+    if not model.instantiate():
+        raise RuntimeError(f"instantiation failed: {model.messages_since(0)}")
+    return model
+
+
+def start(model: Model, values: Mapping[str, Any] | None = None, t0: float = 0.0) -> int:
+    """Set up (start time t0), enter Initialization Mode, set ``values``, exit; the exit status."""
+    for what, status in (("setup", model.setup(t0)), ("enter", model.enter_init()),
+                         ("set", model.set(values or {}))):
+        if status != OK:
+            raise RuntimeError(f"{what}: {STATUS_NAMES[status]} {model.messages_since(0)}")
+    return model.exit_init()
+
+
+def controller_parameters(kind: str = "adaptive", **options: Any) -> dict[str, Any]:
+    """The controller FMU's parameters for a scenario's ``kind`` and ``[controller.options]``.
+
+    Vector options become their 1-based entries (``lam[1]`` ...), ``K_d`` the full matrix
+    ``K_d[i,j]`` (a number or 6 numbers on the diagonal), ``M = None`` and ``input_scale = None``
+    the FMU's 0 (the default).
+    """
+    values: dict[str, Any] = {"kind": kind}
+    for name, value in options.items():
+        if name in ("lam", "F_max", "M"):
+            if value is None:
+                continue
+            vec = np.broadcast_to(np.asarray(value, dtype=float), (6,))
+            values.update({f"{name}[{i + 1}]": float(vec[i]) for i in range(6)})
+        elif name == "K_d":
+            arr = np.asarray(value, dtype=float)
+            mat = np.diag(np.broadcast_to(arr, (6,))) if arr.ndim <= 1 else arr
+            values.update({f"K_d[{i + 1},{j + 1}]": float(mat[i, j])
+                           for i in range(6) for j in range(6)})
+        elif name == "input_scale":
+            if value is not None:
+                values.update({f"input_scale[{i + 1}]": float(v) for i, v in enumerate(value)})
+        elif name == "backend":
+            continue  # the FMU has one implementation
+        else:
+            values[name] = value
+    return values
