@@ -27,7 +27,10 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
     for name in ("model_core", "fmi2_harness", "fmi3_harness", "model_descriptions_current",
-                 "variables_md_current", "fmi2_harness_win64", "fmi3_harness_win64"):
+                 "variables_md_current", "fmi2_harness_win64", "fmi3_harness_win64",
+                 "controller_core", "mission_core", "model_descriptions_current_AUVController",
+                 "variables_md_current_AUVController", "model_descriptions_current_AUVMission",
+                 "variables_md_current_AUVMission"):
         assert name in proc.stdout
 
 
@@ -61,7 +64,7 @@ def test_fmi3_so_exports_only_fmi3_functions(test_build: Path) -> None:
 def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("fmu_build_sanitize")
     configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    build(folder, "fmi2_harness", "fmi3_harness")
+    build(folder, "fmi2_harness", "fmi3_harness", "test_controller", "test_mission")
     return folder
 
 
@@ -86,3 +89,17 @@ def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: s
     assert "runtime error:" not in report, report[-6000:]
     assert proc.returncode == 0, report[-6000:]
     assert "0 failures" in proc.stdout
+
+
+@pytest.mark.parametrize("test", ["test_controller", "test_mission"])
+def test_controller_and_mission_cores_under_asan_and_ubsan(sanitized_build: Path,
+                                                           test: str) -> None:
+    env = dict(os.environ)
+    env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=99"
+    env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
+    proc = subprocess.run([str(sanitized_build / test)], capture_output=True, text=True, env=env,
+                          timeout=300)
+    report = proc.stdout + proc.stderr
+    assert "AddressSanitizer" not in report and "LeakSanitizer" not in report, report[-6000:]
+    assert "runtime error:" not in report, report[-6000:]
+    assert proc.returncode == 0 and "all checks passed" in proc.stdout, report[-6000:]
