@@ -33,6 +33,15 @@ endif()
 add_library(fmicore_table STATIC fmicore/table_slave.cpp)
 target_link_libraries(fmicore_table PRIVATE auv_options)
 
+# the entry points know no model (they reach it through fmicore::model_info() and create_slave()):
+# compiled once for both models
+add_library(auv_models_fmi2_api OBJECT fmi2cs/fmi2_api.cpp)
+target_include_directories(auv_models_fmi2_api SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
+target_link_libraries(auv_models_fmi2_api PRIVATE auv_options)
+add_library(auv_models_fmi3_api OBJECT fmi3cs/fmi3_api.cpp)
+target_include_directories(auv_models_fmi3_api SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
+target_link_libraries(auv_models_fmi3_api PRIVATE auv_options)
+
 set(AUV_MODEL_WIN64_DLLS "")
 foreach(_model IN LISTS AUV_MODELS)
   set(_dir ${AUV_${_model}_DIR})
@@ -48,18 +57,19 @@ foreach(_model IN LISTS AUV_MODELS)
   set(AUV_${_model}_FMI3_SOURCES ${AUV_${_model}_CORE} ${AUV_CORE_INFO_SOURCES} ${AUV_CORE_SOURCES}
       fmicore/table_slave.cpp ${_dir}/variables.cpp fmi3cs/fmi3_api.cpp ${AUV_${_model}_BINDING})
 
-  add_library(${_model} SHARED fmi2cs/fmi2_api.cpp ${AUV_${_model}_BINDING})
-  target_include_directories(${_model} SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
-  target_link_libraries(${_model} PRIVATE fmicore fmicore_table fmi2cs_info ${_dir}_table auv_options auv_exact_fp)
+  # the binding, compiled once for both versions' libraries
+  add_library(${_dir}_binding OBJECT ${AUV_${_model}_BINDING})
+  target_link_libraries(${_dir}_binding PRIVATE auv_options auv_exact_fp)
+  add_library(${_model} SHARED $<TARGET_OBJECTS:auv_models_fmi2_api> $<TARGET_OBJECTS:${_dir}_binding>)
+  target_link_libraries(${_model} PRIVATE fmicore fmicore_table ${_dir}_table auv_options)
   set_target_properties(${_model} PROPERTIES OUTPUT_NAME ${_model}
                         LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
                         RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
                         ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}")
   auv_fmu_link_rules(${_model} "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 
-  add_library(${_model}_fmi3 SHARED fmi3cs/fmi3_api.cpp ${AUV_${_model}_BINDING})
-  target_include_directories(${_model}_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
-  target_link_libraries(${_model}_fmi3 PRIVATE fmicore fmicore_table ${_dir}_table auv_options auv_exact_fp)
+  add_library(${_model}_fmi3 SHARED $<TARGET_OBJECTS:auv_models_fmi3_api> $<TARGET_OBJECTS:${_dir}_binding>)
+  target_link_libraries(${_model}_fmi3 PRIVATE fmicore fmicore_table ${_dir}_table auv_options)
   set_target_properties(${_model}_fmi3 PROPERTIES OUTPUT_NAME ${_model}
                         LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
                         RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
