@@ -348,6 +348,7 @@ double Controller::forward(const double* xbar, std::int64_t n, double* f) {
     for (int k = 0; k < 6; ++k) f[k] = 0.0;
     if (n == 0) return dmin2;
     double tot = 0.0;
+    double acc[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};  // f in registers (f may alias the storage)
     for (std::size_t j = 0; j < nn; ++j) {
         // a firing below exp(-200) of the largest is 0 (no subnormals in the forward pass)
         const double dz = psi_[j] - lmax;
@@ -355,11 +356,11 @@ double Controller::forward(const double* xbar, std::int64_t n, double* f) {
         psi_[j] = e;
         tot += e;
         const double* w = &W_[j * 6];
-        for (int k = 0; k < 6; ++k) f[k] += w[k] * e;
+        for (int k = 0; k < 6; ++k) acc[k] += w[k] * e;
     }
     const double inv = 1.0 / tot;
     for (std::size_t j = 0; j < nn; ++j) psi_[j] *= inv;
-    for (int k = 0; k < 6; ++k) f[k] *= inv;
+    for (int k = 0; k < 6; ++k) f[k] = acc[k] * inv;
     return dmin2;
 }
 
