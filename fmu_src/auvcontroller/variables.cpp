@@ -50,7 +50,7 @@ Built build() {
     using fmicore::si_unit;
     info.units = {si_unit("N", 1, 1, -2, 0),     si_unit("N.m", 1, 2, -2, 0),  si_unit("m", 0, 1, 0, 0),
                   si_unit("rad", 0, 0, 0, 1),    si_unit("m/s", 0, 1, -1, 0),  si_unit("rad/s", 0, 0, -1, 1),
-                  si_unit("m/s2", 0, 1, -2, 0),  si_unit("rad/s2", 0, 0, -2, 1), si_unit("1/s", 0, 0, -1, 0),
+                  si_unit("m/s2", 0, 1, -2, 0),  si_unit("rad/s2", 0, 0, -2, 1), si_unit("1/s", 0, 0, -1, 0), si_unit("s", 0, 0, 1, 0),
                   si_unit("N.s/m", 1, 0, -1, 0), si_unit("N.m.s", 1, 2, -1, 0), si_unit("N.s", 1, 1, -1, 0)};
     for (fmicore::Unit& u : info.units)
         if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / 3.141592653589793, 0.0});

@@ -45,7 +45,7 @@ Built build() {
                            {"logCalls", "every FMI call (debug)"}};
     using fmicore::si_unit;
     info.units = {si_unit("m", 0, 1, 0, 0),      si_unit("rad", 0, 0, 0, 1),   si_unit("m/s", 0, 1, -1, 0),
-                  si_unit("rad/s", 0, 0, -1, 1), si_unit("m/s2", 0, 1, -2, 0), si_unit("rad/s2", 0, 0, -2, 1)};
+                  si_unit("rad/s", 0, 0, -1, 1), si_unit("m/s2", 0, 1, -2, 0), si_unit("rad/s2", 0, 0, -2, 1), si_unit("s", 0, 0, 1, 0)};
     for (fmicore::Unit& u : info.units)
         if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / 3.141592653589793, 0.0});
 
