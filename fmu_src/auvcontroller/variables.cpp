@@ -32,28 +32,16 @@ Built build() {
     Built out;
     fmicore::ModelInfo& info = out.info;
     Refs& r = out.refs;
-    info.model_identifier = "AUVController";
-    info.model_name = "AUVController";
-    info.description =
+    info = fmicore::project_model("AUVController",
         "The paper's online self-constructing fuzzy-neural-network adaptive controller of a 6-DOF AUV "
         "(tau = f_hat + J^T K_d s + alpha) and its PD baseline (kind = pd); a sampled-data controller: "
-        "each step samples the inputs at its start and holds tau over the step";
-    info.author = "auv-cosim contributors";
-    info.version = AUV6DOF_VERSION;
-    info.generation_tool = "fmu_model_description (from the variable table in fmu_src/auvcontroller)";
-    info.license = "MIT";
-    info.experiment = {0.0, 60.0, 1e-6, 0.01};
-    info.log_categories = {{"logStatusWarning", "warnings"},
-                           {"logStatusError", "errors (always logged)"},
-                           {"logStatusFatal", "internal failures (always logged)"},
-                           {"logCalls", "every FMI call (debug)"}};
+        "each step samples the inputs at its start and holds tau over the step", AUV6DOF_VERSION);
     using fmicore::si_unit;
     info.units = {si_unit("N", 1, 1, -2, 0),     si_unit("N.m", 1, 2, -2, 0),  si_unit("m", 0, 1, 0, 0),
                   si_unit("rad", 0, 0, 0, 1),    si_unit("m/s", 0, 1, -1, 0),  si_unit("rad/s", 0, 0, -1, 1),
                   si_unit("m/s2", 0, 1, -2, 0),  si_unit("rad/s2", 0, 0, -2, 1), si_unit("1/s", 0, 0, -1, 0), si_unit("s", 0, 0, 1, 0),
                   si_unit("N.s/m", 1, 0, -1, 0), si_unit("N.m.s", 1, 2, -1, 0), si_unit("N.s", 1, 1, -1, 0)};
-    for (fmicore::Unit& u : info.units)
-        if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / 3.141592653589793, 0.0});
+    fmicore::show_rad_in_degrees(info.units);
 
     info.variables_notes =
         "How a scenario's `[controller]` `kind` and `[controller.options]` (the options of "

@@ -14,8 +14,7 @@ const std::string kInvalid = "invalid parameter: ";
 const fmicore::Variable& var(unsigned vr) { return table().variables[vr]; }
 
 bool at_start(const std::vector<double>& values, const std::vector<std::string>& texts, unsigned vr) {
-    const fmicore::Variable& v = var(vr);
-    return v.type == fmicore::Type::String ? texts[vr] == v.start_text : values[vr] == v.start;
+    return fmicore::TableSlave::is_start(table(), values, texts, vr);
 }
 
 std::string join(const std::vector<std::string>& keys) {

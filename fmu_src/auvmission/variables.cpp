@@ -28,26 +28,14 @@ Built build() {
     Built out;
     fmicore::ModelInfo& info = out.info;
     Refs& r = out.refs;
-    info.model_identifier = "AUVMission";
-    info.model_name = "AUVMission";
-    info.description =
+    info = fmicore::project_model("AUVMission",
         "The mission of a scenario: the reference path eta_d, eta_d_dot, eta_d_ddot (triangle, rectangle, comb or "
         "3-D path at constant speed, rounded or sharp corners) and the ocean current (the paper's, constant or "
-        "none), evaluated analytically at each communication point";
-    info.author = "auv-cosim contributors";
-    info.version = AUV6DOF_VERSION;
-    info.generation_tool = "fmu_model_description (from the variable table in fmu_src/auvmission)";
-    info.license = "MIT";
-    info.experiment = {0.0, 60.0, 1e-6, 0.01};
-    info.log_categories = {{"logStatusWarning", "warnings"},
-                           {"logStatusError", "errors (always logged)"},
-                           {"logStatusFatal", "internal failures (always logged)"},
-                           {"logCalls", "every FMI call (debug)"}};
+        "none), evaluated analytically at each communication point", AUV6DOF_VERSION);
     using fmicore::si_unit;
     info.units = {si_unit("m", 0, 1, 0, 0),      si_unit("rad", 0, 0, 0, 1),   si_unit("m/s", 0, 1, -1, 0),
                   si_unit("rad/s", 0, 0, -1, 1), si_unit("m/s2", 0, 1, -2, 0), si_unit("rad/s2", 0, 0, -2, 1), si_unit("s", 0, 0, 1, 0)};
-    for (fmicore::Unit& u : info.units)
-        if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / 3.141592653589793, 0.0});
+    fmicore::show_rad_in_degrees(info.units);
 
     info.variables_notes =
         "The parameters are a scenario's keys: `[trajectory]` `kind`, `corners`, `radius`, `speed`, `laps` as "

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "model_info.hpp"
 
@@ -57,6 +58,30 @@ private:
     ModelInfo& info_;
 };
 
+/// What every model of the project declares alike: identifier and name, author, MIT licence, the
+/// version, "<identifier in lower case>_model_description" as the generation tool, the core's log
+/// categories and a DefaultExperiment of 0 ... 60 s at h = 0.01 s.
+inline ModelInfo project_model(const std::string& identifier, const std::string& description,
+                               const std::string& version) {
+    ModelInfo info;
+    std::string folder = identifier;
+    for (char& c : folder)
+        if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');
+    info.model_identifier = identifier;
+    info.model_name = identifier;
+    info.description = description;
+    info.author = "auv-cosim contributors";
+    info.version = version;
+    info.generation_tool = folder + "_model_description (from the variable table in fmu_src/" + folder + ")";
+    info.license = "MIT";
+    info.experiment = {0.0, 60.0, 1e-6, 0.01};
+    info.log_categories = {{"logStatusWarning", "warnings"},
+                           {"logStatusError", "errors (always logged)"},
+                           {"logStatusFatal", "internal failures (always logged)"},
+                           {"logCalls", "every FMI call (debug)"}};
+    return info;
+}
+
 /// A unit by its SI base-unit exponents.
 inline Unit si_unit(const char* name, int kg, int m, int s, int rad) {
     Unit u;
@@ -66,6 +91,12 @@ inline Unit si_unit(const char* name, int kg, int m, int s, int rad) {
     u.s = s;
     u.rad = rad;
     return u;
+}
+
+/// Gives the unit "rad" among units the display unit deg.
+inline void show_rad_in_degrees(std::vector<Unit>& units) {
+    for (Unit& u : units)
+        if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / 3.141592653589793, 0.0});
 }
 
 }  // namespace fmicore

@@ -31,9 +31,10 @@ void TableSlave::reset_values() {
     }
 }
 
-bool TableSlave::at_start(unsigned vr) const {
-    const Variable& v = info_.variables[vr];
-    return v.type == Type::String ? texts_[vr] == v.start_text : values_[vr] == v.start;
+bool TableSlave::is_start(const ModelInfo& info, const std::vector<double>& values,
+                          const std::vector<std::string>& texts, unsigned vr) {
+    const Variable& v = info.variables[vr];
+    return v.type == Type::String ? texts[vr] == v.start_text : values[vr] == v.start;
 }
 
 std::size_t TableSlave::table_size() const {

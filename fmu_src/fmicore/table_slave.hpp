@@ -30,6 +30,10 @@ public:
     void save_state(unsigned char* out) const override;
     bool load_state(const unsigned char* in, std::size_t size, bool initialized, std::string& error) override;
 
+    /// Whether variable vr of a table part (values, texts) has its start value.
+    static bool is_start(const ModelInfo& info, const std::vector<double>& values,
+                         const std::vector<std::string>& texts, unsigned vr);
+
 protected:
     /// The model's bytes after the table part, their size, and their check-and-restore (all or
     /// nothing: on false nothing of the slave changed) given the table part of the same state.
@@ -40,8 +44,10 @@ protected:
 
     /// Every variable back to its start value (outputs and inputs without one: 0, "").
     void reset_values();
-    /// Whether a parameter still has its start value (for "this option is not used by ..." checks).
-    bool at_start(unsigned vr) const;
+    /// Whether a parameter still has its start value (for "this option is not used by ..." checks),
+    /// in the slave or in the table part of a state about to be loaded.
+    bool at_start(unsigned vr) const { return is_start(info_, values_, texts_, vr); }
+
 
     const ModelInfo& info_;
     std::vector<double> values_;
