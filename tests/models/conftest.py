@@ -15,16 +15,7 @@ for folder in (HERE, HERE.parent / "fmu"):  # this harness builds on the plant t
     if str(folder) not in sys.path:
         sys.path.insert(0, str(folder))
 
-from model_harness import Model, open_model  # noqa: E402
-
-VERSIONS = ("2.0", "3.0")
-MODELS = ("controller", "mission")
-
-
-def model_fmu(model: str, version: str) -> Path:
-    from cosim import fmu_path
-
-    return fmu_path(version, model=model)
+from model_harness import VERSIONS, Model, model_fmu, open_model  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -19,6 +19,10 @@ from fmi_harness import OK, STATUS_NAMES, Slave, status_of
 from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2String, fmi2ValueReference
 from fmpy.fmi3 import fmi3Float64, fmi3Int32, fmi3String, fmi3ValueReference
 
+#: the FMI versions and models of these tests (``cosim.fmu_path(version, model=)``)
+VERSIONS = ("2.0", "3.0")
+MODELS = ("controller", "mission")
+
 E6 = ("x", "y", "z", "phi", "theta", "psi")
 N6 = ("u", "v", "w", "p", "q", "r")
 T6 = ("X", "Y", "Z", "K", "M", "N")
@@ -32,6 +36,13 @@ CONTROLLER_INTEGERS = ["n_rules", "rules_added", "projection_active"]
 #: the mission's outputs: eta_d, eta_d_dot, eta_d_ddot, current speed and direction
 MISSION_OUTPUTS = ([f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in E6]
                    + ["current.speed", "current.direction"])
+
+
+def model_fmu(model: str, version: str) -> Path:
+    """The installed archive of a model and FMI version."""
+    from cosim import fmu_path
+
+    return fmu_path(version, model=model)
 
 
 def python_row(diag: Mapping[str, Any]) -> tuple[np.ndarray, list[int]]:

@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MODELS, VERSIONS, model_fmu
 from fmi3_harness import FMI3_CS_FUNCTIONS
 from fmi_harness import FMI2_CS_FUNCTIONS, OK
 from fmpy import extract, read_model_description
@@ -34,6 +33,9 @@ from model_harness import (
     CONTROLLER_INPUTS,
     CONTROLLER_REALS,
     MISSION_OUTPUTS,
+    MODELS,
+    VERSIONS,
+    model_fmu,
     open_model,
     start,
 )
@@ -193,3 +195,26 @@ def test_fmpy_compile_from_sources_gives_the_same_bits(model, version, extracted
     assert (compiled / "binaries" / PLATFORMS[version][0] / f"{IDENTIFIER[model]}.so").is_file()
     shipped = outputs_of_a_run(extracted(model, version), model, version)
     assert np.array_equal(outputs_of_a_run(compiled, model, version), shipped)
+
+
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_fmpy_simulate_fmu_runs_the_mission_and_the_controller(version):
+    from fmpy import simulate_fmu
+
+    from cosim.current import PaperCurrent
+    from cosim.trajectories import make_trajectory
+
+    result = simulate_fmu(str(model_fmu("mission", version)), output_interval=0.5,
+                          start_values={"trajectory.kind": "rectangle", "trajectory.laps": 1},
+                          output=MISSION_OUTPUTS)
+    t = result["time"]
+    assert t[-1] == pytest.approx(60.0) and len(t) == 121
+    ref = make_trajectory("rectangle", laps=1).evaluate_many(t).reshape(len(t), 18)
+    speed, direction = PaperCurrent().evaluate_many(t)
+    want = np.column_stack([ref, speed, direction])
+    got = np.column_stack([result[n] for n in MISSION_OUTPUTS])
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
+    # the controller with String and Integer start values: PD on an idle input holds tau = 0
+    out = simulate_fmu(str(model_fmu("controller", version)), stop_time=1.0,
+                       start_values={"kind": "pd", "lam[1]": 0.2}, output=["tau.X", "n_rules"])
+    assert np.all(out["tau.X"] == 0.0) and np.all(out["n_rules"] == 0)
