@@ -111,7 +111,8 @@ endif()
 set(AUV_MODEL_SOURCES model/auv_model.cpp)             # pure Eigen vehicle model, no FMI types
 # fmicore/: version-neutral table types, interface hash and number formatter (shared with the tools)
 set(AUV_CORE_INFO_SOURCES fmicore/model_info.cpp fmicore/format.cpp)
-set(AUV_CORE_SOURCES fmicore/instance.cpp)             # the CS core: state machine, checks, limits, blobs
+set(AUV_CORE_SOURCES fmicore/instance.cpp fmicore/registry.cpp)  # the CS core: state machine, checks,
+                                                       # limits, blobs; the registry of live instances
 set(AUV_TABLE_SOURCES auv6dof/variables.cpp)           # the variable table
 set(AUV_FMI2_INFO_SOURCES fmi2cs/model_info.cpp)       # FMI 2.0 GUID and XML writer
 set(AUV_FMI2_API_SOURCES fmi2cs/fmi2_api.cpp auv6dof/plant_slave.cpp)  # the 34 entry points, the binding
@@ -178,14 +179,12 @@ if(AUV_LIBRARY_ONLY)
   return()
 endif()
 
-# build-time tools: modelDescription.xml of either version (and the Markdown variable table),
-# documentation/index.html of either version
+# build-time tool: modelDescription.xml of either version (and the Markdown variable table);
+# documentation/index.html is written by tools/documentation.py (cmake/fmu_archive.cmake)
 add_library(fmi3cs_info STATIC fmi3cs/model_info.cpp)
 target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
 add_executable(auv6dof_model_description tools/model_description.cpp)
 target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi2cs_info fmi3cs_info auv_options)
-add_executable(auv6dof_documentation tools/documentation.cpp tools/markdown_html.cpp)
-target_link_libraries(auv6dof_documentation PRIVATE auv6dof_table auv_options)
 
 # ---- the Windows binaries: a nested build of this same tree with the MinGW-w64 toolchain ---------
 set(_win64_dll "")
@@ -259,15 +258,22 @@ if(_win64_dll)
   list(APPEND _depends2 auv6dof_win64 "${_win64_dll}")
   list(APPEND _depends3 auv6dof_win64 "${_win64_dll3}")
 endif()
-auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
+# documentation/index.html: the README's top and its sections for a user of the FMU (not build, tests,
+# architecture, performance)
+set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour"
+                  "Step limits")
+set(_doc_links "VARIABLES.md=#variable-table")
+auv_fmu_archive(fmu MODEL AUV6DOF OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
   SOURCES ${AUV_FMU_SOURCES}
   FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
   BINARIES ${_binaries2}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} DOC_LINKS ${_doc_links}
   DEPENDS ${_depends2})
-auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
+auv_fmu_archive(fmu3 MODEL AUV6DOF OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
   SOURCES ${AUV_FMI3_SOURCES}
   FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
   BINARIES ${_binaries3}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} "FMI 3.0 twin" DOC_LINKS ${_doc_links}
   DEPENDS ${_depends3})
 
 if(SKBUILD)
@@ -281,6 +287,9 @@ if(AUV_BUILD_TESTS)
   add_executable(test_model tests/test_model.cpp)
   target_link_libraries(test_model PRIVATE auv_model auv_options)
   add_test(NAME model_core COMMAND test_model)
+  add_executable(test_format tests/test_format.cpp)
+  target_link_libraries(test_format PRIVATE fmicore_info auv_options)
+  add_test(NAME fmicore_format COMMAND test_format)
 
   auv_harness(fmi2_harness tests/harness.cpp "${FMI2_INCLUDE_DIR}")
   add_dependencies(fmi2_harness fmu)

@@ -124,15 +124,15 @@ bool ControllerSlave::do_step(double t_c, double /*h*/, long /*n*/, std::string&
         case ctrl::StepStatus::nonfinite_input:
             for (unsigned k = r.eta; k < r.eta_d_ddot + 6; ++k)
                 if (!std::isfinite(values_[k])) {
-                    error = var(k).name + " = " + fmicore::fmt_g(values_[k]) + " is not finite; step refused";
+                    error = var(k).name + " = " + fmicore::shortest(values_[k]) + " is not finite; step refused";
                     return false;
                 }
             error = "an input is not finite; step refused";
             return false;
         case ctrl::StepStatus::singular:
-            error = "eta.theta = " + fmicore::fmt_g(values_[r.eta + 4]) +
+            error = "eta.theta = " + fmicore::shortest(values_[r.eta + 4]) +
                     " rad is at the Euler-angle singularity (|eta.theta| must be < " +
-                    fmicore::fmt_g(std::acos(ctrl::kCosThetaMin), 9) +
+                    fmicore::shortest(std::acos(ctrl::kCosThetaMin)) +
                     " rad: J(eta)^-1 and J_dot are undefined there); step refused";
             return false;
         case ctrl::StepStatus::nonfinite_result:

@@ -43,25 +43,6 @@ Built build() {
                   si_unit("N.s/m", 1, 0, -1, 0), si_unit("N.m.s", 1, 2, -1, 0), si_unit("N.s", 1, 1, -1, 0)};
     fmicore::show_rad_in_degrees(info.units);
 
-    info.variables_notes =
-        "How a scenario's `[controller]` `kind` and `[controller.options]` (the options of "
-        "`controllers.AdaptiveConfig` / `PDConfig`) map to the parameters:\n\n"
-        "| option | parameter(s) | notes |\n"
-        "|---|---|---|\n"
-        "| `kind` | `kind` | String: `adaptive` or `pd` |\n"
-        "| `lam` (a number or 6) | `lam[1]` ... `lam[6]` | a number: the same in every entry |\n"
-        "| `K_d` (a number, 6 or 6 x 6) | `K_d[1,1]` ... `K_d[6,6]` | the full matrix, row i column j; a number "
-        "or 6 numbers go on the diagonal |\n"
-        "| `F_max` (a number or 6) | `F_max[1]` ... `F_max[6]` | |\n"
-        "| `M` (None or 6) | `M[1]` ... `M[6]` | 0 = None: F_max[k] sqrt(max_rules) |\n"
-        "| `input_scale` (None, 20 or 24) | `input_scale[1]` ... `input_scale[24]` | 0 = the input set's default; "
-        "21-24 only with `inputs = eta` |\n"
-        "| `gamma_w`, `sigma`, `k_e`, `k_md`, `max_rules`, `rho`, `delta`, `robust`, `inputs`, `initial_capacity` "
-        "| the same names | `robust`, `inputs`: String; `max_rules`, `initial_capacity`: Integer |\n"
-        "| `backend` | none | the FMU has one implementation (the C++ port of the numba kernels) |\n\n"
-        "With `kind = pd` only `lam` and `K_d` are options; any other parameter away from its start value is "
-        "refused.";
-
     fmicore::TableBuilder b(info);
     const auto block = [&](const char* prefix, const char* const names[6], const char* lin, const char* ang,
                            const std::string& what) {

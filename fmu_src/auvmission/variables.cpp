@@ -37,14 +37,6 @@ Built build() {
                   si_unit("rad/s", 0, 0, -1, 1), si_unit("m/s2", 0, 1, -2, 0), si_unit("rad/s2", 0, 0, -2, 1), si_unit("s", 0, 0, 1, 0)};
     fmicore::show_rad_in_degrees(info.units);
 
-    info.variables_notes =
-        "The parameters are a scenario's keys: `[trajectory]` `kind`, `corners`, `radius`, `speed`, `laps` as "
-        "`trajectory.<key>`, `[trajectory.geometry]` as `trajectory.geometry.<key>`, `[current]` `model` and its "
-        "coefficients as `current.<key>`. `trajectory.laps = 0` is the kind's default (2, the comb 1); "
-        "`trajectory.depth` is the path depth of `cosim.trajectories.make_trajectory` (no scenario key). A "
-        "geometry key or current coefficient that the chosen kind or model does not have must keep its start "
-        "value.";
-
     fmicore::TableBuilder b(info);
     const auto outputs = [&](const char* prefix, const char* lin, const char* ang, const std::string& what) {
         unsigned first = 0;

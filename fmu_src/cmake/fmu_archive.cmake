@@ -1,49 +1,54 @@
-# One FMU archive of this project (every model's FMI 2.0 and FMI 3.0 archive is made by it, so they
-# hold the same kinds of files the same way).
+# One FMU archive of this project: every model's FMI 2.0 and FMI 3.0 archive is made by it, with the
+# same arguments, so they all hold the same kinds of files the same way.
 #
 #   auv_fmu_archive(<target>
-#     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>
+#     MODEL <modelIdentifier>                        its tables' tool <identifier in lower case>_model_description
+#                                                    writes modelDescription.xml
+#     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>   (the SUFFIX keeps the build-folder
+#                                                    files of different archives apart)
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
 #     BINARIES <platform>|<file>|<target>...         one per binaries/<platform>/ that was built
-#     DEPENDS <targets or files>...
-#     [MODEL <modelIdentifier>]                      default AUV6DOF
-#     [XML_TOOL <target>] [DOC_TOOL <target>]        default auv6dof_model_description, auv6dof_documentation
-#     [README <file>]                                default fmu_src/README.md
-#     [DOC_SECTIONS <title>...]                      README sections of the page ("fmi3:<title>": FMI 3.0 only);
-#                                                    default the plant's
-#     [NO_EIGEN])                                    the sources include no Eigen header: none in sources/
-# The SUFFIX keeps the build-folder files of different archives apart.
+#     README <file.md>  DOC_SECTIONS <title>...      the README and its "## " sections on the page
+#     DOC_LINKS <target>=<href>...                   what a README link to a repository file
+#                                                    stands for on the page (e.g. VARIABLES.md=#variable-table)
+#     DOCUMENTS <path>|<file>|<title>...             more files for documentation/<path>, linked
+#                                                    from the page (e.g. platforms.html|<file>|Platforms)
+#     DEPENDS <targets or files>...)
 #
-# What goes in: modelDescription.xml (auv6dof_model_description; FMI 2.0 with <SourceFiles>),
+# What goes in: modelDescription.xml (the model's tool; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
-# the FMI headers, the Eigen headers they include with Eigen's licence, buildDescription.xml),
-# documentation/index.html (auv6dof_documentation) and documentation/licenses/license.txt.
+# the FMI headers, buildDescription.xml, and when one of those files includes <Eigen/...> the
+# Eigen headers with Eigen's licence),
+# documentation/index.html (tools/documentation.py: markdown-it-py renders the README's top and
+# DOC_SECTIONS, the variable table comes from the modelDescription.xml just written),
+# documentation/licenses/license.txt and the DOCUMENTS.
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
-# Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for both FMUs).
+# Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for every FMU).
+
+# The documentation page needs a Python with markdown-it-py (the build requirement of
+# pyproject.toml): refuse to configure without one, saying how to get it.
+function(auv_require_markdown_renderer)
+  if(NOT Python3_Interpreter_FOUND)
+    message(FATAL_ERROR "The FMUs' documentation/index.html needs Python 3 with markdown-it-py, and no Python "
+                        "interpreter was found: install python3, or pass -DPython3_EXECUTABLE=<python>")
+  endif()
+  execute_process(COMMAND "${Python3_EXECUTABLE}" -c "import markdown_it"
+                  RESULT_VARIABLE _rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT _rc EQUAL 0)
+    message(FATAL_ERROR "The FMUs' documentation/index.html is rendered by markdown-it-py, which "
+                        "${Python3_EXECUTABLE} lacks: ${Python3_EXECUTABLE} -m pip install markdown-it-py "
+                        "(or pass -DPython3_EXECUTABLE=<a python that has it>)")
+  endif()
+endfunction()
 
 function(auv_fmu_archive target)
-  cmake_parse_arguments(PARSE_ARGV 1 A "NO_EIGEN" "OUTPUT;FMI_VERSION;SUFFIX;MODEL;XML_TOOL;DOC_TOOL;README"
-                        "SOURCES;FMI_HEADERS;BINARIES;DEPENDS;DOC_SECTIONS")
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "MODEL;OUTPUT;FMI_VERSION;SUFFIX;README"
+                        "SOURCES;FMI_HEADERS;BINARIES;DOC_SECTIONS;DOC_LINKS;DOCUMENTS;DEPENDS")
+  auv_require_markdown_renderer()
   set(_bin "${CMAKE_CURRENT_BINARY_DIR}")
   set(_src "${CMAKE_CURRENT_SOURCE_DIR}")
-  if(NOT A_MODEL)
-    set(A_MODEL AUV6DOF)
-  endif()
-  if(NOT A_XML_TOOL)
-    set(A_XML_TOOL auv6dof_model_description)
-  endif()
-  if(NOT A_DOC_TOOL)
-    set(A_DOC_TOOL auv6dof_documentation)
-  endif()
-  if(NOT A_README)
-    set(A_README "${_src}/README.md")
-  endif()
-  if(NOT A_DOC_SECTIONS)
-    set(A_DOC_SECTIONS "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour"
-                       "fmi3:FMI 3.0 twin")
-  endif()
   if(A_FMI_VERSION STREQUAL "3.0")
     set(_flag --fmi3)
     set(_xml_sources "")   # FMI 3.0: the source list is in sources/buildDescription.xml only
@@ -54,6 +59,8 @@ function(auv_fmu_archive target)
     set(_major 2)
   endif()
   get_filename_component(_name "${A_OUTPUT}" NAME)
+  string(TOLOWER "${A_MODEL}" _tool)
+  set(_tool ${_tool}_model_description)
 
   # sources/: the compiled files, the headers in their folders, the FMI and Eigen headers
   set(_manifest "")
@@ -77,22 +84,22 @@ function(auv_fmu_archive target)
   foreach(_h IN LISTS A_FMI_HEADERS)
     string(APPEND _manifest "sources/${_h}|${_fmi_dir}/${_h}\n")
   endforeach()
-  if(NOT A_NO_EIGEN)
+  # Eigen's headers (every one <Eigen/Dense> reaches) and licence, if a shipped file includes Eigen
+  set(_uses_eigen FALSE)
+  foreach(_f IN LISTS _inputs)
+    file(STRINGS "${_f}" _eigen_lines REGEX "^[ \t]*#[ \t]*include[ \t]*<Eigen/")
+    if(_eigen_lines)
+      set(_uses_eigen TRUE)
+      break()
+    endif()
+  endforeach()
+  set(_own "")
+  set(_eigen_licence "")
+  if(_uses_eigen)
     foreach(_f IN LISTS _eigen_files)
       string(APPEND _manifest "sources/${_f}|${_eigen_include}/${_f}\n")
     endforeach()
     string(APPEND _manifest "sources/Eigen/COPYING.MPL2|${AUV_MPL2_TEXT}\n")
-  endif()
-  set(_build_description "${_bin}/buildDescription${A_SUFFIX}.xml")
-  auv_build_description("${_build_description}" ${A_MODEL} "${A_SOURCES}" "${AUV_FMU_DEFINITIONS}")
-  string(APPEND _manifest "sources/buildDescription.xml|${_build_description}\n")
-
-  # documentation/
-  set(_licenses "${_bin}/license${A_SUFFIX}.txt")
-  if(A_NO_EIGEN)
-    set(_eigen_licence "")
-    set(_own "")
-  else()
     set(_own " outside sources/Eigen/")
     set(_eigen_licence "
 sources/Eigen/: headers of Eigen ${Eigen3_VERSION} (https://eigen.tuxfamily.org), copied unmodified.
@@ -100,6 +107,12 @@ Eigen is licensed under the Mozilla Public License 2.0; its text is sources/Eige
 Files that carry a different notice in their header (BSD) are licensed as that notice says.
 ")
   endif()
+  set(_build_description "${_bin}/buildDescription${A_SUFFIX}.xml")
+  auv_build_description("${_build_description}" ${A_MODEL} "${A_SOURCES}" "${AUV_FMU_DEFINITIONS}")
+  string(APPEND _manifest "sources/buildDescription.xml|${_build_description}\n")
+
+  # documentation/
+  set(_licenses "${_bin}/license${A_SUFFIX}.txt")
   file(CONFIGURE OUTPUT "${_licenses}" CONTENT
 "Licences of the files in this FMU
 
@@ -108,19 +121,36 @@ MIT licence, auv-cosim contributors.
 ${_eigen_licence}
 sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Association, 2-Clause BSD licence (see their headers).
 " @ONLY)
-  string(APPEND _manifest "documentation/licenses/license.txt|${_licenses}\n")
+  set(_documents "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
+  set(_doc_args "")
+  set(_doc_files "")
+  foreach(_entry IN LISTS _documents)
+    string(REPLACE "|" ";" _parts "${_entry}")
+    list(GET _parts 0 _path)
+    list(GET _parts 1 _file)
+    list(GET _parts 2 _title)
+    string(APPEND _manifest "documentation/${_path}|${_file}\n")
+    list(APPEND _doc_args --document "${_path}=${_title}")
+    list(APPEND _doc_files "${_file}")
+  endforeach()
+  foreach(_section IN LISTS A_DOC_SECTIONS)
+    list(APPEND _doc_args --section "${_section}")
+  endforeach()
+  foreach(_link IN LISTS A_DOC_LINKS)
+    list(APPEND _doc_args --link "${_link}")
+  endforeach()
   set(_xml "${_bin}/modelDescription${A_SUFFIX}.xml")
   set(_html "${_bin}/index${A_SUFFIX}.html")
   add_custom_command(
     OUTPUT "${_xml}"
-    COMMAND ${A_XML_TOOL} ${_flag} "${_xml}" ${_xml_sources}
-    DEPENDS ${A_XML_TOOL}
+    COMMAND ${_tool} ${_flag} "${_xml}" ${_xml_sources}
+    DEPENDS ${_tool}
     COMMENT "Writing modelDescription.xml of ${_name}"
     VERBATIM)
   add_custom_command(
     OUTPUT "${_html}"
-    COMMAND ${A_DOC_TOOL} ${_flag} "${A_README}" "${_html}" ${A_DOC_SECTIONS}
-    DEPENDS ${A_DOC_TOOL} "${A_README}"
+    COMMAND "${Python3_EXECUTABLE}" "${_src}/tools/documentation.py" "${_xml}" "${A_README}" "${_html}" ${_doc_args}
+    DEPENDS "${_xml}" "${A_README}" "${_src}/tools/documentation.py"
     COMMENT "Writing documentation/index.html of ${_name}"
     VERBATIM)
   string(APPEND _manifest "modelDescription.xml|${_xml}\n")
@@ -152,7 +182,7 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     OUTPUT "${A_OUTPUT}"
     COMMAND "${CMAKE_COMMAND}" "-DMANIFEST=${_manifest_file}" "-DSTAGE=${_bin}/fmu_stage${A_SUFFIX}"
             "-DOUTPUT=${A_OUTPUT}" ${_python} -P "${_src}/cmake/package_fmu.cmake"
-    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" ${_inputs} "${_manifest_file}" "${_build_description}"
+    DEPENDS ${A_DEPENDS} "${_xml}" "${_html}" ${_inputs} ${_doc_files} "${_manifest_file}" "${_build_description}"
             "${_src}/cmake/package_fmu.cmake" "${_src}/cmake/zip_fmu.py"
     COMMENT "Packaging ${_name} (${_platform_text}, sources, documentation)"
     VERBATIM)

@@ -22,8 +22,9 @@ set(AUV_AUVMission_DIR auvmission)
 set(AUV_AUVMission_CORE mission/mission.cpp)
 set(AUV_AUVMission_BINDING auvmission/mission_slave.cpp)
 set(AUV_AUVMission_README mission/README.md)
-# the README sections that go into documentation/index.html (its top always does)
-set(AUV_MODEL_DOC_SECTIONS "FMU interface" "Parameters" "Error behaviour" "fmi3:FMI 3.0")
+# the README sections that go into documentation/index.html (its top always does; "FMI 3.0" on the
+# FMI 3.0 page only)
+set(AUV_MODEL_DOC_SECTIONS "FMU interface" "Parameters" "Error behaviour")
 
 add_library(auv_exact_fp INTERFACE)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
@@ -83,15 +84,11 @@ function(auv_model_fmus)
   # the tools know no model either (fmicore::model_info() of the table they link): compiled once
   add_library(auv_models_tool_xml OBJECT tools/model_description.cpp)
   target_link_libraries(auv_models_tool_xml PRIVATE auv_options)
-  add_library(auv_models_tool_doc OBJECT tools/documentation.cpp tools/markdown_html.cpp)
-  target_link_libraries(auv_models_tool_doc PRIVATE auv_options)
   set(_installed "")
   foreach(_model IN LISTS AUV_MODELS)
     set(_dir ${AUV_${_model}_DIR})
     add_executable(${_dir}_model_description $<TARGET_OBJECTS:auv_models_tool_xml>)
     target_link_libraries(${_dir}_model_description PRIVATE ${_dir}_table fmi2cs_info fmi3cs_info auv_options)
-    add_executable(${_dir}_documentation $<TARGET_OBJECTS:auv_models_tool_doc>)
-    target_link_libraries(${_dir}_documentation PRIVATE ${_dir}_table auv_options)
 
     set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/${_model}.fmu")
     set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/${_model}-fmi3.fmu")
@@ -107,17 +104,20 @@ function(auv_model_fmus)
       list(APPEND _depends2 auv6dof_win64 "${_dll2}")
       list(APPEND _depends3 auv6dof_win64 "${_dll3}")
     endif()
-    set(_common MODEL ${_model} XML_TOOL ${_dir}_model_description DOC_TOOL ${_dir}_documentation
-                README "${CMAKE_CURRENT_SOURCE_DIR}/${AUV_${_model}_README}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS}
-                NO_EIGEN)
-    auv_fmu_archive(fmu_${_dir} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "-${_model}"
+    set(_readme "${CMAKE_CURRENT_SOURCE_DIR}/${AUV_${_model}_README}")
+    set(_links "VARIABLES.md=#variable-table")
+    auv_fmu_archive(fmu_${_dir} MODEL ${_model} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "-${_model}"
       SOURCES ${AUV_${_model}_FMI2_SOURCES}
       FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-      BINARIES ${_binaries2} DEPENDS ${_depends2} ${_common})
-    auv_fmu_archive(fmu3_${_dir} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-${_model}-fmi3"
+      BINARIES ${_binaries2}
+      README "${_readme}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS} DOC_LINKS ${_links}
+      DEPENDS ${_depends2})
+    auv_fmu_archive(fmu3_${_dir} MODEL ${_model} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-${_model}-fmi3"
       SOURCES ${AUV_${_model}_FMI3_SOURCES}
       FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-      BINARIES ${_binaries3} DEPENDS ${_depends3} ${_common})
+      BINARIES ${_binaries3}
+      README "${_readme}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS} "FMI 3.0" DOC_LINKS ${_links}
+      DEPENDS ${_depends3})
     list(APPEND _installed "${_fmu}" "${_fmu3}")
 
     if(AUV_BUILD_TESTS)
@@ -131,7 +131,6 @@ function(auv_model_fmus)
                COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_dir}_model_description>
                        -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/VARIABLES.md
                        -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES-${_model}.md
-                       -DCHECK=variables_md_current_${_model}
                        -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
     endif()
   endforeach()

@@ -71,6 +71,10 @@ std::string interface_guid(const ModelInfo& info, FmiVersion version) {
         key += to_string(v.variability);
         key += '\x1f';
         key += v.unit;
+        key += '\x1f';
+        if (v.min) key += shortest(*v.min);
+        key += '\x1f';
+        if (v.max) key += shortest(*v.max);
         key += '\n';
     }
     if (version != FmiVersion::v2) {  // the independent variable exists from FMI 3.0 on
@@ -152,26 +156,26 @@ std::string xml_value_attributes(const Variable& v) {
     if (v.type == Type::Float64) {
         if (!v.unit.empty()) x += " unit=\"" + xml_escape(v.unit) + "\"";
         if (!v.display_unit.empty()) x += " displayUnit=\"" + xml_escape(v.display_unit) + "\"";
-        if (v.has_start()) x += " start=\"" + shortest(v.start) + "\"";
-    } else if (v.type == Type::Boolean && v.has_start()) {
-        x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
-    } else if (v.type == Type::Int32 && v.has_start()) {
-        x += " start=\"" + std::to_string(static_cast<long long>(v.start)) + "\"";
-    } else if (v.type == Type::String && v.has_start()) {
-        x += " start=\"" + xml_escape(v.start_text) + "\"";
     }
+    if (v.min) x += " min=\"" + value_text(v, *v.min) + "\"";
+    if (v.max) x += " max=\"" + value_text(v, *v.max) + "\"";
+    if (v.has_start()) x += " start=\"" + xml_escape(start_text(v)) + "\"";
     return x;
+}
+
+std::string value_text(const Variable& v, double x) {
+    switch (v.type) {
+        case Type::Boolean: return x != 0.0 ? "true" : "false";
+        case Type::Int32: return integer(x);
+        case Type::Float64:
+        case Type::String: break;
+    }
+    return shortest(x);
 }
 
 std::string start_text(const Variable& v) {
     if (!v.has_start()) return "";
-    switch (v.type) {
-        case Type::Boolean: return v.start != 0.0 ? "true" : "false";
-        case Type::Int32: return std::to_string(static_cast<long long>(v.start));
-        case Type::String: return v.start_text;
-        case Type::Float64: break;
-    }
-    return shortest(v.start);
+    return v.type == Type::String ? v.start_text : value_text(v, v.start);
 }
 
 }  // namespace fmicore

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,9 @@ struct Variable {
     std::string description;
     double start = 0.0;        ///< used when initial is exact or for inputs (Int32: the integer)
     std::string start_text;    ///< the start value of a String
+    /// Float64 and Int32: the bounds modelDescription.xml declares (min, max attributes), so that
+    /// importers see them; the binding refuses values outside them (its own checks).
+    std::optional<double> min, max;
     /// Initial unknowns: value references of the knowns this output depends on at
     /// initialization; depends_on_all = true writes no dependencies attribute (all knowns).
     bool depends_on_all = true;
@@ -93,15 +97,12 @@ struct ModelInfo {
     /// FMI 2.0 <SourceFiles> of <CoSimulation>, relative to sources/ (FMI 3.0 lists them in
     /// sources/buildDescription.xml only)
     std::vector<std::string> source_files;
-    /// Markdown the VARIABLES page and documentation/index.html show before the variable table
-    /// (e.g. how a scenario's keys map to the variables); empty for none.
-    std::string variables_notes;
 };
 
 /// The FMU's interface hash (FMI 2.0 GUID, FMI 3.0 instantiationToken): two FNV-1a 64-bit hashes
 /// of the model identifier, the FMI version and the ordered (vr, name, type name of that version,
-/// causality, variability, unit) of every variable, shown as a UUID. For FMI 2.0 the hashed text
-/// is the one every earlier release hashed, so the GUID is unchanged.
+/// causality, variability, unit, min, max) of every variable, shown as a UUID. The declared
+/// bounds belong to the interface: a binary refuses what its bounds exclude.
 std::string interface_guid(const ModelInfo& info, FmiVersion version);
 
 /// Index into info.variables of the variable with value reference vr, or -1.
@@ -119,12 +120,14 @@ std::string xml_escape(const std::string& s);
 std::string xml_shared_sections(const ModelInfo& info);
 
 /// The type-specific attributes of a variable's XML element, with a leading space each: unit,
-/// displayUnit and start of a Float64, start ("true"/"false") of a Boolean, start of an Int32 and
-/// (FMI 2.0 only: FMI 3.0 writes a <Start> element) of a String.
+/// displayUnit, min, max and start of a Float64, min, max and start of an Int32, start
+/// ("true"/"false") of a Boolean and (FMI 2.0 only: FMI 3.0 writes a <Start> element) of a String.
 std::string xml_value_attributes(const Variable& v);
 
-/// The start value as the documentation shows it: "true"/"false", the integer, the text of a
-/// String, the shortest round-trip decimal of a Float64; empty without a start value.
+/// A number as modelDescription.xml writes a value of v's type: "true"/"false" (Boolean), the
+/// integer (Int32), the shortest round-trip decimal (Float64).
+std::string value_text(const Variable& v, double x);
+/// The start value as modelDescription.xml writes it (the text of a String); empty without one.
 std::string start_text(const Variable& v);
 
 }  // namespace fmicore

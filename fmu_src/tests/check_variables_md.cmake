@@ -1,6 +1,5 @@
 # ctest helper: regenerate VARIABLES.md from the code's table and compare it with the committed one.
-# CHECK (optional): the ctest's name, which the page names
-execute_process(COMMAND "${TOOL}" --markdown "${OUT}" ${CHECK} RESULT_VARIABLE rc)
+execute_process(COMMAND "${TOOL}" --markdown "${OUT}" RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "${TOOL} --markdown failed (${rc})")
 endif()

@@ -1,7 +1,9 @@
 // What the native harnesses share: the check counter and macro, substring tests, reading one
-// attribute of modelDescription.xml, the test-table runner and the --schedule agreement run.
+// attribute and the value references of modelDescription.xml, the foreign handles and the threaded
+// life-cycle run of the freed-handle checks, the test-table runner and the --schedule agreement run.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace harness {
@@ -39,6 +42,94 @@ inline std::string read_attribute(const char* xml_path, const std::string& name)
     if (p == std::string::npos) return "";
     const std::size_t e = x.find('"', p + key.size());
     return x.substr(p + key.size(), e - p - key.size());
+}
+
+/// Value references by variable name, read from the modelDescription.xml the harness is given
+/// (both versions write `name="..." valueReference="..."` on one element), so the harnesses take
+/// the numbering from the table instead of repeating it.
+class ValueReferences {
+public:
+    void load(const char* xml_path) {
+        std::ifstream f(xml_path);
+        std::stringstream ss;
+        ss << f.rdbuf();
+        const std::string x = ss.str();
+        const std::string name_key = " name=\"", vr_key = "\" valueReference=\"";
+        for (std::size_t p = x.find(name_key); p != std::string::npos; p = x.find(name_key, p + 1)) {
+            const std::size_t a = p + name_key.size(), e = x.find('"', a);
+            if (e == std::string::npos || x.compare(e, vr_key.size(), vr_key) != 0) continue;
+            const std::size_t open = x.rfind('<', p);
+            Entry entry;
+            entry.tag = x.substr(open + 1, p - open - 1);
+            entry.name = x.substr(a, e - a);
+            entry.vr = static_cast<std::uint32_t>(std::strtoul(x.c_str() + e + vr_key.size(), nullptr, 10));
+            entries_.push_back(entry);
+        }
+    }
+    /// The value reference of `name`; a name the XML lacks ends the harness (exit 2).
+    std::uint32_t operator()(const std::string& name) const {
+        for (const Entry& e : entries_)
+            if (e.name == name) return e.vr;
+        std::fprintf(stderr, "modelDescription.xml has no variable %s\n", name.c_str());
+        std::exit(2);
+    }
+    /// The value references of the elements with that tag, in XML order (FMI 3.0: "Float64", ...).
+    std::vector<std::uint32_t> of_tag(const std::string& tag) const {
+        std::vector<std::uint32_t> out;
+        for (const Entry& e : entries_)
+            if (e.tag == tag) out.push_back(e.vr);
+        return out;
+    }
+
+private:
+    struct Entry {
+        std::string tag, name;
+        std::uint32_t vr = 0;
+    };
+    std::vector<Entry> entries_;
+};
+
+/// The eight inputs in the order of the --schedule lines, and the 18 outputs.
+inline const char* const kInputNames[8] = {"tau.X", "tau.Y", "tau.Z", "tau.K", "tau.M", "tau.N",
+                                           "current.speed", "current.direction"};
+inline const char* const kOutputNames[18] = {"eta.x", "eta.y", "eta.z", "eta.phi", "eta.theta", "eta.psi",
+                                             "nu.u", "nu.v", "nu.w", "nu.p", "nu.q", "nu.r",
+                                             "nu_dot.u", "nu_dot.v", "nu_dot.w", "nu_dot.p", "nu_dot.q", "nu_dot.r"};
+
+/// Passes dead(handle, what) pointers that were never an instance of the FMU: addresses of a
+/// stack and a heap object, an unmapped address, an odd number.
+template <class Dead>
+void for_foreign_handles(Dead dead) {
+    int local = 0;
+    std::vector<double> heap(64, 1.0);
+    dead(static_cast<void*>(&local), "address of a stack object");
+    dead(static_cast<void*>(heap.data()), "address of a heap object");
+    dead(reinterpret_cast<void*>(static_cast<std::uintptr_t>(16)), "unmapped address");
+    dead(reinterpret_cast<void*>(static_cast<std::uintptr_t>(3)), "an odd number");
+}
+
+/// Instances that live, step and die in `threads` threads at once (FMI allows one instance per
+/// thread), `cycles` each. life(seed, handle) makes, steps and frees one instance, sets handle and
+/// returns how many of its statuses were unexpected; after each, stale(handle) calls through one
+/// of the thread's freed handles and returns whether that was refused. Returns the number of
+/// unexpected outcomes.
+template <class Handle, class Life, class Stale>
+int run_threads(int threads, int cycles, Life life, Stale stale) {
+    std::atomic<int> bad{0};
+    auto worker = [&](int seed) {
+        std::vector<Handle> freed;
+        for (int k = 0; k < cycles; ++k) {
+            Handle handle{};
+            bad += life(seed, handle);
+            if (!handle) continue;
+            freed.push_back(handle);
+            bad += stale(freed[static_cast<std::size_t>(k * 7 + seed) % freed.size()]) ? 0 : 1;
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int i = 0; i < threads; ++i) pool.emplace_back(worker, i + 1);
+    for (std::thread& th : pool) th.join();
+    return bad.load();
 }
 
 struct Test {
