@@ -1,6 +1,5 @@
 #include "variables.hpp"
 
-#include <stdexcept>
 #include <string>
 
 #include "../fmicore/limits.hpp"
@@ -22,97 +21,32 @@ namespace {
 // generationTool.)
 constexpr const char* kModelVersion = "1";
 
-using fmicore::Causality;
-using fmicore::Initial;
 using fmicore::ModelInfo;
-using fmicore::Type;
-using fmicore::Variability;
 using fmicore::Variable;
+using fmicore::si_unit;
 
 const char* const kDof6[6] = {"x", "y", "z", "phi", "theta", "psi"};
 const char* const kNu6[6] = {"u", "v", "w", "p", "q", "r"};
 const char* const kTau6[6] = {"X", "Y", "Z", "K", "M", "N"};
 const char* const kXyz[3] = {"x", "y", "z"};
 
-class Builder {
-public:
-    explicit Builder(ModelInfo& info) : info_(info) {}
-
-    Variable& add(unsigned vr, const std::string& name, Type type, Causality c, Variability v, Initial i,
-                  const std::string& unit, const std::string& description, double start = 0.0) {
-        // the variables come in the order of the layout (variables.hpp): value reference == index
-        if (vr != info_.variables.size())
-            throw std::logic_error("variable table out of order at " + name + ": the layout gives it vr " +
-                                   std::to_string(vr) + ", the table has it at index " +
-                                   std::to_string(info_.variables.size()) +
-                                   " (add it in build() where its block sits in variables.hpp)");
-        Variable var;
-        var.vr = vr;
-        var.name = name;
-        var.type = type;
-        var.causality = c;
-        var.variability = v;
-        var.initial = i;
-        var.unit = unit;
-        var.description = description;
-        var.start = start;
-        info_.variables.push_back(var);
-        return info_.variables.back();
-    }
-    Variable& input(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
-        return add(vr, name, Type::Float64, Causality::input, Variability::continuous, Initial::none, unit, d, 0.0);
-    }
-    Variable& output(unsigned vr, const std::string& name, const std::string& unit, const std::string& d) {
-        return add(vr, name, Type::Float64, Causality::output, Variability::continuous, Initial::calculated, unit, d);
-    }
-    Variable& param(unsigned vr, const std::string& name, const std::string& unit, const std::string& d, double start) {
-        return add(vr, name, Type::Float64, Causality::parameter, Variability::fixed, Initial::exact, unit, d, start);
-    }
-
-private:
-    ModelInfo& info_;
-};
-
-fmicore::Unit unit(const char* name, int kg, int m, int s, int rad) {
-    fmicore::Unit u;
-    u.name = name;
-    u.kg = kg;
-    u.m = m;
-    u.s = s;
-    u.rad = rad;
-    return u;
-}
-
 std::string idx(int i) { return std::to_string(i + 1); }
 
 ModelInfo build() {
-    ModelInfo info;
-    info.model_identifier = "AUV6DOF";
-    info.model_name = "AUV6DOF";
-    info.description =
+    ModelInfo info = fmicore::project_model(
+        "AUV6DOF",
         "6-DOF AUV in Fossen form (NED, body-fixed nu, quaternion attitude, relative-velocity ocean current); "
-        "default vehicle NPS AUV II (Healey & Lienard 1993)";
-    info.author = "auv-cosim contributors";
-    info.version = kModelVersion;
-    info.generation_tool = std::string("auv-cosim ") + AUV6DOF_VERSION +
-                           " (auv6dof_model_description, from the variable table in fmu_src/auv6dof)";
-    info.license = "MIT";
-    info.experiment = {0.0, 60.0, 1e-6, 0.01};
-    info.time_vr = vr::time;
-    info.log_categories = {{"logStatusWarning", "warnings"},
-                           {"logStatusError", "errors (always logged)"},
-                           {"logStatusFatal", "internal failures (always logged)"},
-                           {"logCalls", "every FMI call (debug)"}};
-    info.units = {unit("N", 1, 1, -2, 0),       unit("N.m", 1, 2, -2, 0),  unit("m", 0, 1, 0, 0),
-                  unit("rad", 0, 0, 0, 1),      unit("m/s", 0, 1, -1, 0),  unit("rad/s", 0, 0, -1, 1),
-                  unit("m/s2", 0, 1, -2, 0),    unit("rad/s2", 0, 0, -2, 1), unit("kg", 1, 0, 0, 0),
-                  unit("kg.m", 1, 1, 0, 0),     unit("kg.m2", 1, 2, 0, 0), unit("kg/s", 1, 0, -1, 0),
-                  unit("kg.m2/s", 1, 2, -1, 0), unit("kg/m", 1, -1, 0, 0), unit("s", 0, 0, 1, 0)};
-    for (fmicore::Unit& u : info.units)
-        if (u.name == "rad") u.display_units.push_back({"deg", 180.0 / auv::pi, 0.0});
+        "default vehicle NPS AUV II (Healey & Lienard 1993)",
+        kModelVersion, AUV6DOF_VERSION);
+    info.units = {si_unit("N", 1, 1, -2, 0),       si_unit("N.m", 1, 2, -2, 0),    si_unit("m", 0, 1, 0, 0),
+                  si_unit("rad", 0, 0, 0, 1),      si_unit("m/s", 0, 1, -1, 0),    si_unit("rad/s", 0, 0, -1, 1),
+                  si_unit("m/s2", 0, 1, -2, 0),    si_unit("rad/s2", 0, 0, -2, 1), si_unit("kg", 1, 0, 0, 0),
+                  si_unit("kg.m", 1, 1, 0, 0),     si_unit("kg.m2", 1, 2, 0, 0),   si_unit("kg/s", 1, 0, -1, 0),
+                  si_unit("kg.m2/s", 1, 2, -1, 0), si_unit("kg/m", 1, -1, 0, 0),   si_unit("s", 0, 0, 1, 0)};
+    fmicore::show_rad_in_degrees(info.units);
 
     const auv::Parameters p = auv::Parameters::nps_auv2();
-    Builder b(info);
+    fmicore::TableBuilder b(info);
     const char* const tau_desc[6] = {"surge force X", "sway force Y", "heave force Z",
                                      "roll moment K", "pitch moment M", "yaw moment N"};
     for (int i = 0; i < 6; ++i)
@@ -191,11 +125,8 @@ ModelInfo build() {
         b.param(vr::h_max, "h_max", "s", "largest RK4 sub-step (> 0); a step h takes ceil(h/h_max) sub-steps", p.h_max);
     h_max.min = fmicore::kMinSubstep;  // the step limits (fmicore/limits.hpp)
     h_max.max = fmicore::kMaxSubstep;
-    b.add(vr::munk, "munk", Type::Boolean, Causality::parameter, Variability::fixed, Initial::exact, "",
-          "keep the Munk moment pairs of C_A (false: zeroed as in MSS remus100.m)", p.munk ? 1.0 : 0.0);
-    if (info.variables.size() != vr::n_variables)
-        throw std::logic_error("variable table incomplete: " + std::to_string(info.variables.size()) + " of the " +
-                               std::to_string(vr::n_variables) + " variables of the layout (variables.hpp)");
+    b.bool_param(vr::munk, "munk", "keep the Munk moment pairs of C_A (false: zeroed as in MSS remus100.m)", p.munk);
+    b.finish(vr::n_variables);
     return info;
 }
 

@@ -13,16 +13,16 @@ namespace {
 
 const std::string kInvalid = "invalid parameter: ";
 
-const fmicore::Variable& var(unsigned vr) { return table().variables[vr]; }
+const fmicore::Variable& var(unsigned ref) { return table().variables[ref]; }
 
-bool at_start(const std::vector<double>& values, const std::vector<std::string>& texts, unsigned vr) {
-    return fmicore::TableSlave::is_start(table(), values, texts, vr);
+bool at_start(const std::vector<double>& values, const std::vector<std::string>& texts, unsigned ref) {
+    return fmicore::TableSlave::is_start(table(), values, texts, ref);
 }
 
 template <class E>
-bool choice(const std::vector<std::string>& texts, unsigned vr, const char* allowed, E& out, std::string& error) {
-    if (ctrl::parse(texts[vr], out)) return true;
-    error = kInvalid + var(vr).name + " = '" + texts[vr] + "' is not one of " + allowed;
+bool choice(const std::vector<std::string>& texts, unsigned ref, const char* allowed, E& out, std::string& error) {
+    if (ctrl::parse(texts[ref], out)) return true;
+    error = kInvalid + var(ref).name + " = '" + texts[ref] + "' is not one of " + allowed;
     return false;
 }
 
@@ -30,32 +30,31 @@ bool choice(const std::vector<std::string>& texts, unsigned vr, const char* allo
 
 bool options_of(const std::vector<double>& values, const std::vector<std::string>& texts, ctrl::Options& o,
                 std::string& error) {
-    const Refs& r = refs();
-    if (!choice(texts, r.kind, "adaptive, pd", o.kind, error) ||
-        !choice(texts, r.robust, "boundary, tanh", o.robust, error) ||
-        !choice(texts, r.inputs, "body, eta", o.inputs, error))
+    if (!choice(texts, vr::kind, "adaptive, pd", o.kind, error) ||
+        !choice(texts, vr::robust, "boundary, tanh", o.robust, error) ||
+        !choice(texts, vr::inputs, "body, eta", o.inputs, error))
         return false;
     for (int i = 0; i < 6; ++i) {
-        o.lam[i] = values[r.lam + i];
-        o.F_max[i] = values[r.F_max + i];
-        o.M[i] = values[r.M + i];
+        o.lam[i] = values[vr::lam + i];
+        o.F_max[i] = values[vr::F_max + i];
+        o.M[i] = values[vr::M + i];
     }
-    for (int k = 0; k < 36; ++k) o.K_d[k] = values[r.K_d + k];
-    o.gamma_w = values[r.gamma_w];
-    o.sigma = values[r.sigma];
-    o.k_e = values[r.k_e];
-    o.k_md = values[r.k_md];
-    o.max_rules = static_cast<std::int64_t>(values[r.max_rules]);
-    o.rho = values[r.rho];
-    o.delta = values[r.delta];
-    for (int i = 0; i < ctrl::kMaxInputs; ++i) o.input_scale[i] = values[r.input_scale + i];
-    o.initial_capacity = static_cast<std::int64_t>(values[r.initial_capacity]);
+    for (int k = 0; k < 36; ++k) o.K_d[k] = values[vr::K_d + k];
+    o.gamma_w = values[vr::gamma_w];
+    o.sigma = values[vr::sigma];
+    o.k_e = values[vr::k_e];
+    o.k_md = values[vr::k_md];
+    o.max_rules = static_cast<std::int64_t>(values[vr::max_rules]);
+    o.rho = values[vr::rho];
+    o.delta = values[vr::delta];
+    for (int i = 0; i < ctrl::kMaxInputs; ++i) o.input_scale[i] = values[vr::input_scale + i];
+    o.initial_capacity = static_cast<std::int64_t>(values[vr::initial_capacity]);
     if (o.kind == ctrl::Kind::pd) {
         // the PD controller has the options lam and K_d only (PDConfig): any other set is a mistake
-        for (unsigned vr = r.kind + 1; vr < table().variables.size(); ++vr) {
-            if (vr >= r.lam && vr < r.K_d + 36) continue;
-            if (!at_start(values, texts, vr)) {
-                error = kInvalid + var(vr).name + " is set, but kind = pd has the options lam and K_d only";
+        for (unsigned k = vr::kind + 1; k < vr::n_variables; ++k) {
+            if (k >= vr::lam && k <= vr::K_d_last_) continue;
+            if (!at_start(values, texts, k)) {
+                error = kInvalid + var(k).name + " is set, but kind = pd has the options lam and K_d only";
                 return false;
             }
         }
@@ -86,23 +85,22 @@ double ControllerSlave::max_substep() const {
 }
 
 void ControllerSlave::publish() {
-    const Refs& r = refs();
     const ctrl::StepOutputs& out = ctrl_->outputs();
     for (int i = 0; i < 6; ++i) {
-        values_[r.tau + i] = out.tau[i];
-        values_[r.tau_pd + i] = out.tau_pd[i];
-        values_[r.f_hat + i] = out.f_hat[i];
-        values_[r.alpha + i] = out.alpha[i];
-        values_[r.s + i] = out.s[i];
-        values_[r.w_norm + i] = out.w_norms[i];
+        values_[vr::tau + i] = out.tau[i];
+        values_[vr::tau_pd + i] = out.tau_pd[i];
+        values_[vr::f_hat + i] = out.f_hat[i];
+        values_[vr::alpha + i] = out.alpha[i];
+        values_[vr::s + i] = out.s[i];
+        values_[vr::w_norm + i] = out.w_norms[i];
     }
     double ss = 0.0;
     for (int i = 0; i < 6; ++i) ss += out.s[i] * out.s[i];
-    values_[r.s_norm] = std::sqrt(ss);
-    values_[r.b_norm] = out.b_norm;
-    values_[r.n_rules] = static_cast<double>(out.n_rules);
-    values_[r.rules_added] = static_cast<double>(out.rules_added);
-    values_[r.projection_active] = static_cast<double>(out.projection_active);
+    values_[vr::s_norm] = std::sqrt(ss);
+    values_[vr::b_norm] = out.b_norm;
+    values_[vr::n_rules] = static_cast<double>(out.n_rules);
+    values_[vr::rules_added] = static_cast<double>(out.rules_added);
+    values_[vr::projection_active] = static_cast<double>(out.projection_active);
 }
 
 bool ControllerSlave::do_step(double t_c, double /*h*/, long /*n*/, std::string& error) {
@@ -110,10 +108,9 @@ bool ControllerSlave::do_step(double t_c, double /*h*/, long /*n*/, std::string&
         error = "internal: no controller";
         return false;
     }
-    const Refs& r = refs();
     const double* v = values_.data();
     const ctrl::StepStatus st =
-        ctrl_->step(t_c, v + r.eta, v + r.nu, v + r.eta_d, v + r.eta_d_dot, v + r.eta_d_ddot);
+        ctrl_->step(t_c, v + vr::eta, v + vr::nu, v + vr::eta_d, v + vr::eta_d_dot, v + vr::eta_d_ddot);
     switch (st) {
         case ctrl::StepStatus::ok: publish(); return true;
         case ctrl::StepStatus::time_not_increasing:
@@ -122,7 +119,7 @@ bool ControllerSlave::do_step(double t_c, double /*h*/, long /*n*/, std::string&
                     " s (the controller's time must increase); step refused";
             return false;
         case ctrl::StepStatus::nonfinite_input:
-            for (unsigned k = r.eta; k < r.eta_d_ddot + 6; ++k)
+            for (unsigned k = vr::eta; k <= vr::eta_d_ddot_last_; ++k)
                 if (!std::isfinite(values_[k])) {
                     error = var(k).name + " = " + fmicore::shortest(values_[k]) + " is not finite; step refused";
                     return false;
@@ -130,7 +127,7 @@ bool ControllerSlave::do_step(double t_c, double /*h*/, long /*n*/, std::string&
             error = "an input is not finite; step refused";
             return false;
         case ctrl::StepStatus::singular:
-            error = "eta.theta = " + fmicore::shortest(values_[r.eta + 4]) +
+            error = "eta.theta = " + fmicore::shortest(values_[vr::eta + 4]) +
                     " rad is at the Euler-angle singularity (|eta.theta| must be < " +
                     fmicore::shortest(std::acos(ctrl::kCosThetaMin)) +
                     " rad: J(eta)^-1 and J_dot are undefined there); step refused";

@@ -11,10 +11,10 @@ namespace {
 
 const std::string kInvalid = "invalid parameter: ";
 
-const fmicore::Variable& var(unsigned vr) { return table().variables[vr]; }
+const fmicore::Variable& var(unsigned ref) { return table().variables[ref]; }
 
-bool at_start(const std::vector<double>& values, const std::vector<std::string>& texts, unsigned vr) {
-    return fmicore::TableSlave::is_start(table(), values, texts, vr);
+bool at_start(const std::vector<double>& values, const std::vector<std::string>& texts, unsigned ref) {
+    return fmicore::TableSlave::is_start(table(), values, texts, ref);
 }
 
 std::string join(const std::vector<std::string>& keys) {
@@ -41,62 +41,61 @@ std::string with_fmi_name(const std::string& message, const char* table_prefix) 
 
 bool mission_of(const std::vector<double>& values, const std::vector<std::string>& texts, mission::Path& path,
                 mission::Current& current, std::string& error) {
-    const Refs& r = refs();
     mission::PathOptions p;
-    if (!mission::parse(texts[r.kind], p.kind)) {
-        error = kInvalid + "trajectory.kind = '" + texts[r.kind] + "' is not one of triangle, rectangle, comb, 3d";
+    if (!mission::parse(texts[vr::kind], p.kind)) {
+        error = kInvalid + "trajectory.kind = '" + texts[vr::kind] + "' is not one of triangle, rectangle, comb, 3d";
         return false;
     }
-    if (!mission::parse(texts[r.corners], p.corners)) {
-        error = kInvalid + "trajectory.corners = '" + texts[r.corners] + "' is not one of rounded, sharp";
+    if (!mission::parse(texts[vr::corners], p.corners)) {
+        error = kInvalid + "trajectory.corners = '" + texts[vr::corners] + "' is not one of rounded, sharp";
         return false;
     }
-    p.radius = values[r.radius];
-    p.speed = values[r.speed];
-    p.laps = static_cast<std::int64_t>(values[r.laps]);
-    p.depth = values[r.depth];
-    p.side = values[r.side];
-    p.length = values[r.length];
-    p.width = values[r.width];
-    p.legs = static_cast<std::int64_t>(values[r.legs]);
-    p.leg_length = values[r.leg_length];
-    p.spacing = values[r.spacing];
-    p.depth_max = values[r.depth_max];
-    p.vertical_radius = values[r.vertical_radius];
+    p.radius = values[vr::radius];
+    p.speed = values[vr::speed];
+    p.laps = static_cast<std::int64_t>(values[vr::laps]);
+    p.depth = values[vr::depth];
+    p.side = values[vr::side];
+    p.length = values[vr::length];
+    p.width = values[vr::width];
+    p.legs = static_cast<std::int64_t>(values[vr::legs]);
+    p.leg_length = values[vr::leg_length];
+    p.spacing = values[vr::spacing];
+    p.depth_max = values[vr::depth_max];
+    p.vertical_radius = values[vr::vertical_radius];
     if (p.laps < 0) {
         error = kInvalid + "trajectory.laps = " + std::to_string(p.laps) + " must be >= 1 (or 0: the kind's default)";
         return false;
     }
     // a geometry key the kind does not read, set to another value, is a mistake (as in a scenario file)
     const std::vector<std::string> keys = mission::geometry_keys(p.kind);
-    for (unsigned vr = r.side; vr <= r.vertical_radius; ++vr) {
-        const std::string key = var(vr).name.substr(std::strlen("trajectory.geometry."));
+    for (unsigned k = vr::side; k <= vr::vertical_radius; ++k) {
+        const std::string key = var(k).name.substr(std::strlen("trajectory.geometry."));
         bool used = false;
-        for (const std::string& k : keys) used = used || k == key;
-        if (!used && !at_start(values, texts, vr)) {
-            error = kInvalid + var(vr).name + " is set, but a " + mission::to_string(p.kind) +
+        for (const std::string& name : keys) used = used || name == key;
+        if (!used && !at_start(values, texts, k)) {
+            error = kInvalid + var(k).name + " is set, but a " + mission::to_string(p.kind) +
                     " path has the geometry keys " + join(keys);
             return false;
         }
     }
     mission::CurrentOptions c;
-    if (!mission::parse(texts[r.model], c.model)) {
-        error = kInvalid + "current.model = '" + texts[r.model] + "' is not one of paper, constant, none";
+    if (!mission::parse(texts[vr::model], c.model)) {
+        error = kInvalid + "current.model = '" + texts[vr::model] + "' is not one of paper, constant, none";
         return false;
     }
-    c.speed_kn = values[r.speed_kn];
-    c.speed_amplitude_kn = values[r.speed_amplitude_kn];
-    c.speed_frequency = values[r.speed_frequency];
-    c.direction_deg = values[r.direction_deg];
-    c.direction_amplitude_deg = values[r.direction_amplitude_deg];
-    c.direction_frequency = values[r.direction_frequency];
+    c.speed_kn = values[vr::speed_kn];
+    c.speed_amplitude_kn = values[vr::speed_amplitude_kn];
+    c.speed_frequency = values[vr::speed_frequency];
+    c.direction_deg = values[vr::direction_deg];
+    c.direction_amplitude_deg = values[vr::direction_amplitude_deg];
+    c.direction_frequency = values[vr::direction_frequency];
     const std::vector<std::string> ckeys = mission::current_keys(c.model);
-    for (unsigned vr = r.speed_kn; vr <= r.direction_frequency; ++vr) {
-        const std::string key = var(vr).name.substr(std::strlen("current."));
+    for (unsigned k = vr::speed_kn; k <= vr::direction_frequency; ++k) {
+        const std::string key = var(k).name.substr(std::strlen("current."));
         bool used = false;
-        for (const std::string& k : ckeys) used = used || k == key;
-        if (!used && !at_start(values, texts, vr)) {
-            error = kInvalid + var(vr).name + " is set, but the " + mission::to_string(c.model) +
+        for (const std::string& name : ckeys) used = used || name == key;
+        if (!used && !at_start(values, texts, k)) {
+            error = kInvalid + var(k).name + " is set, but the " + mission::to_string(c.model) +
                     " current has the coefficients " + join(ckeys);
             return false;
         }
@@ -116,15 +115,14 @@ bool mission_of(const std::vector<double>& values, const std::vector<std::string
 MissionSlave::MissionSlave() : fmicore::TableSlave(table()) {}
 
 void MissionSlave::publish(double t) {
-    const Refs& r = refs();
     double ref[18];
     path_.evaluate(t, ref);
     for (int i = 0; i < 6; ++i) {
-        values_[r.eta_d + i] = ref[i];
-        values_[r.eta_d_dot + i] = ref[6 + i];
-        values_[r.eta_d_ddot + i] = ref[12 + i];
+        values_[vr::eta_d + i] = ref[i];
+        values_[vr::eta_d_dot + i] = ref[6 + i];
+        values_[vr::eta_d_ddot + i] = ref[12 + i];
     }
-    current_.evaluate(t, values_[r.current_speed], values_[r.current_direction]);
+    current_.evaluate(t, values_[vr::current_speed], values_[vr::current_direction]);
 }
 
 bool MissionSlave::refresh_initial_outputs(std::string& error) {

@@ -1,26 +1,52 @@
-// The AUVMission variable table (both FMI versions) and the value references the binding keeps;
-// the references are the table's order (fmicore::TableBuilder), never numbered by hand. Parameter
-// names are the scenario file's keys (trajectory.*, trajectory.geometry.*, current.*).
+// The AUVMission variable table: its layout (the value references, one enum in table order, as
+// fmicore/table_builder.hpp describes) and the table built on that layout (variables.cpp, in the
+// same order). Parameter names are the scenario file's keys (trajectory.*, trajectory.geometry.*,
+// current.*).
 #pragma once
 
-#include "../fmicore/model_info.hpp"
+#include "../fmicore/table_builder.hpp"
 
 namespace auvmission {
+namespace vr {
 
-struct Refs {
+enum : unsigned {
     // outputs
-    unsigned eta_d, eta_d_dot, eta_d_ddot;  // 6 each
-    unsigned current_speed, current_direction;
+    FMICORE_BLOCK(eta_d, 6),       // eta_d.x .. eta_d.psi
+    FMICORE_BLOCK(eta_d_dot, 6),
+    FMICORE_BLOCK(eta_d_ddot, 6),
+    current_speed,
+    current_direction,
     // parameters: [trajectory]
-    unsigned kind, corners, radius, speed, laps, depth;
+    kind,                          // String
+    corners,                       // String
+    radius,
+    speed,
+    laps,                          // Int32
+    depth,
     // [trajectory.geometry]
-    unsigned side, length, width, legs, leg_length, spacing, depth_max, vertical_radius;
+    side,
+    length,
+    width,
+    legs,                          // Int32
+    leg_length,
+    spacing,
+    depth_max,
+    vertical_radius,
     // [current]
-    unsigned model, speed_kn, speed_amplitude_kn, speed_frequency, direction_deg, direction_amplitude_deg,
-        direction_frequency;
+    model,                         // String
+    speed_kn,
+    speed_amplitude_kn,
+    speed_frequency,
+    direction_deg,
+    direction_amplitude_deg,
+    direction_frequency,
+    n_variables,                   // the size of the table
+    time = n_variables,            // FMI 3.0's independent variable, not in the table
 };
 
+}  // namespace vr
+
+/// The table (built once, on first use).
 const fmicore::ModelInfo& table();
-const Refs& refs();
 
 }  // namespace auvmission
