@@ -79,11 +79,14 @@ fmicore::ModelInfo build() {
     output(vr::projection_active, "projection_active", Type::Int32, "",
            "weight columns projected onto ||w_k|| <= M_k by the last step (0..6)");
 
+    // declared bounds (min 0, min 1): what ctrl::validate refuses below them; where it needs
+    // more (> 0, K_d positive definite) min/max cannot say it and the description does
     const ctrl::Options d;
     b.string_param(vr::kind, "kind", "controller: adaptive (FNN + PD + robust term) or pd (the baseline)", "adaptive");
     for (int i = 0; i < 6; ++i)
         b.param(vr::lam + i, "lam[" + idx(i) + "]", "1/s",
-                "lambda of s = eta_tilde_dot + lambda eta_tilde, DOF " + idx(i) + " (> 0)", d.lam[i]);
+                "lambda of s = eta_tilde_dot + lambda eta_tilde, DOF " + idx(i) + " (> 0)", d.lam[i])
+            .min = 0.0;
     for (int i = 0; i < 6; ++i)
         for (int j = 0; j < 6; ++j) {
             const int k = (i >= 3) + (j >= 3);
@@ -93,30 +96,35 @@ fmicore::ModelInfo build() {
                     d.K_d[6 * i + j]);
         }
     b.param(vr::gamma_w, "gamma_w", "", "weight-law gain (the paper's k, >= 0; 0 = learning off: PD + robust term)",
-            d.gamma_w);
-    b.param(vr::sigma, "sigma", "", "width of a new rule in scaled input units (> 0)", d.sigma);
-    b.param(vr::k_e, "k_e", "N", "error threshold of rule growth (>= 0)", d.k_e);
-    b.param(vr::k_md, "k_md", "", "distance threshold of rule growth in scaled units (>= 0)", d.k_md);
-    b.int_param(vr::max_rules, "max_rules", "rule cap (>= 0)", static_cast<long>(d.max_rules));
+            d.gamma_w)
+        .min = 0.0;
+    b.param(vr::sigma, "sigma", "", "width of a new rule in scaled input units (> 0)", d.sigma).min = 0.0;
+    b.param(vr::k_e, "k_e", "N", "error threshold of rule growth (>= 0)", d.k_e).min = 0.0;
+    b.param(vr::k_md, "k_md", "", "distance threshold of rule growth in scaled units (>= 0)", d.k_md).min = 0.0;
+    b.int_param(vr::max_rules, "max_rules", "rule cap (>= 0)", static_cast<long>(d.max_rules)).min = 0.0;
     for (int i = 0; i < 6; ++i)
         b.param(vr::F_max + i, "F_max[" + idx(i) + "]", i < 3 ? "N" : "N.m",
                 "bound on network output " + idx(i) + " (> 0); M[" + idx(i) + "] = F_max sqrt(max_rules) by default",
-                d.F_max[i]);
+                d.F_max[i])
+            .min = 0.0;
     for (int i = 0; i < 6; ++i)
         b.param(vr::M + i, "M[" + idx(i) + "]", i < 3 ? "N" : "N.m",
                 "projection radius of weight column " + idx(i) + " (>= 0; 0 = F_max[" + idx(i) + "] sqrt(max_rules))",
-                d.M[i]);
-    b.param(vr::rho, "rho", "N", "robust gain rho = eps_N + d_B (>= 0)", d.rho);
-    b.param(vr::delta, "delta", "", "boundary-layer width on ||b|| (> 0; m/s and rad/s)", d.delta);
+                d.M[i])
+            .min = 0.0;
+    b.param(vr::rho, "rho", "N", "robust gain rho = eps_N + d_B (>= 0)", d.rho).min = 0.0;
+    b.param(vr::delta, "delta", "", "boundary-layer width on ||b|| (> 0; m/s and rad/s)", d.delta).min = 0.0;
     b.string_param(vr::robust, "robust", "robust term: boundary (rho b / max(||b||, delta)) or tanh", "boundary");
     b.string_param(vr::inputs, "inputs",
                    "FNN inputs: body (nu_r_dot, nu_r, nu, phi, theta: 20) or eta (+ x, y, z, psi: 24)", "body");
     for (int i = 0; i < ctrl::kMaxInputs; ++i)
         b.param(vr::input_scale + i, "input_scale[" + idx(i) + "]", "",
                 "bound x_max of FNN input " + idx(i) + " (>= 0; 0 = the input set's default; inputs 21-24 only for eta)",
-                0.0);
+                0.0)
+            .min = 0.0;
     b.int_param(vr::initial_capacity, "initial_capacity", "preallocated rule slots (>= 1; storage doubles when full)",
-                static_cast<long>(d.initial_capacity));
+                static_cast<long>(d.initial_capacity))
+        .min = 1.0;
     b.finish(vr::n_variables);
     return info;
 }

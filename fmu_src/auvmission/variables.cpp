@@ -47,21 +47,32 @@ fmicore::ModelInfo build() {
              "ocean current direction beta_c: where the water flows towards, clockwise from north (the plant's input)")
         .display_unit = "deg";
 
+    // declared bounds: what cosim.trajectories / cosim.current refuse outside them (a length is
+    // > 0 and at most mission::kMaxExtent, a count >= 1, the current's mean speed within 0 and
+    // mission::kMaxCurrentKn); where the check needs more (> 0, a geometry that fits) min/max
+    // cannot say it and the description does
     const auto length = [&](unsigned ref, const std::string& name, const std::string& d, double start) {
-        b.param(ref, name, "m", d, start);
+        fmicore::Variable& v = b.param(ref, name, "m", d, start);
+        v.min = 0.0;
+        v.max = mission::kMaxExtent;
     };
     const mission::PathOptions p;
     b.string_param(vr::kind, "trajectory.kind", "path: triangle, rectangle, comb or 3d", "triangle");
     b.string_param(vr::corners, "trajectory.corners", "corners: rounded (circular arcs of trajectory.radius) or sharp",
                    "rounded");
     length(vr::radius, "trajectory.radius", "corner arc radius (> 0)", p.radius);
-    b.param(vr::speed, "trajectory.speed", "m/s", "speed along the path (> 0; default 4 kn)", p.speed);
-    b.int_param(vr::laps, "trajectory.laps", "laps (0 = the kind's default: 2, the comb 1)", static_cast<long>(p.laps));
+    fmicore::Variable& speed = b.param(vr::speed, "trajectory.speed", "m/s", "speed along the path (> 0; default 4 kn)",
+                                       p.speed);
+    speed.min = 0.0;
+    speed.max = mission::kMaxExtent;
+    b.int_param(vr::laps, "trajectory.laps", "laps (0 = the kind's default: 2, the comb 1)", static_cast<long>(p.laps))
+        .min = 0.0;
     length(vr::depth, "trajectory.depth", "depth of the path (the shallow depth of the 3d path; >= 0)", p.depth);
     length(vr::side, "trajectory.geometry.side", "triangle: side length (> 0)", p.side);
     length(vr::length, "trajectory.geometry.length", "rectangle, 3d: north-south side (> 0)", p.length);
     length(vr::width, "trajectory.geometry.width", "rectangle, 3d: east-west side (> 0)", p.width);
-    b.int_param(vr::legs, "trajectory.geometry.legs", "comb: number of parallel legs (>= 1)", static_cast<long>(p.legs));
+    b.int_param(vr::legs, "trajectory.geometry.legs", "comb: number of parallel legs (>= 1)", static_cast<long>(p.legs))
+        .min = 1.0;
     length(vr::leg_length, "trajectory.geometry.leg_length", "comb: length of each leg (> 0)", p.leg_length);
     length(vr::spacing, "trajectory.geometry.spacing", "comb: distance between neighbouring legs (> 0)", p.spacing);
     length(vr::depth_max, "trajectory.geometry.depth_max", "3d: depth of the deep side (>= 0)", p.depth_max);
@@ -69,7 +80,10 @@ fmicore::ModelInfo build() {
            "3d: radius of the vertical arcs of a depth change (rounded corners; > 0)", p.vertical_radius);
     const mission::CurrentOptions c;
     b.string_param(vr::model, "current.model", "current: paper (sinusoidal), constant or none", "paper");
-    b.param(vr::speed_kn, "current.speed_kn", "", "paper, constant: mean speed [kn] (>= 0)", c.speed_kn);
+    fmicore::Variable& speed_kn = b.param(vr::speed_kn, "current.speed_kn", "", "paper, constant: mean speed [kn] (>= 0)",
+                                          c.speed_kn);
+    speed_kn.min = 0.0;
+    speed_kn.max = mission::kMaxCurrentKn;
     b.param(vr::speed_amplitude_kn, "current.speed_amplitude_kn", "", "paper: speed amplitude [kn] (|amplitude| <= speed_kn)",
             c.speed_amplitude_kn);
     b.param(vr::speed_frequency, "current.speed_frequency", "rad/s", "paper: angular frequency of the speed variation",

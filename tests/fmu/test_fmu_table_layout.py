@@ -27,7 +27,7 @@ from native_build import SOURCE, build, configure
 pytestmark = pytest.mark.slow
 
 NEW = "speed_over_ground"
-LAYOUT_ANCHOR = "    AUV6DOF_BLOCK(nu_dot, 6),"
+LAYOUT_ANCHOR = "    FMICORE_BLOCK(nu_dot, 6),"
 
 
 def _scratch_source(folder: Path) -> Path:
