@@ -37,6 +37,7 @@ set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 include(cmake/fmi_platform.cmake)
 include(cmake/fmu_sources.cmake)
 include(cmake/fmu_archive.cmake)
+include(cmake/fmu_model.cmake)
 auv_fmi2_platform(AUV_FMI2_PLATFORM)
 auv_fmi3_platform(AUV_FMI3_PLATFORM)
 
@@ -179,12 +180,13 @@ if(AUV_LIBRARY_ONLY)
   return()
 endif()
 
-# build-time tool: modelDescription.xml of either version (and the Markdown variable table);
-# documentation/index.html is written by tools/documentation.py (cmake/fmu_archive.cmake)
+# build-time tool: modelDescription.xml of either version (and the Markdown variable table), one
+# source for every model: compiled once, linked with each model's table (auv_fmu_model makes
+# <model>_model_description); documentation/index.html is written by tools/documentation.py
 add_library(fmi3cs_info STATIC fmi3cs/model_info.cpp)
 target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
-add_executable(auv6dof_model_description tools/model_description.cpp)
-target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi2cs_info fmi3cs_info auv_options)
+add_library(fmu_model_description_tool OBJECT tools/model_description.cpp)
+target_link_libraries(fmu_model_description_tool PRIVATE auv_options)
 
 # ---- the Windows binaries: a nested build of this same tree with the MinGW-w64 toolchain ---------
 set(_win64_dll "")
@@ -244,42 +246,21 @@ if(NOT AUV_MPL2_TEXT)
 endif()
 message(STATUS "FMUs: sources/ with ${_n_eigen} Eigen ${Eigen3_VERSION} headers, licence text ${AUV_MPL2_TEXT}")
 
-# ---- the archives: every platform that was built ----------------------------------------------------
+# ---- the archives, their tool and checks: one call per model (cmake/fmu_model.cmake) ---------------
 find_package(Python3 COMPONENTS Interpreter QUIET)
-set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF.fmu")
-set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF-fmi3.fmu")
-set(_binaries2 "${AUV_FMI2_PLATFORM}|$<TARGET_FILE:AUV6DOF>")
-set(_binaries3 "${AUV_FMI3_PLATFORM}|$<TARGET_FILE:AUV6DOF_fmi3>")
-set(_depends2 AUV6DOF)
-set(_depends3 AUV6DOF_fmi3)
+set(AUV_WIN64_DIR "")
 if(_win64_dll)
-  list(APPEND _binaries2 "win64|${_win64_dll}")
-  list(APPEND _binaries3 "x86_64-windows|${_win64_dll3}")
-  list(APPEND _depends2 auv6dof_win64 "${_win64_dll}")
-  list(APPEND _depends3 auv6dof_win64 "${_win64_dll3}")
+  set(AUV_WIN64_DIR "${_win64_dir}")
 endif()
 # documentation/index.html: the README's top and its sections for a user of the FMU (not build, tests,
 # architecture, performance)
-set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour"
-                  "Step limits")
-set(_doc_links "VARIABLES.md=#variable-table")
-auv_fmu_archive(fmu MODEL AUV6DOF OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX ""
-  SOURCES ${AUV_FMU_SOURCES}
-  FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-  BINARIES ${_binaries2}
-  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} DOC_LINKS ${_doc_links}
-  DEPENDS ${_depends2})
-auv_fmu_archive(fmu3 MODEL AUV6DOF OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3"
-  SOURCES ${AUV_FMI3_SOURCES}
-  FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-  BINARIES ${_binaries3}
-  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} "FMI 3.0 twin" DOC_LINKS ${_doc_links}
-  DEPENDS ${_depends3})
-
-if(SKBUILD)
-  install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
-endif()
-auv_model_fmus()  # the controller's and the mission's archives, installation and tests
+auv_fmu_model(AUV6DOF TABLE auv6dof_table LIBRARIES AUV6DOF AUV6DOF_fmi3
+  FMI2_SOURCES ${AUV_FMU_SOURCES} FMI3_SOURCES ${AUV_FMI3_SOURCES}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md"
+  DOC_SECTIONS "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour" "Step limits"
+  FMI3_DOC_SECTIONS "FMI 3.0 twin"
+  VARIABLES_MD "${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md")
+auv_model_fmus()  # the controller's and the mission's (cmake/models.cmake)
 
 # ---- tests ----------------------------------------------------------------------------------------
 if(AUV_BUILD_TESTS)
@@ -300,21 +281,6 @@ if(AUV_BUILD_TESTS)
   add_dependencies(fmi3_harness fmu3)
   add_test(NAME fmi3_harness
            COMMAND fmi3_harness "$<TARGET_FILE:AUV6DOF_fmi3>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
-
-  # both FMUs carry the modelDescription.xml the table gives now
-  string(REPLACE ";" "|" _sources_arg "${AUV_FMU_SOURCES}")
-  add_test(NAME model_descriptions_current
-           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
-                   -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check
-                   "-DSOURCES=${_sources_arg}"
-                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
-
-  # the Markdown variable table committed beside the README must match the code's table
-  add_test(NAME variables_md_current
-           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
-                   -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md
-                   -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES.md
-                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
 
   # the same harnesses, cross-compiled, drive the .dll files under wine
   find_program(AUV_WINE NAMES wine wine64)

@@ -4,8 +4,9 @@
 #
 #   include(cmake/models.cmake)   before the library-only return: the model cores, tables and the
 #                                 FMU libraries of both versions (also in the nested Windows build)
-#   auv_model_fmus()              after the plant's archives: the build-time tools, the archives,
-#                                 their installation into cosim/ and the native tests
+#   auv_model_fmus()              after the plant's archives: each model's tool, archives,
+#                                 installation and checks (auv_fmu_model, as for the plant) and
+#                                 the native tests of the cores
 #
 # AUV_MODEL_WIN64_DLLS lists the DLLs the nested Windows build makes (its BUILD_BYPRODUCTS).
 #
@@ -22,8 +23,8 @@ set(AUV_AUVMission_DIR auvmission)
 set(AUV_AUVMission_CORE mission/mission.cpp)
 set(AUV_AUVMission_BINDING auvmission/mission_slave.cpp)
 set(AUV_AUVMission_README mission/README.md)
-# the README sections that go into documentation/index.html (its top always does; "FMI 3.0" on the
-# FMI 3.0 page only)
+# the README sections that go into documentation/index.html (its top always does; the section
+# "FMI 3.0" on the FMI 3.0 page only)
 set(AUV_MODEL_DOC_SECTIONS "FMU interface" "Parameters" "Error behaviour")
 
 add_library(auv_exact_fp INTERFACE)
@@ -81,62 +82,14 @@ foreach(_model IN LISTS AUV_MODELS)
 endforeach()
 
 function(auv_model_fmus)
-  # the tools know no model either (fmicore::model_info() of the table they link): compiled once
-  add_library(auv_models_tool_xml OBJECT tools/model_description.cpp)
-  target_link_libraries(auv_models_tool_xml PRIVATE auv_options)
-  set(_installed "")
   foreach(_model IN LISTS AUV_MODELS)
     set(_dir ${AUV_${_model}_DIR})
-    add_executable(${_dir}_model_description $<TARGET_OBJECTS:auv_models_tool_xml>)
-    target_link_libraries(${_dir}_model_description PRIVATE ${_dir}_table fmi2cs_info fmi3cs_info auv_options)
-
-    set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/${_model}.fmu")
-    set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/${_model}-fmi3.fmu")
-    set(_binaries2 "${AUV_FMI2_PLATFORM}|$<TARGET_FILE:${_model}>")
-    set(_binaries3 "${AUV_FMI3_PLATFORM}|$<TARGET_FILE:${_model}_fmi3>")
-    set(_depends2 ${_model})
-    set(_depends3 ${_model}_fmi3)
-    if(_win64_dll)  # the plant's nested MinGW-w64 build makes these DLLs too
-      set(_dll2 "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/${_model}.dll")
-      set(_dll3 "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/fmi3/${_model}.dll")
-      list(APPEND _binaries2 "win64|${_dll2}")
-      list(APPEND _binaries3 "x86_64-windows|${_dll3}")
-      list(APPEND _depends2 auv6dof_win64 "${_dll2}")
-      list(APPEND _depends3 auv6dof_win64 "${_dll3}")
-    endif()
-    set(_readme "${CMAKE_CURRENT_SOURCE_DIR}/${AUV_${_model}_README}")
-    set(_links "VARIABLES.md=#variable-table")
-    auv_fmu_archive(fmu_${_dir} MODEL ${_model} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "-${_model}"
-      SOURCES ${AUV_${_model}_FMI2_SOURCES}
-      FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-      BINARIES ${_binaries2}
-      README "${_readme}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS} DOC_LINKS ${_links}
-      DEPENDS ${_depends2})
-    auv_fmu_archive(fmu3_${_dir} MODEL ${_model} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-${_model}-fmi3"
-      SOURCES ${AUV_${_model}_FMI3_SOURCES}
-      FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-      BINARIES ${_binaries3}
-      README "${_readme}" DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS} "FMI 3.0" DOC_LINKS ${_links}
-      DEPENDS ${_depends3})
-    list(APPEND _installed "${_fmu}" "${_fmu3}")
-
-    if(AUV_BUILD_TESTS)
-      string(REPLACE ";" "|" _sources_arg "${AUV_${_model}_FMI2_SOURCES}")
-      add_test(NAME model_descriptions_current_${_model}
-               COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_dir}_model_description>
-                       -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check_${_model}
-                       "-DSOURCES=${_sources_arg}"
-                       -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
-      add_test(NAME variables_md_current_${_model}
-               COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_dir}_model_description>
-                       -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/VARIABLES.md
-                       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES-${_model}.md
-                       -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
-    endif()
+    auv_fmu_model(${_model} TABLE ${_dir}_table LIBRARIES ${_model} ${_model}_fmi3
+      FMI2_SOURCES ${AUV_${_model}_FMI2_SOURCES} FMI3_SOURCES ${AUV_${_model}_FMI3_SOURCES}
+      README "${CMAKE_CURRENT_SOURCE_DIR}/${AUV_${_model}_README}"
+      DOC_SECTIONS ${AUV_MODEL_DOC_SECTIONS} FMI3_DOC_SECTIONS "FMI 3.0"
+      VARIABLES_MD "${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/VARIABLES.md")
   endforeach()
-  if(SKBUILD)
-    install(FILES ${_installed} DESTINATION cosim)
-  endif()
   if(AUV_BUILD_TESTS)
     add_executable(test_controller tests/test_controller.cpp)
     target_link_libraries(test_controller PRIVATE auvcontroller_core auv_options auv_exact_fp)

@@ -33,10 +33,9 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     proc = _run([str(ctest) if ctest.is_file() else "ctest", "--output-on-failure"], cwd=test_build)
     assert "100% tests passed" in proc.stdout
     for name in ("model_core", "fmicore_format", "fmi2_harness", "fmi3_harness",
-                 "model_descriptions_current", "variables_md_current", "fmi2_harness_win64",
-                 "fmi3_harness_win64", "controller_core", "mission_core",
-                 "model_descriptions_current_AUVController", "variables_md_current_AUVController",
-                 "model_descriptions_current_AUVMission", "variables_md_current_AUVMission"):
+                 "fmi2_harness_win64", "fmi3_harness_win64", "controller_core", "mission_core",
+                 *(f"{check}_{model}" for check in ("model_descriptions_current", "variables_md_current")
+                   for model in ("AUV6DOF", "AUVController", "AUVMission"))):
         assert name in proc.stdout
 
 

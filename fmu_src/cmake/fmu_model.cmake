@@ -1,0 +1,97 @@
+# Everything of one FMU model after its libraries, the same for every model of the project (the
+# plant AUV6DOF, AUVController, AUVMission):
+#
+#   auv_fmu_model(<modelIdentifier>
+#     TABLE <target>                      the library of its variable table (fmicore::model_info())
+#     LIBRARIES <FMI 2.0 target> <FMI 3.0 target>
+#     FMI2_SOURCES <files>...  FMI3_SOURCES <files>...   what each library compiles (and sources/ ships)
+#     README <file.md>  DOC_SECTIONS <title>...  [FMI3_DOC_SECTIONS <title>...]
+#                                         the page's README sections; the FMI 3.0 page adds FMI3_DOC_SECTIONS
+#     VARIABLES_MD <file.md>)             the committed Markdown variable table
+#
+# It makes the build-time tool <identifier in lower case>_model_description (tools/model_description.cpp
+# linked with TABLE), both archives <identifier>.fmu and <identifier>-fmi3.fmu (auv_fmu_archive; the
+# page links VARIABLES.md to its own variable table), installs them into cosim/ under
+# scikit-build-core and, with AUV_BUILD_TESTS, adds the ctests model_descriptions_current_<identifier>
+# (both archives carry the XML the table gives now) and variables_md_current_<identifier> (the
+# committed VARIABLES_MD is current).
+#
+# binaries/ holds each library for this platform and, when the nested MinGW-w64 build exists
+# (AUV_WIN64_DIR, its target auv6dof_win64), the DLL it makes at the same place below AUV_WIN64_DIR.
+
+# "<platform>|<file>" entries of binaries/ and what packing waits for, for one library
+function(_auv_model_binaries library platform win64_platform out_binaries out_depends)
+  set(_binaries "${platform}|$<TARGET_FILE:${library}>")
+  set(_depends ${library})
+  if(AUV_WIN64_DIR)
+    get_target_property(_dir ${library} LIBRARY_OUTPUT_DIRECTORY)
+    if(_dir)
+      file(RELATIVE_PATH _dir "${CMAKE_CURRENT_BINARY_DIR}" "${_dir}")
+      set(_dir "${_dir}/")
+    else()
+      set(_dir "")
+    endif()
+    get_target_property(_name ${library} OUTPUT_NAME)
+    set(_dll "${AUV_WIN64_DIR}/${_dir}${_name}.dll")
+    list(APPEND _binaries "${win64_platform}|${_dll}")
+    list(APPEND _depends auv6dof_win64 "${_dll}")
+  endif()
+  set(${out_binaries} "${_binaries}" PARENT_SCOPE)
+  set(${out_depends} "${_depends}" PARENT_SCOPE)
+endfunction()
+
+function(auv_fmu_model model)
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "TABLE;README;VARIABLES_MD"
+                        "LIBRARIES;FMI2_SOURCES;FMI3_SOURCES;DOC_SECTIONS;FMI3_DOC_SECTIONS")
+  string(TOLOWER "${model}" _lower)
+  set(_tool ${_lower}_model_description)
+  add_executable(${_tool} $<TARGET_OBJECTS:fmu_model_description_tool>)
+  target_link_libraries(${_tool} PRIVATE ${A_TABLE} fmi2cs_info fmi3cs_info auv_options)
+
+  list(GET A_LIBRARIES 0 _library2)
+  list(GET A_LIBRARIES 1 _library3)
+  _auv_model_binaries(${_library2} "${AUV_FMI2_PLATFORM}" win64 _binaries2 _depends2)
+  _auv_model_binaries(${_library3} "${AUV_FMI3_PLATFORM}" x86_64-windows _binaries3 _depends3)
+  set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/${model}.fmu")
+  set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/${model}-fmi3.fmu")
+  # targets fmu_<lower>, fmu3_<lower> and build-folder files with -<identifier>; the plant keeps its
+  # short ones (fmu, fmu3, modelDescription.xml, ...)
+  if(model STREQUAL "AUV6DOF")
+    set(_target2 fmu)
+    set(_target3 fmu3)
+    set(_suffix "")
+  else()
+    set(_target2 fmu_${_lower})
+    set(_target3 fmu3_${_lower})
+    set(_suffix "-${model}")
+  endif()
+  set(_links "VARIABLES.md=#variable-table")
+  auv_fmu_archive(${_target2} MODEL ${model} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "${_suffix}"
+    SOURCES ${A_FMI2_SOURCES}
+    FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
+    BINARIES ${_binaries2}
+    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} DOC_LINKS ${_links}
+    DEPENDS ${_depends2})
+  auv_fmu_archive(${_target3} MODEL ${model} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "${_suffix}-fmi3"
+    SOURCES ${A_FMI3_SOURCES}
+    FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
+    BINARIES ${_binaries3}
+    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} ${A_FMI3_DOC_SECTIONS} DOC_LINKS ${_links}
+    DEPENDS ${_depends3})
+  if(SKBUILD)
+    install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
+  endif()
+
+  if(AUV_BUILD_TESTS)
+    string(REPLACE ";" "|" _sources_arg "${A_FMI2_SOURCES}")
+    add_test(NAME model_descriptions_current_${model}
+             COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_tool}>
+                     -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check_${model}
+                     "-DSOURCES=${_sources_arg}"
+                     -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
+    add_test(NAME variables_md_current_${model}
+             COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_tool}>
+                     -DCOMMITTED=${A_VARIABLES_MD} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES-${model}.md
+                     -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
+  endif()
+endfunction()
