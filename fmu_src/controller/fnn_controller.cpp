@@ -1,11 +1,12 @@
 #include "fnn_controller.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <type_traits>
 #include <utility>
+
+#include "../fmicore/format.hpp"
 
 namespace ctrl {
 namespace {
@@ -22,11 +23,8 @@ const double kPi = 3.141592653589793;
 const double kScaleEta[kInputsEta] = {0.5, 0.5, 0.5, 0.2, 0.2,    0.2,    3.0, 1.0, 1.0, 0.5, 0.5, 0.5,
                                       3.0, 1.0, 1.0, 0.5, 0.5,    0.5,    1000.0, 1000.0, 100.0, 0.5, 0.5, kPi};
 
-std::string g(double x) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%g", x);
-    return b;
-}
+// every number of a message in the shortest form that reads back as the same double
+std::string g(double x) { return fmicore::shortest(x); }
 
 std::string idx(int i) { return std::to_string(i + 1); }
 

@@ -2,7 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+
+#include "../fmicore/format.hpp"
 
 namespace mission {
 namespace {
@@ -11,21 +12,13 @@ constexpr double kPi = 3.141592653589793;
 constexpr double kTol = 1e-9;  // [m] geometric tolerance for "fits exactly" (cosim.trajectories._TOL)
 constexpr int LINE = 0, HARC = 1, VARC = 2;
 
-std::string g(double x) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%g", x);
-    return b;
-}
-
-std::string repr(double x) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%.17g", x);
-    return b;
-}
+// every number of a message in the shortest form that reads back as the same double (which is
+// also what Python's repr writes, up to the choice of fixed or scientific notation)
+std::string g(double x) { return fmicore::shortest(x); }
 
 bool check_positive(const char* key, double v, std::string& error) {
     if (!std::isfinite(v) || v <= 0.0) {
-        error = std::string(key) + ": must be a finite number > 0, got " + repr(v);
+        error = std::string(key) + ": must be a finite number > 0, got " + g(v);
         return false;
     }
     if (v > kMaxExtent) {
@@ -37,7 +30,7 @@ bool check_positive(const char* key, double v, std::string& error) {
 
 bool check_nonnegative(const char* key, double v, std::string& error) {
     if (!std::isfinite(v) || v < 0.0) {
-        error = std::string(key) + ": must be a finite number >= 0, got " + repr(v);
+        error = std::string(key) + ": must be a finite number >= 0, got " + g(v);
         return false;
     }
     if (v > kMaxExtent) {
@@ -59,7 +52,7 @@ bool check_waypoints(const char* key, std::int64_t per_lap, std::int64_t laps, s
     const double total = static_cast<double>(per_lap) * static_cast<double>(laps);
     if (total > static_cast<double>(kMaxWaypoints)) {
         error = std::string(key) + ": " + std::to_string(per_lap) + " waypoints x " + std::to_string(laps) +
-                " lap(s) = " + g(total) + " waypoints; the limit is " + std::to_string(kMaxWaypoints) +
+                " lap(s) = " + fmicore::integer(total) + " waypoints; the limit is " + std::to_string(kMaxWaypoints) +
                 " (MAX_WAYPOINTS)";
         return false;
     }
@@ -480,29 +473,27 @@ bool Current::build(const CurrentOptions& o, std::string& error) {
                         {"direction_frequency", o.direction_frequency}};
     for (const auto& c : coefficients)
         if (!std::isfinite(c.value)) {
-            error = std::string(c.key) + ": must be finite, got " + repr(c.value);
+            error = std::string(c.key) + ": must be finite, got " + g(c.value);
             return false;
         }
     model_ = o.model;
     v0_ = v1_ = fs_ = b0_ = b1_ = fd_ = 0.0;
     if (o.model == CurrentModel::none) return true;
     if (o.speed_kn < 0.0) {
-        error = "speed_kn: must be >= 0, got " + repr(o.speed_kn);
+        error = "speed_kn: must be >= 0, got " + g(o.speed_kn);
         return false;
     }
     double top = o.speed_kn;
     if (o.model == CurrentModel::paper) {
         if (std::fabs(o.speed_amplitude_kn) > o.speed_kn) {
-            error = "speed_amplitude_kn: |" + repr(o.speed_amplitude_kn) + "| exceeds speed_kn = " + repr(o.speed_kn) +
+            error = "speed_amplitude_kn: |" + g(o.speed_amplitude_kn) + "| exceeds speed_kn = " + g(o.speed_kn) +
                     ", so the current speed would become negative";
             return false;
         }
         top = o.speed_kn + std::fabs(o.speed_amplitude_kn);
     }
     if (top > kMaxCurrentKn) {
-        char b[40];
-        std::snprintf(b, sizeof b, "%.4g", top);
-        error = std::string("speed_kn: the current would reach ") + b + " kn; the limit is " + g(kMaxCurrentKn) +
+        error = "speed_kn: the current would reach " + g(top) + " kn; the limit is " + g(kMaxCurrentKn) +
                 " kn (MAX_SPEED_KN)";
         return false;
     }

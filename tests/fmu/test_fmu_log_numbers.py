@@ -7,7 +7,7 @@ accumulated ones (t = 0.09999999999999999 s, a diverging step's sub-step time) a
 - the message says what std::to_chars would write: "50", "20", "1e-06" (never "5e+01", "2e+01",
   or a rounded "0.1" for 0.09999999999999999);
 - every number of every message is in that form: each token is compared with an independent
-  oracle built from Python's own shortest repr (``shortest`` below), and reads back as the double
+  oracle built from Python's own shortest repr (``log_numbers.shortest``), and reads back as the double
   it stands for. Plain integer tokens (counts, value references, indices) are printed as
   integers and only have to be digits.
 """
@@ -15,34 +15,9 @@ accumulated ones (t = 0.09999999999999999 s, a diverging step's sub-step time) a
 from __future__ import annotations
 
 import re
-from decimal import Decimal
 
 from fmi_harness import ERROR, OK
-
-NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[+-]\d+)?(?![\w.])")
-
-
-def shortest(x: float) -> str:
-    """What C++17's std::to_chars(first, last, x) writes, from Python's repr.
-
-    repr gives the fewest significant digits that read back as x; to_chars writes them in fixed
-    or scientific notation, whichever is shorter (fixed on a tie), scientific with at least two
-    exponent digits, and an integer in fixed notation exactly.
-    """
-    sign, digits, exponent = Decimal(repr(x)).normalize().as_tuple()
-    assert isinstance(exponent, int)
-    text = "".join(map(str, digits))
-    n = len(text)
-    e10 = exponent + n - 1  # the exponent of the first digit
-    mantissa = text[0] + ("." + text[1:] if n > 1 else "")
-    sci = f"{mantissa}e{'-' if e10 < 0 else '+'}{abs(e10):02d}"
-    if e10 >= n - 1:
-        fixed = str(abs(int(x)))
-    elif e10 >= 0:
-        fixed = text[: e10 + 1] + "." + text[e10 + 1:]
-    else:
-        fixed = "0." + "0" * (-e10 - 1) + text
-    return ("-" if sign else "") + (fixed if len(fixed) <= len(sci) else sci)
+from log_numbers import non_integer_numbers_checked, shortest
 
 
 def test_oracle_matches_known_forms() -> None:
@@ -134,12 +109,7 @@ def test_log_numbers_are_shortest_round_trip(make_any_slave) -> None:
         text = " | ".join(messages)
         for part in EXPECTED[name]:
             assert part in text, f"{name}: {part!r} not in {text!r}"
-        for token in NUMBER.findall(text):
-            if re.fullmatch(r"-?\d+", token):
-                continue  # an integer: a count, a value reference, or a double that is one
-            value = float(token)
-            assert shortest(value) == token, f"{name}: {token} should read {shortest(value)}"
-            checked += 1
+        checked += non_integer_numbers_checked(name, text)
     assert checked >= 6, "too few non-integer numbers were checked"
     diverging = " ".join(next(m for n, _, m in results if n == "diverging"))
     t_sub = float(re.search(r"at t = (\S+) s", diverging).group(1))
