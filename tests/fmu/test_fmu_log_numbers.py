@@ -7,8 +7,8 @@ accumulated ones (t = 0.09999999999999999 s, a diverging step's sub-step time) a
 - the message says what std::to_chars would write: "50", "20", "1e-06" (never "5e+01", "2e+01",
   or a rounded "0.1" for 0.09999999999999999);
 - every number of every message is in that form: each token is compared with an independent
-  oracle built from Python's own shortest repr (``log_numbers.shortest``), and reads back as the double
-  it stands for. Plain integer tokens (counts, value references, indices) are printed as
+  oracle built from Python's own shortest repr (``log_numbers.shortest``), and reads back as the
+  double it stands for. Plain integer tokens (counts, value references, indices) are printed as
   integers and only have to be digits.
 """
 

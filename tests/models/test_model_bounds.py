@@ -1,4 +1,4 @@
-"""The bounds the controller's and the mission's modelDescription.xml declare are the ones they enforce.
+"""The controller's and the mission's declared bounds (min, max) are the ones they enforce.
 
 Runs on both FMI versions. The declared set is the READMEs' (Parameters): the controller's options
 that must be >= 0 or > 0 have min 0, `initial_capacity` min 1; the mission's lengths min 0 and
