@@ -5,13 +5,15 @@ Usage: ``python bad_call_probe.py UNZIPPED_FMU_DIR CASE``. Run in a subprocess b
 session. Every case builds the situation, makes the bad call, records the returned fmi2Status and
 the log records, and checks that the instance is unchanged: its serialized FMU state, outputs and
 time equal those before the call, and the next good step equals that of a twin instance that never
-saw the bad call (bit for bit). The freed-handle cases (``use_after_free``,
-``stale_handle_with_new_instance``) run on either FMU: calls through a freed handle, a second free,
-and a new instance made in between that the stale handle must not reach.
+saw the bad call (bit for bit). The handle cases (``use_after_free``, ``foreign_handles``,
+``stale_handle_with_new_instance``) run on any FMU of the project, of either version: calls
+through a freed handle and through handles that never were one, a second free, and a new
+instance made in between that the stale handle must not reach.
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import sys
@@ -21,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from fmi3_harness import Slave3
-from fmi_harness import INPUTS, OK, OUTPUTS, Slave
+from fmi_harness import INPUTS, OK, OUTPUTS, Roles, Slave
 
 UNZIP_DIR = ""
 CASES: dict[str, Callable[[], dict[str, Any]]] = {}
@@ -413,7 +415,8 @@ for _fn in UNSUPPORTED:
 
 
 # ----------------------------------------------------------------------------- freed handles
-# These cases run on either FMU (the version is read from the unzipped FMU's XML).
+# These cases run on any FMU of the project, of either version (the plant, the controller, the
+# mission): the version and the variable names are read from the unzipped FMU's XML.
 
 
 def _slave_class() -> type:
@@ -427,13 +430,15 @@ def stale_calls(slave: Any, handle: Any) -> dict[str, Any]:
     Returns each call's status and the log records made meanwhile (a freed instance's logger is
     gone: there must be none).
     """
+    roles = Roles.of(slave.md)
+    boolean: str | int = roles.booleans[0] if roles.booleans else 0  # a model without Booleans
     n = len(slave.log)
     live, slave.c = slave.c, handle
     try:
         statuses = {
-            "set_real": slave.set_real(["tau.X"], [1.0]),
-            "set_boolean": slave.set_boolean(["munk"], [True]),
-            "get_real": slave.get_real_status(["eta.x"])[0],
+            "set_real": slave.set_real([roles.some_real()], [1.0]),
+            "set_boolean": slave.set_boolean([boolean], [True]),
+            "get_real": slave.get_real_status([roles.real_outputs[0]])[0],
             "do_step": slave.do_step(0.0, 0.01),
             "enter_init": slave.enter_init(),
             "exit_init": slave.exit_init(),
@@ -451,10 +456,16 @@ def stale_calls(slave: Any, handle: Any) -> dict[str, Any]:
     return {"statuses": statuses, "log_after_free": records(slave, n)}
 
 
+def _some_input(slave: Any, value: float) -> dict[str, float]:
+    """A value for the model's first Real input (none for a model without inputs)."""
+    roles = Roles.of(slave.md)
+    return {roles.real_inputs[0]: value} if roles.real_inputs else {}
+
+
 def freed_after_a_step(name: str) -> tuple[Any, Any]:
     """An instance that stepped once and was freed (the library still loaded), and its handle."""
     slave = _slave_class()(UNZIP_DIR, name)
-    slave.initialize({"tau.X": 300.0})
+    slave.initialize(_some_input(slave, 300.0))
     assert slave.do_step(0.0, 0.05) == OK
     return slave, slave.free_instance()
 
@@ -465,23 +476,45 @@ def use_after_free() -> dict[str, Any]:
 
 
 @case
+def foreign_handles() -> dict[str, Any]:
+    """Handles that were never an instance of this FMU: the address of a live buffer (memory a
+    careless check would read), an unmapped address, an odd number the registry has not reached
+    (its handles are odd), and a live instance's handle plus one. Each is refused like a freed
+    one, silently, the live instance untouched."""
+    slave = _slave_class()(UNZIP_DIR, "live")
+    slave.initialize(_some_input(slave, 300.0))
+    buffer = ctypes.create_string_buffer(4096)
+    before = slave.snapshot()
+    out: dict[str, Any] = {"statuses": {}, "log_after_free": []}
+    for label, handle in (("heap buffer", ctypes.addressof(buffer)), ("unmapped", 16),
+                          ("odd number", 2**41 + 1), ("live handle + 1", slave.c + 1)):
+        result = stale_calls(slave, handle)
+        out["statuses"].update({f"{label}: {k}": v for k, v in result["statuses"].items()})
+        out["log_after_free"] += result["log_after_free"]
+    out["live_unchanged"] = slave.snapshot() == before
+    out["live_steps"] = slave.do_step(0.0, 0.05) == OK
+    return out
+
+
+@case
 def stale_handle_with_new_instance() -> dict[str, Any]:
     """Free A, make B (the allocator would hand it A's memory), call and free through A."""
     a, stale = freed_after_a_step("a")
     cls = _slave_class()
     b, twin = cls(UNZIP_DIR, "b"), cls(UNZIP_DIR, "b_twin")
     for s in (b, twin):
-        s.initialize({"tau.X": 500.0, "nu0.u": 1.0})
+        s.initialize(_some_input(s, 500.0))
     out = stale_calls(a, stale)
     out["same_handle"] = b.c == stale
+    outputs = Roles.of(b.md).real_outputs
     steps = []
     for s in (b, twin):
         t, statuses = 0.0, []
         for _ in range(20):
             statuses.append(s.do_step(t, 0.05))
             t += 0.05
-        status, outputs = s.get_real_status(OUTPUTS)
-        steps.append((statuses + [status], outputs.tolist()))
+        status, values = s.get_real_status(outputs)
+        steps.append((statuses + [status], values.tolist()))
     out["new_instance_ok"] = all(x == OK for x in steps[0][0])
     out["new_instance_equal"] = steps[0] == steps[1]
     out["new_instance_log"] = records(b, 0)

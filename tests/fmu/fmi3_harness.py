@@ -16,7 +16,7 @@ from typing import Any
 
 import fmpy
 import numpy as np
-from fmi_harness import INPUTS, OK, OUTPUTS, STATUS_NAMES, LogRecord, status_of
+from fmi_harness import INPUTS, OK, OUTPUTS, STATUS_NAMES, LogRecord, set_by_type, status_of
 from fmpy import read_model_description
 from fmpy.fmi3 import (
     FMU3Slave,
@@ -24,8 +24,10 @@ from fmpy.fmi3 import (
     fmi3Float64,
     fmi3FMUState,
     fmi3InstanceEnvironment,
+    fmi3Int32,
     fmi3IntermediateUpdateCallback,
     fmi3LogMessageCallback,
+    fmi3String,
     fmi3ValueReference,
 )
 
@@ -146,15 +148,22 @@ class Slave3:
         va = (fmi3Boolean * len(vr))(*[bool(v) for v in values])
         return status_of(self.fmu.fmi3SetBoolean, self.c, vra, len(vr), va, len(vr))
 
-    def set(self, values: Mapping[str, float | bool]) -> int:
-        reals = {k: v for k, v in values.items() if self.kind[k] == "Float64"}
-        bools = {k: v for k, v in values.items() if self.kind[k] == "Boolean"}
-        status = OK
-        if reals:
-            status = max(status, self.set_real(list(reals), list(reals.values())))
-        if bools:
-            status = max(status, self.set_boolean(list(bools), list(bools.values())))
-        return status
+    def set_integer(self, names: Sequence[str | int], values: Sequence[int]) -> int:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3Int32 * len(vr))(*[int(v) for v in values])
+        return status_of(self.fmu.fmi3SetInt32, self.c, vra, len(vr), va, len(vr))
+
+    def set_string(self, names: Sequence[str | int], values: Sequence[str | bytes | None]) -> int:
+        """fmi3SetString; None passes a NULL pointer, bytes go as they are."""
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3String * len(vr))(*[v.encode() if isinstance(v, str) else v for v in values])
+        return status_of(self.fmu.fmi3SetString, self.c, vra, len(vr), va, len(vr))
+
+    def set(self, values: Mapping[str, Any]) -> int:
+        """Set variables of any type by name, one call per type; the worst status."""
+        return set_by_type(self, values)
 
     def get_real_status(self, names: Sequence[str | int]) -> tuple[int, np.ndarray]:
         vr = self.refs(names)
@@ -168,6 +177,24 @@ class Slave3:
         if status != OK:
             raise RuntimeError(f"fmi3GetFloat64 returned {STATUS_NAMES[status]}: {self.log[-3:]}")
         return values
+
+    def get_integer(self, names: Sequence[str | int]) -> list[int]:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3Int32 * len(vr))()
+        status = status_of(self.fmu.fmi3GetInt32, self.c, vra, len(vr), va, len(vr))
+        if status != OK:
+            raise RuntimeError(f"fmi3GetInt32 returned {STATUS_NAMES[status]}")
+        return list(va)
+
+    def get_string(self, names: Sequence[str | int]) -> list[str]:
+        vr = self.refs(names)
+        vra = (fmi3ValueReference * len(vr))(*vr)
+        va = (fmi3String * len(vr))()
+        status = status_of(self.fmu.fmi3GetString, self.c, vra, len(vr), va, len(vr))
+        if status != OK:
+            raise RuntimeError(f"fmi3GetString returned {STATUS_NAMES[status]}")
+        return [v.decode() for v in va]
 
     def outputs(self) -> np.ndarray:
         return self.get_real(OUTPUTS)

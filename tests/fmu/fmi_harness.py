@@ -69,6 +69,32 @@ NU0 = [f"nu0.{n}" for n in ("u", "v", "w", "p", "q", "r")]
 
 
 @dataclass(frozen=True)
+class Roles:
+    """A model's variable names by role, read from its modelDescription.xml (either version), so
+    that the probes of what every FMU of the project must do (freed handles, the fuzz) run on any
+    of them: the plant, the controller and the mission."""
+
+    real_inputs: list[str]
+    real_outputs: list[str]
+    real_parameters: list[str]
+    booleans: list[str]
+
+    @classmethod
+    def of(cls, md: Any) -> Roles:
+        def names(causality: str | None, types: tuple[str, ...]) -> list[str]:
+            return [v.name for v in md.modelVariables if v.type in types
+                    and (causality is None or v.causality == causality)]
+
+        real = ("Real", "Float64")
+        return cls(names("input", real), names("output", real), names("parameter", real),
+                   names(None, ("Boolean",)))
+
+    def some_real(self) -> str:
+        """A Real variable that can be set before initialization (an input, else a parameter)."""
+        return (self.real_inputs or self.real_parameters)[0]
+
+
+@dataclass(frozen=True)
 class LogRecord:
     """One message the FMU passed to the logger callback."""
 
@@ -115,6 +141,22 @@ def status_of(call: Callable[..., Any], *args: Any) -> int:
     except FMICallException as exc:
         return int(exc.status)
     return int(result)
+
+
+def set_by_type(slave: Any, values: Mapping[str, Any]) -> int:
+    """Set variables of any type by name (either version's slave): one call per type, in the
+    order Real, Integer, Boolean, String; the worst status."""
+    setters = {"Real": slave.set_real, "Float64": slave.set_real, "Integer": slave.set_integer,
+               "Int32": slave.set_integer, "Boolean": slave.set_boolean, "String": slave.set_string}
+    groups: dict[str, dict[str, Any]] = {}
+    for name, value in values.items():
+        groups.setdefault(slave.kind[name], {})[name] = value
+    status = OK
+    for kind in ("Real", "Float64", "Integer", "Int32", "Boolean", "String"):
+        if kind in groups:
+            group = groups[kind]
+            status = max(status, setters[kind](list(group), list(group.values())))
+    return status
 
 
 class Slave:
@@ -245,16 +287,22 @@ class Slave:
         va = (fmi2Boolean * len(vr))(*[1 if v else 0 for v in values])
         return status_of(self.fmu.fmi2SetBoolean, self.c, vra, len(vr), va)
 
-    def set(self, values: Mapping[str, float | bool]) -> int:
-        """Set Reals and Booleans by name; the worst status of the two calls."""
-        reals = {k: v for k, v in values.items() if self.kind[k] == "Real"}
-        bools = {k: v for k, v in values.items() if self.kind[k] == "Boolean"}
-        status = OK
-        if reals:
-            status = max(status, self.set_real(list(reals), list(reals.values())))
-        if bools:
-            status = max(status, self.set_boolean(list(bools), list(bools.values())))
-        return status
+    def set_integer(self, names: Sequence[str | int], values: Sequence[int]) -> int:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2Integer * len(vr))(*[int(v) for v in values])
+        return status_of(self.fmu.fmi2SetInteger, self.c, vra, len(vr), va)
+
+    def set_string(self, names: Sequence[str | int], values: Sequence[str | bytes | None]) -> int:
+        """fmi2SetString; None passes a NULL pointer, bytes go as they are."""
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2String * len(vr))(*[v.encode() if isinstance(v, str) else v for v in values])
+        return status_of(self.fmu.fmi2SetString, self.c, vra, len(vr), va)
+
+    def set(self, values: Mapping[str, Any]) -> int:
+        """Set variables of any type by name, one call per type; the worst status."""
+        return set_by_type(self, values)
 
     def get_real_status(self, names: Sequence[str | int]) -> tuple[int, np.ndarray]:
         vr = self.refs(names)
@@ -278,6 +326,24 @@ class Slave:
         if status != OK:
             raise RuntimeError(f"fmi2GetBoolean returned {STATUS_NAMES[status]}")
         return [bool(x) for x in va]
+
+    def get_integer(self, names: Sequence[str | int]) -> list[int]:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2Integer * len(vr))()
+        status = status_of(self.fmu.fmi2GetInteger, self.c, vra, len(vr), va)
+        if status != OK:
+            raise RuntimeError(f"fmi2GetInteger returned {STATUS_NAMES[status]}")
+        return list(va)
+
+    def get_string(self, names: Sequence[str | int]) -> list[str]:
+        vr = self.refs(names)
+        vra = (fmi2ValueReference * len(vr))(*vr)
+        va = (fmi2String * len(vr))()
+        status = status_of(self.fmu.fmi2GetString, self.c, vra, len(vr), va)
+        if status != OK:
+            raise RuntimeError(f"fmi2GetString returned {STATUS_NAMES[status]}")
+        return [v.decode() for v in va]
 
     def outputs(self) -> np.ndarray:
         """[eta (6), nu (6), nu_dot (6)], (18,)."""

@@ -1,6 +1,7 @@
 """Seeded FMU fuzzer: random FMI call sequences with random and hostile arguments.
 
-Usage: ``python fuzz_probe.py FMU_DIR FMI_VERSION SEED N_CASES N_CALLS`` (an extracted FMU).
+Usage: ``python fuzz_probe.py FMU_DIR FMI_VERSION SEED N_CASES N_CALLS`` (an extracted FMU of
+the project: the plant, the controller or the mission; the names come from its XML).
 Runs in its own process (the test gives it a timeout, so a crash or a hang fails the test without
 taking pytest down). Every case makes a fresh instance and a shadow instance and then makes
 N_CALLS random calls: set/get of random (also unknown) value references with hostile values,
@@ -31,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fmi3_harness import Slave3  # noqa: E402
-from fmi_harness import ERROR, OK, OUTPUTS, STATUS_NAMES, Slave  # noqa: E402
+from fmi_harness import ERROR, OK, STATUS_NAMES, Roles, Slave  # noqa: E402
 
 HOSTILE = [0.0, -0.0, 1.0, -1.0, 5e-324, 1e-300, 1e-7, 1e-6, 0.01, 0.1, 0.37, 3600.0, 3600.0001,
            1e9, 1e308, -1e308, math.inf, -math.inf, math.nan]
@@ -40,6 +41,15 @@ KINDS = ["set", "get", "setup", "enter", "exit", "step", "terminate", "reset", "
          "free", "stale"]
 STALE_OPS = ["set", "get", "step", "enter_init", "exit_init", "terminate", "reset", "restore"]
 WEIGHTS = [0.18, 0.08, 0.05, 0.04, 0.04, 0.31, 0.03, 0.03, 0.09, 0.09, 0.02, 0.04]
+# a model with Integer or String variables (the controller, the mission) also gets "typed" calls:
+# sets of them with hostile values, taken from the steps' share
+TYPED_KINDS = [*KINDS, "typed"]
+TYPED_WEIGHTS = [*WEIGHTS[:5], 0.25, *WEIGHTS[6:], 0.06]
+HOSTILE_INT = [-2**31, 2**31 - 1, -1, 0, 1, 2, 7, 64, 500, 10**6, 10**8]
+HOSTILE_TEXT: list[str | bytes | None] = [
+    None, "", "adaptive", "pd", "tanh", "boundary", "eta", "body", "sharp", "rounded", "comb",
+    "3d", "constant", "none", "paper", "PD", " adaptive", "adaptive\n", "x" * 100_000,
+    b"\xff\xfe\x00", "%s%n%s%d"]
 
 
 def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
@@ -49,11 +59,19 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
         failures.append("instantiate failed")
         return 0
     names = list(main.vr)
+    roles = Roles.of(main.md)
     reals = [n for n in names if main.kind[n] in ("Real", "Float64")]
-    inputs = [n for n in reals if n.startswith(("tau.", "current."))]
+    inputs = roles.real_inputs or reals  # the mission has no inputs: its parameters, then
+    outputs = roles.real_outputs
+    integers = [n for n in names if main.kind[n] in ("Integer", "Int32")]
+    strings = [n for n in names if main.kind[n] == "String"]
+    kinds, weights = (TYPED_KINDS, TYPED_WEIGHTS) if integers or strings else (KINDS, WEIGHTS)
+
+    def initial() -> dict[str, float]:  # a value for the first input (none for the mission)
+        return {inputs[0]: float(rng.uniform(-2000, 2000))} if roles.real_inputs else {}
+
     if rng.random() < 0.7:  # most cases start from Step Mode, so that steps get exercised
-        main.initialize({"tau.X": float(rng.uniform(-2000, 2000))},
-                        start=float(rng.uniform(0, 100)))
+        main.initialize(initial(), start=float(rng.uniform(0, 100)))
     blobs: list[bytes] = []
     freed: list = []  # handles of instances this case freed (stale from then on)
     calls = 0
@@ -64,7 +82,7 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
         return float(rng.normal(0.0, 10.0 ** rng.integers(-3, 6)))
 
     for _ in range(n_calls):
-        kind = str(rng.choice(KINDS, p=WEIGHTS))
+        kind = str(rng.choice(kinds, p=weights))
         before = main.snapshot()
         status = None
         if kind == "set":
@@ -82,6 +100,20 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
                     ok = all(g == last[r] for g, r in zip(got[1], vrs, strict=True))
                     if not ok:
                         failures.append(f"set {refs}={vals} read back {list(got[1])}")
+        elif kind == "typed":
+            if strings and (not integers or rng.random() < 0.5):
+                name = str(rng.choice(strings))
+                text = HOSTILE_TEXT[int(rng.integers(0, len(HOSTILE_TEXT)))]
+                status = main.set_string([name], [text])
+                if status == OK and isinstance(text, str) and _read(main.get_string, name) \
+                        not in (None, [text]):
+                    failures.append(f"set {name}={text[:20]!r} read back otherwise")
+            else:
+                name = str(rng.choice(integers))
+                number = HOSTILE_INT[int(rng.integers(0, len(HOSTILE_INT)))]
+                status = main.set_integer([name], [number])
+                if status == OK and _read(main.get_integer, name) not in (None, [number]):
+                    failures.append(f"set {name}={number} read back otherwise")
         elif kind == "get":
             refs = [str(rng.choice(names)) if rng.random() < 0.9 else int(rng.integers(0, 300))]
             if main.kind.get(str(refs[0]), "Real") != "Boolean":
@@ -106,7 +138,7 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
                     failures.append(f"shadow refused the step ({tc}, {h}) the FMU accepted")
                 elif shadow.snapshot() != main.snapshot():
                     failures.append(f"step ({tc}, {h}) is not reproducible")
-                elif not np.all(np.isfinite(main.get_real(OUTPUTS))):
+                elif not np.all(np.isfinite(main.get_real(outputs))):
                     failures.append(f"step ({tc}, {h}) gave non-finite outputs")
         elif kind == "terminate":
             status = main.terminate()
@@ -136,7 +168,7 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
             if len(main.log) != n:
                 failures.append(f"logging around a free: {main.messages_since(n)}")
             if rng.random() < 0.7:
-                main.initialize({"tau.X": float(rng.uniform(-2000, 2000))})
+                main.initialize(initial())
             status = OK
         elif kind == "stale":  # through a freed handle: refused, silent, the live one untouched
             if not freed:
@@ -145,9 +177,9 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
             n = len(main.log)
             op = str(rng.choice(STALE_OPS))
             if op == "set":
-                status = main.set_real(["tau.X"], [value()])
+                status = main.set_real([roles.some_real()], [value()])
             elif op == "get":
-                status = main.get_real_status(["eta.x"])[0]
+                status = main.get_real_status([outputs[0]])[0]
             elif op == "step":
                 status = main.do_step(_time_of(before), 0.01)
             elif op == "restore":
@@ -173,6 +205,14 @@ def run_case(make, rng: np.random.Generator, n_calls: int, outcomes: Counter,
     main.free()
     shadow.free()
     return calls
+
+
+def _read(get, name: str) -> list | None:
+    """get([name]), or None where the state allows no get (Instantiated)."""
+    try:
+        return get([name])
+    except RuntimeError:
+        return None
 
 
 def _time_of(blob: bytes) -> float:

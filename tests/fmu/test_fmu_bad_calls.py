@@ -191,6 +191,15 @@ def test_calls_after_free_are_refused_without_a_log_line(version, fmu_dir, fmu3_
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_foreign_handles_are_refused_without_a_log_line(version, fmu_dir, fmu3_dir):
+    result = run_probe(fmu_dir if version == "2.0" else fmu3_dir, "foreign_handles")
+    not_refused = {k: v for k, v in result["statuses"].items() if v != ERROR}
+    assert not not_refused, f"calls through a foreign handle not refused: {not_refused}"
+    assert result["log_after_free"] == []
+    assert result["live_unchanged"] and result["live_steps"]
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_stale_handle_does_not_reach_a_new_instance(version, fmu_dir, fmu3_dir):
     result = run_probe(fmu_dir if version == "2.0" else fmu3_dir,
                        "stale_handle_with_new_instance")

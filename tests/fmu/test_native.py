@@ -34,7 +34,8 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     assert "100% tests passed" in proc.stdout
     for name in ("model_core", "fmicore_format", "fmi2_harness", "fmi3_harness",
                  "fmi2_harness_win64", "fmi3_harness_win64", "controller_core", "mission_core",
-                 *(f"{check}_{model}" for check in ("model_descriptions_current", "variables_md_current")
+                 *(f"{check}_{model}"
+                   for check in ("model_descriptions_current", "variables_md_current")
                    for model in ("AUV6DOF", "AUVController", "AUVMission"))):
         assert name in proc.stdout
 
@@ -65,11 +66,15 @@ def test_fmi3_so_exports_only_fmi3_functions(test_build: Path) -> None:
     assert "libstdc++" not in needed and "libgcc_s" not in needed
 
 
+#: the archive targets whose libraries and modelDescription.xml the sanitized probes load
+MODEL_TARGETS = ("fmu_auvcontroller", "fmu3_auvcontroller", "fmu_auvmission", "fmu3_auvmission")
+
+
 @pytest.fixture(scope="module")
 def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("fmu_build_sanitize")
     configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    build(folder, "fmi2_harness", "fmi3_harness", "test_controller", "test_mission")
+    build(folder, "fmi2_harness", "fmi3_harness", "test_controller", "test_mission", *MODEL_TARGETS)
     return folder
 
 
@@ -113,19 +118,26 @@ def test_controller_and_mission_cores_under_asan_and_ubsan(sanitized_build: Path
 HERE = Path(__file__).resolve().parent
 
 
+#: per model: its build-folder XML suffix and library folder (cmake/fmu_model.cmake)
+SANITIZED_MODELS = {"AUV6DOF": ("", ""), "AUVController": ("-AUVController", "AUVController/"),
+                    "AUVMission": ("-AUVMission", "AUVMission/")}
+
+
 @pytest.fixture(scope="module")
 def sanitized_fmu_dirs(sanitized_build: Path, tmp_path_factory: pytest.TempPathFactory
-                       ) -> dict[str, Path]:
-    """The sanitized binaries as unzipped FMUs (XML and binaries/<platform>/), per version."""
+                       ) -> dict[tuple[str, str], Path]:
+    """The sanitized binaries as unzipped FMUs (XML and binaries/<platform>/), per model and
+    version."""
     out = {}
-    for version, xml, so, platform in (("2.0", "modelDescription.xml", "AUV6DOF.so", "linux64"),
-                                       ("3.0", "modelDescription-fmi3.xml", "fmi3/AUV6DOF.so",
-                                        "x86_64-linux")):
-        folder = tmp_path_factory.mktemp(f"asan_fmu{version[0]}")
-        (folder / "binaries" / platform).mkdir(parents=True)
-        shutil.copyfile(sanitized_build / xml, folder / "modelDescription.xml")
-        shutil.copyfile(sanitized_build / so, folder / "binaries" / platform / "AUV6DOF.so")
-        out[version] = folder
+    for model, (suffix, folder_of) in SANITIZED_MODELS.items():
+        for version, fmi3, platform in (("2.0", "", "linux64"), ("3.0", "-fmi3", "x86_64-linux")):
+            so = sanitized_build / f"{folder_of}{'fmi3/' if fmi3 else ''}{model}.so"
+            folder = tmp_path_factory.mktemp(f"asan_{model}{version[0]}")
+            (folder / "binaries" / platform).mkdir(parents=True)
+            shutil.copyfile(sanitized_build / f"modelDescription{suffix}{fmi3}.xml",
+                            folder / "modelDescription.xml")
+            shutil.copyfile(so, folder / "binaries" / platform / f"{model}.so")
+            out[model, version] = folder
     return out
 
 
@@ -159,24 +171,31 @@ def _asan_probe(env: dict[str, str], *args: str, timeout: float = 600) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.parametrize("model", list(SANITIZED_MODELS))
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_calls_after_free_under_asan(sanitized_fmu_dirs: dict[str, Path],
-                                     asan_python_env: dict[str, str], version: str) -> None:
-    folder = str(sanitized_fmu_dirs[version])
+def test_calls_after_free_under_asan(sanitized_fmu_dirs: dict[tuple[str, str], Path],
+                                     asan_python_env: dict[str, str], version: str,
+                                     model: str) -> None:
+    folder = str(sanitized_fmu_dirs[model, version])
     probe = str(HERE / "bad_call_probe.py")
     freed = _asan_probe(asan_python_env, probe, folder, "use_after_free")
     assert set(freed["statuses"].values()) == {3} and freed["log_after_free"] == [], freed
+    foreign = _asan_probe(asan_python_env, probe, folder, "foreign_handles")
+    assert set(foreign["statuses"].values()) == {3} and foreign["log_after_free"] == [], foreign
+    assert foreign["live_unchanged"] and foreign["live_steps"], foreign
     stale = _asan_probe(asan_python_env, probe, folder, "stale_handle_with_new_instance")
     assert set(stale["statuses"].values()) == {3} and stale["same_handle"] is False, stale
     assert stale["new_instance_ok"] and stale["new_instance_equal"], stale
 
 
+@pytest.mark.parametrize("model", list(SANITIZED_MODELS))
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_fuzz_with_frees_under_asan(sanitized_fmu_dirs: dict[str, Path],
-                                    asan_python_env: dict[str, str], version: str) -> None:
-    seed = 40260 if version == "2.0" else 50260
+def test_fuzz_with_frees_under_asan(sanitized_fmu_dirs: dict[tuple[str, str], Path],
+                                    asan_python_env: dict[str, str], version: str,
+                                    model: str) -> None:
+    seed = (40260 if version == "2.0" else 50260) + 1000 * list(SANITIZED_MODELS).index(model)
     result = _asan_probe(asan_python_env, str(HERE / "fuzz_probe.py"),
-                         str(sanitized_fmu_dirs[version]), version, str(seed), "12", "60")
+                         str(sanitized_fmu_dirs[model, version]), version, str(seed), "12", "60")
     assert result["n_failures"] == 0, result["failures"]
     outcomes = result["outcomes"]
     assert outcomes.get("free:OK", 0) > 0 and outcomes.get("stale:Error", 0) > 0, outcomes

@@ -1,6 +1,6 @@
 """The controller and mission FMUs through fmpy: the plant tests' harness (status codes and log
-messages kept, C-shaped fmpy calls) with the Integer/Int32 and String variables these FMUs add,
-and a fast path that moves whole input/output blocks through preallocated ctypes arrays.
+messages kept, C-shaped fmpy calls, every variable type) and a fast path that moves whole
+input/output blocks through preallocated ctypes arrays.
 
 ``open_model(fmu_dir, version)`` gives a :class:`Model2` (FMI 2.0) or :class:`Model3` (FMI 3.0)
 with the same methods, so every test runs on both versions.
@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 from fmi3_harness import Slave3
-from fmi_harness import OK, STATUS_NAMES, Slave, status_of
-from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2String, fmi2ValueReference
-from fmpy.fmi3 import fmi3Float64, fmi3Int32, fmi3String, fmi3ValueReference
+from fmi_harness import OK, STATUS_NAMES, Slave
+from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
 
 #: the FMI versions and models of these tests (``cosim.fmu_path(version, model=)``)
 VERSIONS = ("2.0", "3.0")
@@ -53,69 +53,8 @@ def python_row(diag: Mapping[str, Any]) -> tuple[np.ndarray, list[int]]:
     return reals, [int(diag["n_rules"]), int(diag["rules_added"]), int(diag["projection_active"])]
 
 
-class _Typed:
-    """Set and get of every type by name; the FMI calls come from the version's subclass."""
-
-    kind: dict[str, str]
-    vr: dict[str, int]
-
-    def set(self, values: Mapping[str, Any]) -> int:  # type: ignore[override]
-        groups: dict[str, dict[str, Any]] = {}
-        for name, value in values.items():
-            groups.setdefault(self.kind[name], {})[name] = value
-        status = OK
-        for kind, group in groups.items():
-            status = max(status, self._setter(kind)(list(group), list(group.values())))
-        return status
-
-    def _setter(self, kind: str) -> Any:
-        if kind in ("Real", "Float64"):
-            return self.set_real  # type: ignore[attr-defined]
-        if kind in ("Integer", "Int32"):
-            return self.set_integer
-        if kind == "String":
-            return self.set_string
-        return self.set_boolean  # type: ignore[attr-defined]
-
-    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
-        raise NotImplementedError
-
-    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
-        raise NotImplementedError
-
-
-class Model2(_Typed, Slave):
+class Model2(Slave):
     """One FMI 2.0 instance of a model FMU."""
-
-    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
-        vr = self.refs(names)
-        vra = (fmi2ValueReference * len(vr))(*vr)
-        va = (fmi2Integer * len(vr))(*[int(v) for v in values])
-        return status_of(self.fmu.fmi2SetInteger, self.c, vra, len(vr), va)
-
-    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
-        vr = self.refs(names)
-        vra = (fmi2ValueReference * len(vr))(*vr)
-        va = (fmi2String * len(vr))(*[None if v is None else v.encode() for v in values])
-        return status_of(self.fmu.fmi2SetString, self.c, vra, len(vr), va)
-
-    def get_integer(self, names: Sequence[str]) -> list[int]:
-        vr = self.refs(names)
-        vra = (fmi2ValueReference * len(vr))(*vr)
-        va = (fmi2Integer * len(vr))()
-        status = status_of(self.fmu.fmi2GetInteger, self.c, vra, len(vr), va)
-        if status != OK:
-            raise RuntimeError(f"fmi2GetInteger returned {STATUS_NAMES[status]}")
-        return list(va)
-
-    def get_string(self, names: Sequence[str]) -> list[str]:
-        vr = self.refs(names)
-        vra = (fmi2ValueReference * len(vr))(*vr)
-        va = (fmi2String * len(vr))()
-        status = status_of(self.fmu.fmi2GetString, self.c, vra, len(vr), va)
-        if status != OK:
-            raise RuntimeError(f"fmi2GetString returned {STATUS_NAMES[status]}")
-        return [v.decode() for v in va]
 
     def block(self, inputs: Sequence[str], outputs: Sequence[str]) -> Block:
         return Block(self, inputs, outputs, fmi2ValueReference, fmi2Real,
@@ -123,38 +62,8 @@ class Model2(_Typed, Slave):
                      lambda vr, n, v: self.fmu.fmi2GetReal(self.c, vr, n, v))
 
 
-class Model3(_Typed, Slave3):
+class Model3(Slave3):
     """One FMI 3.0 instance of a model FMU."""
-
-    def set_integer(self, names: Sequence[str], values: Sequence[int]) -> int:
-        vr = self.refs(names)
-        vra = (fmi3ValueReference * len(vr))(*vr)
-        va = (fmi3Int32 * len(vr))(*[int(v) for v in values])
-        return status_of(self.fmu.fmi3SetInt32, self.c, vra, len(vr), va, len(vr))
-
-    def set_string(self, names: Sequence[str], values: Sequence[str | None]) -> int:
-        vr = self.refs(names)
-        vra = (fmi3ValueReference * len(vr))(*vr)
-        va = (fmi3String * len(vr))(*[None if v is None else v.encode() for v in values])
-        return status_of(self.fmu.fmi3SetString, self.c, vra, len(vr), va, len(vr))
-
-    def get_integer(self, names: Sequence[str]) -> list[int]:
-        vr = self.refs(names)
-        vra = (fmi3ValueReference * len(vr))(*vr)
-        va = (fmi3Int32 * len(vr))()
-        status = status_of(self.fmu.fmi3GetInt32, self.c, vra, len(vr), va, len(vr))
-        if status != OK:
-            raise RuntimeError(f"fmi3GetInt32 returned {STATUS_NAMES[status]}")
-        return list(va)
-
-    def get_string(self, names: Sequence[str]) -> list[str]:
-        vr = self.refs(names)
-        vra = (fmi3ValueReference * len(vr))(*vr)
-        va = (fmi3String * len(vr))()
-        status = status_of(self.fmu.fmi3GetString, self.c, vra, len(vr), va, len(vr))
-        if status != OK:
-            raise RuntimeError(f"fmi3GetString returned {STATUS_NAMES[status]}")
-        return [v.decode() for v in va]
 
     def block(self, inputs: Sequence[str], outputs: Sequence[str]) -> Block:
         return Block(self, inputs, outputs, fmi3ValueReference, fmi3Float64,
