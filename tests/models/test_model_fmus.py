@@ -3,8 +3,8 @@
 - `pip install .` put them next to the plant's (``cosim.fmu_path(version, model=)``); fmpy's
   validator and ``fmutool -check`` accept each;
 - each holds its Linux and Windows binaries, sources/ (listed in buildDescription.xml, no Eigen:
-  the cores need none), documentation/index.html with every variable and the README's sections,
-  and the licence text;
+  the cores need none), documentation/index.html (checked by test_model_documentation.py) and the
+  licence text;
 - the three models connect by name: the plant's outputs and the mission's are the controller's
   inputs, the controller's tau and the mission's current the plant's inputs;
 - the DLLs import only Windows system DLLs and export exactly the FMI functions of their version;
@@ -94,14 +94,7 @@ def test_archive_contents(model, version, extracted):
         assert [f.get("name") for f in root.find("CoSimulation").find("SourceFiles")] == listed
     licence = (folder / "documentation" / "licenses" / "license.txt").read_text()
     assert ident in licence and "MIT" in licence and "Eigen" not in licence
-    page = (folder / "documentation" / "index.html").read_text()
-    md = read_model_description(str(folder))
-    for v in md.modelVariables:
-        assert f"<code>{v.name}</code>" in page, v.name
-    for section in ("FMU interface", "Parameters", "Error behaviour"):
-        assert f">{section}</h2>" in page, section
-    assert (">FMI 3.0</h2>" in page) == (version == "3.0")
-    assert md.guid in page
+    assert (folder / "documentation" / "index.html").is_file()  # test_model_documentation.py
 
 
 def variables(model: str) -> dict[str, str]:
