@@ -13,8 +13,9 @@
 # linked with TABLE), both archives <identifier>.fmu and <identifier>-fmi3.fmu (auv_fmu_archive; the
 # page links VARIABLES.md to its own variable table), installs them into cosim/ under
 # scikit-build-core and, with AUV_BUILD_TESTS, adds the ctests model_descriptions_current_<identifier>
-# (both archives carry the XML the table gives now) and variables_md_current_<identifier> (the
-# committed VARIABLES_MD is current).
+# (both archives carry the XML the table gives now), variables_md_current_<identifier> (the
+# committed VARIABLES_MD is current) and handles_<identifier>_fmi2/_fmi3 (tests/handles_harness.cpp:
+# freed, foreign and stale handles, four threads, on each library).
 #
 # binaries/ holds each library for this platform and, when the nested MinGW-w64 build exists
 # (AUV_WIN64_DIR, its target auv6dof_win64), the DLL it makes at the same place below AUV_WIN64_DIR.
@@ -83,6 +84,16 @@ function(auv_fmu_model model)
   endif()
 
   if(AUV_BUILD_TESTS)
+    # the handle contract of the registry (tests/handles_harness.cpp), on both libraries
+    if(NOT TARGET handles_harness)
+      auv_harness(handles_harness tests/handles_harness.cpp "${FMI2_INCLUDE_DIR}")
+      target_include_directories(handles_harness SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
+    endif()
+    add_dependencies(handles_harness ${_target2} ${_target3})
+    add_test(NAME handles_${model}_fmi2 COMMAND handles_harness "$<TARGET_FILE:${_library2}>"
+                                                "${CMAKE_CURRENT_BINARY_DIR}/modelDescription${_suffix}.xml")
+    add_test(NAME handles_${model}_fmi3 COMMAND handles_harness "$<TARGET_FILE:${_library3}>"
+                                                "${CMAKE_CURRENT_BINARY_DIR}/modelDescription${_suffix}-fmi3.xml")
     string(REPLACE ";" "|" _sources_arg "${A_FMI2_SOURCES}")
     add_test(NAME model_descriptions_current_${model}
              COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:${_tool}>

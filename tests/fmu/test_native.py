@@ -34,8 +34,10 @@ def test_ctest_model_core_and_harness(test_build: Path) -> None:
     assert "100% tests passed" in proc.stdout
     for name in ("model_core", "fmicore_format", "fmi2_harness", "fmi3_harness",
                  "fmi2_harness_win64", "fmi3_harness_win64", "controller_core", "mission_core",
-                 *(f"{check}_{model}"
-                   for check in ("model_descriptions_current", "variables_md_current")
+                 *(f"{check}_{model}{version}"
+                   for check, version in (("model_descriptions_current", ""),
+                                          ("variables_md_current", ""),
+                                          ("handles", "_fmi2"), ("handles", "_fmi3"))
                    for model in ("AUV6DOF", "AUVController", "AUVMission"))):
         assert name in proc.stdout
 
@@ -74,7 +76,8 @@ MODEL_TARGETS = ("fmu_auvcontroller", "fmu3_auvcontroller", "fmu_auvmission", "f
 def sanitized_build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("fmu_build_sanitize")
     configure(folder, "-DAUV_WERROR=ON", "-DAUV_BUILD_TESTS=ON", "-DAUV_SANITIZE=ON")
-    build(folder, "fmi2_harness", "fmi3_harness", "test_controller", "test_mission", *MODEL_TARGETS)
+    build(folder, "fmi2_harness", "fmi3_harness", "handles_harness", "test_controller",
+          "test_mission", *MODEL_TARGETS)
     return folder
 
 
@@ -99,6 +102,25 @@ def test_harness_under_asan_and_ubsan(sanitized_build: Path, harness: str, so: s
     assert "runtime error:" not in report, report[-6000:]
     assert proc.returncode == 0, report[-6000:]
     assert "0 failures" in proc.stdout
+
+
+@pytest.mark.parametrize("model", ["AUVController", "AUVMission"])
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_handles_harness_under_asan_and_ubsan(sanitized_build: Path, model: str,
+                                              version: str) -> None:
+    fmi3 = "" if version == "2.0" else "-fmi3"
+    so = sanitized_build / model / ("fmi3" if fmi3 else "") / f"{model}.so"
+    env = dict(os.environ)
+    env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=99"
+    env["UBSAN_OPTIONS"] = "halt_on_error=1:print_stacktrace=1:exitcode=98"
+    proc = subprocess.run([str(sanitized_build / "handles_harness"), str(so),
+                           str(sanitized_build / f"modelDescription-{model}{fmi3}.xml")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    report = proc.stdout + proc.stderr
+    assert "AddressSanitizer" not in report and "LeakSanitizer" not in report, report[-6000:]
+    assert "runtime error:" not in report, report[-6000:]
+    assert proc.returncode == 0 and "0 failures" in proc.stdout, report[-6000:]
+    assert "ok   threads" in proc.stdout and "ok   freed_and_foreign_handles" in proc.stdout
 
 
 @pytest.mark.parametrize("test", ["test_controller", "test_mission"])
