@@ -1,8 +1,9 @@
 # AUV6DOF: a 6-DOF AUV plant as an FMI 2.0 and an FMI 3.0 Co-Simulation FMU.
 #   cmake -S fmu_src -B build && cmake --build build  ->  build/AUV6DOF.fmu, build/AUV6DOF-fmi3.fmu
 # Each archive holds binaries/<this platform>, the Windows binary when MinGW-w64 is installed
-# (win64 / x86_64-windows, built by a nested cross build with cmake/mingw-w64-x86_64.cmake),
-# sources/ and documentation/.
+# (win64 / x86_64-windows), sources/ and documentation/. -DAUV_FMU_PLATFORMS=all adds every platform
+# of cmake/platforms.cmake (Linux x86_64/aarch64 for glibc 2.17, Windows 64/32-bit, macOS
+# Intel/Apple silicon), each cross-compiled by a nested build of this tree (cmake/fmu_binaries.cmake).
 # Dependencies: Eigen >= 3.3 and the FMI 2.0 and 3.0 headers; see README.md for the hints.
 cmake_minimum_required(VERSION 3.18...4.9)
 
@@ -18,6 +19,9 @@ option(AUV_BUILD_TESTS "Build the native model tests and the dlopen harness (cte
 option(AUV_SANITIZE "Build everything with AddressSanitizer and UBSan" OFF)
 set(AUV_FMU_WIN64 AUTO CACHE STRING "binaries/win64 by MinGW-w64: AUTO (when the cross compiler is found), ON, OFF")
 set_property(CACHE AUV_FMU_WIN64 PROPERTY STRINGS AUTO ON OFF)
+set(AUV_FMU_PLATFORMS "" CACHE STRING
+    "Cross-compiled platforms of the archives (cmake/platforms.cmake): FMI 3.0 tuples, 'all' (a missing toolchain is an error), 'available' (what this machine can build), or empty: this machine's binary and x86_64-windows per AUV_FMU_WIN64")
+set(AUV_ZIG_CACHE_DIR "" CACHE PATH "zig's cache for the zig-built platforms (default: zig's own, ~/.cache/zig)")
 # Internal: the nested cross build makes only the library (and with AUV_BUILD_TESTS the harness).
 option(AUV_LIBRARY_ONLY "Build only the FMU library, no tools, no archive" OFF)
 
@@ -35,6 +39,8 @@ set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 
 include(cmake/fmi_platform.cmake)
+include(cmake/platforms.cmake)
+include(cmake/fmu_binaries.cmake)
 include(cmake/fmu_sources.cmake)
 include(cmake/fmu_archive.cmake)
 include(cmake/fmu_model.cmake)
@@ -100,8 +106,19 @@ endif()
 message(STATUS "FMI 3.0 headers: ${FMI3_INCLUDE_DIR}")
 
 # ---- common compile options ---------------------------------------------------------------------
+# -ffp-contract=off: no a*b+c fused into one FMA (which aarch64 compilers do by default and x86-64
+# without FMA cannot), so every platform rounds the same operations and gives the same bits.
+# On ARM, Eigen also fuses by itself (its NEON pmadd, when __ARM_FEATURE_FMA is defined): the
+# force-included cmake/no_arm_fma.h turns that off. Measured on a 60 s schedule (tests/fmu): with
+# both, aarch64-linux equals x86_64-linux bit for bit; with -ffp-contract=off alone 6000 of 6001
+# output rows differ, by up to 8.9e-16 of each output's range.
 add_library(auv_options INTERFACE)
-target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>)
+target_compile_options(auv_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${AUV_WERROR}>:-Werror>
+                                             -ffp-contract=off)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
+  target_compile_options(auv_options INTERFACE "SHELL:-include ${CMAKE_CURRENT_SOURCE_DIR}/cmake/no_arm_fma.h")
+endif()
+set(AUV_FMU_FLAGS_TEXT "C++17 -O2 -ffp-contract=off -fvisibility=hidden")
 if(AUV_SANITIZE)
   target_compile_options(auv_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
                                                -fno-omit-frame-pointer -g1 -O1)
@@ -140,22 +157,25 @@ add_library(auv6dof_table STATIC ${AUV_TABLE_SOURCES})
 target_compile_definitions(auv6dof_table PRIVATE ${AUV_FMU_DEFINITIONS})
 target_link_libraries(auv6dof_table PUBLIC fmicore_info auv_model PRIVATE auv_options)
 
+# ---- the FMU libraries: built here and, for every other platform, by that platform's nested build
+# of this tree (AUV_LIBRARY_ONLY). Each one is declared with auv_fmu_library (cmake/fmu_binaries.cmake)
+# so that every platform build makes it and its archive finds it.
+# (the binding, plant_slave.cpp, is in both libraries' sources: as an object library shared by the
+# two it would be linked first by Ninja and after the API by Make, and the binaries would differ
+# between the generators; compiled twice, every generator gives the same bytes)
 add_library(AUV6DOF SHARED ${AUV_FMI2_API_SOURCES})
 target_include_directories(AUV6DOF SYSTEM PRIVATE "${FMI2_INCLUDE_DIR}")
 target_link_libraries(AUV6DOF PRIVATE fmicore fmi2cs_info auv6dof_table auv_options)
 set_target_properties(AUV6DOF PROPERTIES OUTPUT_NAME AUV6DOF)
-# exports.map lists the 34 fmi2 functions: the ELF version script, or the .def derived from it
-auv_fmu_link_rules(AUV6DOF "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+# exports.map lists the 34 fmi2 functions: the ELF version script, or the .def / ld64 list derived from it
+auv_fmu_library(AUV6DOF MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 
 # the FMI 3.0 binary has the same file name (the modelIdentifier), so it is built in its own folder
 add_library(AUV6DOF_fmi3 SHARED ${AUV_FMI3_API_SOURCES})
 target_include_directories(AUV6DOF_fmi3 SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
 target_link_libraries(AUV6DOF_fmi3 PRIVATE fmicore auv6dof_table auv_options)
-set_target_properties(AUV6DOF_fmi3 PROPERTIES OUTPUT_NAME AUV6DOF
-                      LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3"
-                      RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3"
-                      ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmi3")
-auv_fmu_link_rules(AUV6DOF_fmi3 "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map")
+set_target_properties(AUV6DOF_fmi3 PROPERTIES OUTPUT_NAME AUV6DOF)
+auv_fmu_library(AUV6DOF_fmi3 MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map" SUBDIR fmi3)
 
 # the native harnesses (one source each for the .so and, cross-compiled, the .dll)
 function(auv_harness name source include_dir)
@@ -188,39 +208,10 @@ target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
 add_library(fmu_model_description_tool OBJECT tools/model_description.cpp)
 target_link_libraries(fmu_model_description_tool PRIVATE auv_options)
 
-# ---- the Windows binaries: a nested build of this same tree with the MinGW-w64 toolchain ---------
-set(_win64_dll "")
-if(NOT WIN32 AND NOT AUV_SANITIZE AND NOT AUV_FMU_WIN64 STREQUAL "OFF")
-  find_program(AUV_MINGW_CXX NAMES x86_64-w64-mingw32-g++-posix x86_64-w64-mingw32-g++ x86_64-w64-mingw32-g++-win32)
-  if(AUV_MINGW_CXX)
-    include(ExternalProject)
-    set(_win64_dir "${CMAKE_CURRENT_BINARY_DIR}/win64")
-    set(_win64_dll "${_win64_dir}/AUV6DOF.dll")
-    set(_win64_dll3 "${_win64_dir}/fmi3/AUV6DOF.dll")
-    set(_build_type "${CMAKE_BUILD_TYPE}")
-    if(NOT _build_type)
-      set(_build_type Release)
-    endif()
-    ExternalProject_Add(auv6dof_win64
-      SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}"
-      BINARY_DIR "${_win64_dir}"
-      CMAKE_ARGS "-DCMAKE_TOOLCHAIN_FILE=${CMAKE_CURRENT_SOURCE_DIR}/cmake/mingw-w64-x86_64.cmake"
-                 "-DAUV_MINGW_CXX=${AUV_MINGW_CXX}" "-DCMAKE_BUILD_TYPE=${_build_type}"
-                 -DAUV_LIBRARY_ONLY=ON "-DAUV_WERROR=${AUV_WERROR}" "-DAUV_BUILD_TESTS=${AUV_BUILD_TESTS}"
-                 "-DEigen3_DIR=${Eigen3_DIR}" "-DFMI2_INCLUDE_DIR=${FMI2_INCLUDE_DIR}"
-                 "-DFMI3_INCLUDE_DIR=${FMI3_INCLUDE_DIR}"
-      INSTALL_COMMAND ""
-      BUILD_ALWAYS ON
-      BUILD_BYPRODUCTS "${_win64_dll}" "${_win64_dll3}" ${AUV_MODEL_WIN64_DLLS})
-    message(STATUS "AUV6DOF.fmu, AUV6DOF-fmi3.fmu: binaries/win64, binaries/x86_64-windows by ${AUV_MINGW_CXX}")
-  elseif(AUV_FMU_WIN64 STREQUAL "ON")
-    message(FATAL_ERROR "AUV_FMU_WIN64=ON but no x86_64-w64-mingw32-g++: apt-get install g++-mingw-w64-x86-64")
-  else()
-    message(NOTICE "AUV6DOF.fmu, AUV6DOF-fmi3.fmu: no MinGW-w64 cross compiler found, the FMUs hold "
-                   "${AUV_FMI2_PLATFORM} / ${AUV_FMI3_PLATFORM} and sources/ only (for the Windows binaries: "
-                   "apt-get install g++-mingw-w64-x86-64)")
-  endif()
-endif()
+# ---- the other platforms: one nested build of this same tree per platform (cmake/fmu_binaries.cmake) --
+auv_select_platforms()
+auv_add_platform_builds()
+set(_win64_dir "${CMAKE_CURRENT_BINARY_DIR}/platforms/x86_64-windows")
 
 # ---- what both archives' sources/ take from Eigen ---------------------------------------------
 get_target_property(_eigen_include Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
@@ -248,10 +239,6 @@ message(STATUS "FMUs: sources/ with ${_n_eigen} Eigen ${Eigen3_VERSION} headers,
 
 # ---- the archives, their tool and checks: one call per model (cmake/fmu_model.cmake) ---------------
 find_package(Python3 COMPONENTS Interpreter QUIET)
-set(AUV_WIN64_DIR "")
-if(_win64_dll)
-  set(AUV_WIN64_DIR "${_win64_dir}")
-endif()
 # documentation/index.html: the README's top and its sections for a user of the FMU (not build, tests,
 # architecture, performance)
 auv_fmu_model(AUV6DOF TABLE auv6dof_table LIBRARIES AUV6DOF AUV6DOF_fmi3
@@ -261,6 +248,11 @@ auv_fmu_model(AUV6DOF TABLE auv6dof_table LIBRARIES AUV6DOF AUV6DOF_fmi3
   FMI3_DOC_SECTIONS "FMI 3.0 twin"
   VARIABLES_MD "${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md")
 auv_model_fmus()  # the controller's and the mission's (cmake/models.cmake)
+
+if(SKBUILD)
+  # the tree itself, so that `auv-cosim export-fmu` of an installed copy builds from its own sources
+  install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/" DESTINATION cosim/fmu_src)
+endif()
 
 # ---- tests ----------------------------------------------------------------------------------------
 if(AUV_BUILD_TESTS)
@@ -284,13 +276,13 @@ if(AUV_BUILD_TESTS)
 
   # the same harnesses, cross-compiled, drive the .dll files under wine
   find_program(AUV_WINE NAMES wine wine64)
-  if(_win64_dll AND AUV_WINE)
+  if("x86_64-windows" IN_LIST AUV_CROSS_PLATFORMS AND AUV_WINE)
     set(_wine_env "WINEDEBUG=-all;WINEARCH=win64;WINEPREFIX=${CMAKE_CURRENT_BINARY_DIR}/wineprefix")
     add_test(NAME fmi2_harness_win64
-             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi2_harness.exe" "${_win64_dll}"
+             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi2_harness.exe" "${_win64_dir}/AUV6DOF.dll"
                      "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
     add_test(NAME fmi3_harness_win64
-             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi3_harness.exe" "${_win64_dll3}"
+             COMMAND "${AUV_WINE}" "${_win64_dir}/fmi3_harness.exe" "${_win64_dir}/fmi3/AUV6DOF.dll"
                      "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
     # one wine prefix: the second test waits for the first (which creates it)
     set_tests_properties(fmi2_harness_win64 fmi3_harness_win64 PROPERTIES ENVIRONMENT "${_wine_env}"

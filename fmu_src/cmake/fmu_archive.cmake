@@ -2,19 +2,22 @@
 # same arguments, so they all hold the same kinds of files the same way.
 #
 #   auv_fmu_archive(<target>
-#     MODEL <modelIdentifier>                        its tables' tool <identifier in lower case>_model_description
-#                                                    writes modelDescription.xml
 #     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>   (the SUFFIX keeps the build-folder
 #                                                    files of different archives apart)
+#     LIBRARY <target>                               its FMU library (auv_fmu_library): binaries/ gets
+#                                                    it for every platform the build makes; its file
+#                                                    name is the modelIdentifier, whose table's tool
+#                                                    <identifier in lower case>_model_description writes
+#                                                    modelDescription.xml
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
-#     BINARIES <platform>|<file>|<target>...         one per binaries/<platform>/ that was built
+#     [BINARIES <platform>|<file>...]                further binaries/<platform>/ entries
 #     README <file.md>  DOC_SECTIONS <title>...      the README and its "## " sections on the page
 #     DOC_LINKS <target>=<href>...                   what a README link to a repository file
 #                                                    stands for on the page (e.g. VARIABLES.md=#variable-table)
 #     DOCUMENTS <path>|<file>|<title>...             more files for documentation/<path>, linked
-#                                                    from the page (e.g. platforms.html|<file>|Platforms)
-#     DEPENDS <targets or files>...)
+#                                                    from the page
+#     [DEPENDS <targets or files>...])
 #
 # What goes in: modelDescription.xml (the model's tool; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
@@ -22,7 +25,9 @@
 # Eigen headers with Eigen's licence),
 # documentation/index.html (tools/documentation.py: markdown-it-py renders the README's top and
 # DOC_SECTIONS, the variable table comes from the modelDescription.xml just written),
-# documentation/licenses/license.txt and the DOCUMENTS.
+# documentation/platforms.html (how each binary was built and is checked, cmake/platform_table.cmake),
+# documentation/licenses/license.txt and the DOCUMENTS, each linked from the page.
+# Every archive is listed in <build>/fmu_archives.txt (what `auv-cosim export-fmu` copies).
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
 # Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for every FMU).
@@ -44,7 +49,7 @@ function(auv_require_markdown_renderer)
 endfunction()
 
 function(auv_fmu_archive target)
-  cmake_parse_arguments(PARSE_ARGV 1 A "" "MODEL;OUTPUT;FMI_VERSION;SUFFIX;README"
+  cmake_parse_arguments(PARSE_ARGV 1 A "" "OUTPUT;FMI_VERSION;SUFFIX;LIBRARY;README"
                         "SOURCES;FMI_HEADERS;BINARIES;DOC_SECTIONS;DOC_LINKS;DOCUMENTS;DEPENDS")
   auv_require_markdown_renderer()
   set(_bin "${CMAKE_CURRENT_BINARY_DIR}")
@@ -59,6 +64,7 @@ function(auv_fmu_archive target)
     set(_major 2)
   endif()
   get_filename_component(_name "${A_OUTPUT}" NAME)
+  get_target_property(A_MODEL ${A_LIBRARY} OUTPUT_NAME)  # the modelIdentifier
   string(TOLOWER "${A_MODEL}" _tool)
   set(_tool ${_tool}_model_description)
 
@@ -121,7 +127,22 @@ MIT licence, auv-cosim contributors.
 ${_eigen_licence}
 sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Association, 2-Clause BSD licence (see their headers).
 " @ONLY)
-  set(_documents "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
+  # the library for every platform of the build (binaries/, below), and documentation/platforms.html
+  set(_rows "${_bin}/platforms${A_SUFFIX}.rows")
+  set(_platforms_html "${_bin}/platforms${A_SUFFIX}.html")
+  auv_fmu_binaries(${A_LIBRARY} ${A_FMI_VERSION} _library_binaries _library_depends "${_rows}")
+  list(PREPEND A_BINARIES ${_library_binaries})
+  list(APPEND A_DEPENDS ${_library_depends})
+  add_custom_command(
+    OUTPUT "${_platforms_html}"
+    COMMAND "${CMAKE_COMMAND}" "-DROWS=${_rows}" "-DOUTPUT=${_platforms_html}" "-DFMU=${_name}"
+            "-DFMI_VERSION=${A_FMI_VERSION}" "-DFLAGS=${AUV_FMU_FLAGS_TEXT}"
+            -P "${_src}/cmake/platform_table.cmake"
+    DEPENDS ${_library_depends} "${_rows}" "${_src}/cmake/platform_table.cmake" "${_src}/cmake/platforms.cmake"
+    COMMENT "Writing documentation/platforms.html of ${_name}"
+    VERBATIM)
+  set(_documents "platforms.html|${_platforms_html}|Platforms: how each binary was built and checked"
+                 "licenses/license.txt|${_licenses}|Licences of the files in this FMU" ${A_DOCUMENTS})
   set(_doc_args "")
   set(_doc_files "")
   foreach(_entry IN LISTS _documents)
@@ -156,7 +177,7 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
   string(APPEND _manifest "modelDescription.xml|${_xml}\n")
   string(APPEND _manifest "documentation/index.html|${_html}\n")
 
-  # binaries/
+  # binaries/: the library for every platform of the build
   set(_platforms "")
   foreach(_entry IN LISTS A_BINARIES)
     string(REPLACE "|" ";" _parts "${_entry}")
@@ -187,4 +208,8 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
     COMMENT "Packaging ${_name} (${_platform_text}, sources, documentation)"
     VERBATIM)
   add_custom_target(${target} ALL DEPENDS "${A_OUTPUT}")
+  set_property(GLOBAL APPEND PROPERTY AUV_FMU_ARCHIVES "${A_OUTPUT}")
+  get_property(_archives GLOBAL PROPERTY AUV_FMU_ARCHIVES)
+  string(REPLACE ";" "\n" _archives "${_archives}")
+  file(WRITE "${CMAKE_BINARY_DIR}/fmu_archives.txt" "${_archives}\n")
 endfunction()

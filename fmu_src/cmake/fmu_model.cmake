@@ -17,29 +17,9 @@
 # committed VARIABLES_MD is current) and handles_<identifier>_fmi2/_fmi3 (tests/handles_harness.cpp:
 # freed, foreign and stale handles, four threads, on each library).
 #
-# binaries/ holds each library for this platform and, when the nested MinGW-w64 build exists
-# (AUV_WIN64_DIR, its target auv6dof_win64), the DLL it makes at the same place below AUV_WIN64_DIR.
-
-# "<platform>|<file>" entries of binaries/ and what packing waits for, for one library
-function(_auv_model_binaries library platform win64_platform out_binaries out_depends)
-  set(_binaries "${platform}|$<TARGET_FILE:${library}>")
-  set(_depends ${library})
-  if(AUV_WIN64_DIR)
-    get_target_property(_dir ${library} LIBRARY_OUTPUT_DIRECTORY)
-    if(_dir)
-      file(RELATIVE_PATH _dir "${CMAKE_CURRENT_BINARY_DIR}" "${_dir}")
-      set(_dir "${_dir}/")
-    else()
-      set(_dir "")
-    endif()
-    get_target_property(_name ${library} OUTPUT_NAME)
-    set(_dll "${AUV_WIN64_DIR}/${_dir}${_name}.dll")
-    list(APPEND _binaries "${win64_platform}|${_dll}")
-    list(APPEND _depends auv6dof_win64 "${_dll}")
-  endif()
-  set(${out_binaries} "${_binaries}" PARENT_SCOPE)
-  set(${out_depends} "${_depends}" PARENT_SCOPE)
-endfunction()
+# binaries/ holds each library for every platform the build makes (auv_fmu_archive's LIBRARY: the
+# libraries are declared with auv_fmu_library, so every platform's nested build makes them), and
+# documentation/platforms.html says how each was built and is checked.
 
 function(auv_fmu_model model)
   cmake_parse_arguments(PARSE_ARGV 1 A "" "TABLE;README;VARIABLES_MD"
@@ -51,8 +31,6 @@ function(auv_fmu_model model)
 
   list(GET A_LIBRARIES 0 _library2)
   list(GET A_LIBRARIES 1 _library3)
-  _auv_model_binaries(${_library2} "${AUV_FMI2_PLATFORM}" win64 _binaries2 _depends2)
-  _auv_model_binaries(${_library3} "${AUV_FMI3_PLATFORM}" x86_64-windows _binaries3 _depends3)
   set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/${model}.fmu")
   set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/${model}-fmi3.fmu")
   # targets fmu_<lower>, fmu3_<lower> and build-folder files with -<identifier>; the plant keeps its
@@ -67,18 +45,14 @@ function(auv_fmu_model model)
     set(_suffix "-${model}")
   endif()
   set(_links "VARIABLES.md=#variable-table")
-  auv_fmu_archive(${_target2} MODEL ${model} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "${_suffix}"
+  auv_fmu_archive(${_target2} OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "${_suffix}" LIBRARY ${_library2}
     SOURCES ${A_FMI2_SOURCES}
     FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-    BINARIES ${_binaries2}
-    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} DOC_LINKS ${_links}
-    DEPENDS ${_depends2})
-  auv_fmu_archive(${_target3} MODEL ${model} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "${_suffix}-fmi3"
+    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} DOC_LINKS ${_links})
+  auv_fmu_archive(${_target3} OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "${_suffix}-fmi3" LIBRARY ${_library3}
     SOURCES ${A_FMI3_SOURCES}
     FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-    BINARIES ${_binaries3}
-    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} ${A_FMI3_DOC_SECTIONS} DOC_LINKS ${_links}
-    DEPENDS ${_depends3})
+    README "${A_README}" DOC_SECTIONS ${A_DOC_SECTIONS} ${A_FMI3_DOC_SECTIONS} DOC_LINKS ${_links})
   if(SKBUILD)
     install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
   endif()

@@ -3,16 +3,16 @@
 # CMakeLists.txt takes them with one line each:
 #
 #   include(cmake/models.cmake)   before the library-only return: the model cores, tables and the
-#                                 FMU libraries of both versions (also in the nested Windows build)
+#                                 FMU libraries of both versions, declared with auv_fmu_library
+#                                 like the plant's, so every platform's nested build makes them
+#                                 in the same configure as the plant's (cmake/fmu_binaries.cmake)
 #   auv_model_fmus()              after the plant's archives: each model's tool, archives,
 #                                 installation and checks (auv_fmu_model, as for the plant) and
 #                                 the native tests of the cores
 #
-# AUV_MODEL_WIN64_DLLS lists the DLLs the nested Windows build makes (its BUILD_BYPRODUCTS).
-#
-# The model cores are compiled without floating-point contraction (-ffp-contract=off): a fused
-# multiply-add rounds once where the Python controllers round twice, so the FMUs would not give
-# the Python results bit for bit on a target with FMA (aarch64 contracts by default).
+# Like everything of the tree, the cores are compiled without floating-point contraction
+# (auv_options: -ffp-contract=off, and no_arm_fma.h on ARM): a fused multiply-add rounds once where
+# the Python controllers round twice, so the FMUs would not give the Python results bit for bit.
 
 set(AUV_MODELS AUVController AUVMission)
 set(AUV_AUVController_DIR auvcontroller)
@@ -27,11 +27,6 @@ set(AUV_AUVMission_README mission/README.md)
 # "FMI 3.0" on the FMI 3.0 page only)
 set(AUV_MODEL_DOC_SECTIONS "FMU interface" "Parameters" "Error behaviour")
 
-add_library(auv_exact_fp INTERFACE)
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(auv_exact_fp INTERFACE -ffp-contract=off)
-endif()
-
 add_library(fmicore_table STATIC fmicore/table_slave.cpp)
 target_link_libraries(fmicore_table PRIVATE auv_options)
 
@@ -44,11 +39,10 @@ add_library(auv_models_fmi3_api OBJECT fmi3cs/fmi3_api.cpp)
 target_include_directories(auv_models_fmi3_api SYSTEM PRIVATE "${FMI3_INCLUDE_DIR}")
 target_link_libraries(auv_models_fmi3_api PRIVATE auv_options)
 
-set(AUV_MODEL_WIN64_DLLS "")
 foreach(_model IN LISTS AUV_MODELS)
   set(_dir ${AUV_${_model}_DIR})
   add_library(${_dir}_core STATIC ${AUV_${_model}_CORE})
-  target_link_libraries(${_dir}_core PUBLIC fmicore_info PRIVATE auv_options auv_exact_fp)
+  target_link_libraries(${_dir}_core PUBLIC fmicore_info PRIVATE auv_options)
   add_library(${_dir}_table STATIC ${_dir}/variables.cpp)
   target_compile_definitions(${_dir}_table PRIVATE ${AUV_FMU_DEFINITIONS})
   target_link_libraries(${_dir}_table PUBLIC fmicore_info ${_dir}_core PRIVATE auv_options)
@@ -61,24 +55,16 @@ foreach(_model IN LISTS AUV_MODELS)
 
   # the binding, compiled once for both versions' libraries
   add_library(${_dir}_binding OBJECT ${AUV_${_model}_BINDING})
-  target_link_libraries(${_dir}_binding PRIVATE auv_options auv_exact_fp)
+  target_link_libraries(${_dir}_binding PRIVATE auv_options)
   add_library(${_model} SHARED $<TARGET_OBJECTS:auv_models_fmi2_api> $<TARGET_OBJECTS:${_dir}_binding>)
   target_link_libraries(${_model} PRIVATE fmicore fmicore_table ${_dir}_table auv_options)
-  set_target_properties(${_model} PROPERTIES OUTPUT_NAME ${_model}
-                        LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
-                        RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}"
-                        ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}")
-  auv_fmu_link_rules(${_model} "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+  set_target_properties(${_model} PROPERTIES OUTPUT_NAME ${_model})
+  auv_fmu_library(${_model} MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports.map" SUBDIR ${_model})
 
   add_library(${_model}_fmi3 SHARED $<TARGET_OBJECTS:auv_models_fmi3_api> $<TARGET_OBJECTS:${_dir}_binding>)
   target_link_libraries(${_model}_fmi3 PRIVATE fmicore fmicore_table ${_dir}_table auv_options)
-  set_target_properties(${_model}_fmi3 PROPERTIES OUTPUT_NAME ${_model}
-                        LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
-                        RUNTIME_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3"
-                        ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/${_model}/fmi3")
-  auv_fmu_link_rules(${_model}_fmi3 "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map")
-  list(APPEND AUV_MODEL_WIN64_DLLS "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/${_model}.dll"
-       "${CMAKE_CURRENT_BINARY_DIR}/win64/${_model}/fmi3/${_model}.dll")
+  set_target_properties(${_model}_fmi3 PROPERTIES OUTPUT_NAME ${_model})
+  auv_fmu_library(${_model}_fmi3 MAP "${CMAKE_CURRENT_SOURCE_DIR}/exports_fmi3.map" SUBDIR ${_model}/fmi3)
 endforeach()
 
 function(auv_model_fmus)
@@ -92,10 +78,10 @@ function(auv_model_fmus)
   endforeach()
   if(AUV_BUILD_TESTS)
     add_executable(test_controller tests/test_controller.cpp)
-    target_link_libraries(test_controller PRIVATE auvcontroller_core auv_options auv_exact_fp)
+    target_link_libraries(test_controller PRIVATE auvcontroller_core auv_options)
     add_test(NAME controller_core COMMAND test_controller)
     add_executable(test_mission tests/test_mission.cpp)
-    target_link_libraries(test_mission PRIVATE auvmission_core auv_options auv_exact_fp)
+    target_link_libraries(test_mission PRIVATE auvmission_core auv_options)
     add_test(NAME mission_core COMMAND test_mission)
   endif()
 endfunction()
