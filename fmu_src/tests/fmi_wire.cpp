@@ -16,6 +16,10 @@
 //   S id n vr... value...        set Float64/Real                                       -> = status
 //   B id n vr... 0|1...          set Boolean                                            -> = status
 //   G id n vr...                 get Float64/Real                            -> = status value...
+//   N id n vr... value...        set Int32/Integer (decimal)                            -> = status
+//   M id n vr...                 get Int32/Integer                           -> = status value...
+//   Y id n vr... text...         set String (hex, "-" empty, "~" a null pointer)       -> = status
+//   Z id n vr...                 get String                                  -> = status text...
 //   D id t h                     do step                                                -> = status
 //   P id                         get, serialize and free the FMU state     -> = status blob|-
 //   U id blob                    deserialize, set and free an FMU state                 -> = status
@@ -111,6 +115,10 @@ struct Driver {
     virtual int set_real(int id, const std::vector<std::uint32_t>& vr, const std::vector<double>& v) = 0;
     virtual int set_bool(int id, const std::vector<std::uint32_t>& vr, const std::vector<int>& v) = 0;
     virtual int get_real(int id, const std::vector<std::uint32_t>& vr, std::vector<double>& v) = 0;
+    virtual int set_int(int id, const std::vector<std::uint32_t>& vr, const std::vector<std::int32_t>& v) = 0;
+    virtual int get_int(int id, const std::vector<std::uint32_t>& vr, std::vector<std::int32_t>& v) = 0;
+    virtual int set_string(int id, const std::vector<std::uint32_t>& vr, const std::vector<const char*>& v) = 0;
+    virtual int get_string(int id, const std::vector<std::uint32_t>& vr, std::vector<const char*>& v) = 0;
     virtual int step(int id, double t, double h) = 0;
     virtual int snapshot(int id, std::vector<char>& blob) = 0;
     virtual int restore(int id, const std::vector<unsigned char>& blob) = 0;
@@ -130,7 +138,8 @@ struct Driver2 final : Driver {
 #define FMI2_WIRE(X)                                                                                      \
     X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode) X(ExitInitializationMode) \
     X(Terminate) X(Reset) X(SetReal) X(SetBoolean) X(GetReal) X(DoStep) X(GetFMUstate) X(SetFMUstate)     \
-    X(FreeFMUstate) X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate)
+    X(FreeFMUstate) X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate) X(SetInteger)   \
+    X(GetInteger) X(SetString) X(GetString)
 #define DECL(n) fmi2##n##TYPE* n;
     FMI2_WIRE(DECL)
 #undef DECL
@@ -167,6 +176,20 @@ struct Driver2 final : Driver {
         v.assign(vr.size(), 0.0);
         return GetReal(c[id], vr.data(), vr.size(), v.data());
     }
+    int set_int(int id, const std::vector<std::uint32_t>& vr, const std::vector<std::int32_t>& v) override {
+        return SetInteger(c[id], vr.data(), vr.size(), v.data());
+    }
+    int get_int(int id, const std::vector<std::uint32_t>& vr, std::vector<std::int32_t>& v) override {
+        v.assign(vr.size(), 0);
+        return GetInteger(c[id], vr.data(), vr.size(), v.data());
+    }
+    int set_string(int id, const std::vector<std::uint32_t>& vr, const std::vector<const char*>& v) override {
+        return SetString(c[id], vr.data(), vr.size(), v.data());
+    }
+    int get_string(int id, const std::vector<std::uint32_t>& vr, std::vector<const char*>& v) override {
+        v.assign(vr.size(), nullptr);
+        return GetString(c[id], vr.data(), vr.size(), v.data());
+    }
     int step(int id, double t, double h) override { return DoStep(c[id], t, h, fmi2True); }
     int snapshot(int id, std::vector<char>& blob) override {
         fmi2FMUstate s = nullptr;
@@ -195,7 +218,8 @@ struct Driver3 final : Driver {
 #define FMI3_WIRE(X)                                                                                          \
     X(InstantiateCoSimulation) X(FreeInstance) X(EnterInitializationMode) X(ExitInitializationMode) X(Terminate) \
     X(Reset) X(SetFloat64) X(SetBoolean) X(GetFloat64) X(DoStep) X(GetFMUState) X(SetFMUState) X(FreeFMUState)  \
-    X(SerializedFMUStateSize) X(SerializeFMUState) X(DeserializeFMUState)
+    X(SerializedFMUStateSize) X(SerializeFMUState) X(DeserializeFMUState) X(SetInt32) X(GetInt32) X(SetString) \
+    X(GetString)
 #define DECL(n) fmi3##n##TYPE* n;
     FMI3_WIRE(DECL)
 #undef DECL
@@ -241,6 +265,20 @@ struct Driver3 final : Driver {
     int get_real(int id, const std::vector<std::uint32_t>& vr, std::vector<double>& v) override {
         v.assign(vr.size(), 0.0);
         return GetFloat64(c[id], vr.data(), vr.size(), v.data(), v.size());
+    }
+    int set_int(int id, const std::vector<std::uint32_t>& vr, const std::vector<std::int32_t>& v) override {
+        return SetInt32(c[id], vr.data(), vr.size(), v.data(), v.size());
+    }
+    int get_int(int id, const std::vector<std::uint32_t>& vr, std::vector<std::int32_t>& v) override {
+        v.assign(vr.size(), 0);
+        return GetInt32(c[id], vr.data(), vr.size(), v.data(), v.size());
+    }
+    int set_string(int id, const std::vector<std::uint32_t>& vr, const std::vector<const char*>& v) override {
+        return SetString(c[id], vr.data(), vr.size(), v.data(), v.size());
+    }
+    int get_string(int id, const std::vector<std::uint32_t>& vr, std::vector<const char*>& v) override {
+        v.assign(vr.size(), nullptr);
+        return GetString(c[id], vr.data(), vr.size(), v.data(), v.size());
     }
     int step(int id, double t, double h) override {
         fmi3Boolean event = fmi3False, terminate_sim = fmi3False, early = fmi3False;
@@ -334,6 +372,45 @@ std::string serve(Driver& d, const std::string& line) {
             std::vector<double> v;
             std::string reply = std::to_string(d.get_real(id, vr, v));
             for (double x : v) reply += " " + bits_hex(x);
+            return reply;
+        }
+        case 'N': {
+            in >> n;
+            const auto vr = read_refs(in, n);
+            std::vector<std::int32_t> v(n);
+            for (auto& x : v) {
+                long long y = 0;
+                in >> y;
+                x = static_cast<std::int32_t>(y);
+            }
+            return std::to_string(d.set_int(id, vr, v));
+        }
+        case 'M': {
+            in >> n;
+            const auto vr = read_refs(in, n);
+            std::vector<std::int32_t> v;
+            std::string reply = std::to_string(d.get_int(id, vr, v));
+            for (std::int32_t x : v) reply += " " + std::to_string(x);
+            return reply;
+        }
+        case 'Y': {
+            in >> n;
+            const auto vr = read_refs(in, n);
+            std::vector<std::string> text(n);
+            std::vector<const char*> v(n);
+            for (std::size_t i = 0; i < n; ++i) {
+                in >> a;
+                text[i] = unhex_string(a);
+                v[i] = a == "~" ? nullptr : text[i].c_str();
+            }
+            return std::to_string(d.set_string(id, vr, v));
+        }
+        case 'Z': {
+            in >> n;
+            const auto vr = read_refs(in, n);
+            std::vector<const char*> v;
+            std::string reply = std::to_string(d.get_string(id, vr, v));
+            for (const char* x : v) reply += " " + (x ? hex(std::string(x)) : std::string("~"));
             return reply;
         }
         case 'D': {

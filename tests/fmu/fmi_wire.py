@@ -165,6 +165,33 @@ class WireSlave:
         return self._status(f"B {self.id} {len(vr)} {' '.join(map(str, vr))} "
                             f"{' '.join('1' if v else '0' for v in values)}")
 
+    def set_integer(self, names: Sequence[str | int], values: Sequence[int]) -> int:
+        """Set Integer (FMI 2.0) / Int32 (FMI 3.0); values outside 32 bits wrap as in C."""
+        vr = self.refs(names)
+        return self._status(f"N {self.id} {len(vr)} {' '.join(map(str, vr))} "
+                            f"{' '.join(str(int(v)) for v in values)}")
+
+    def set_string(self, names: Sequence[str | int], values: Sequence[str | bytes | None]) -> int:
+        """Set String; None passes a NULL pointer, bytes go as they are (up to a NUL, as in C)."""
+        vr = self.refs(names)
+        texts = ["~" if v is None else _hex(v.encode() if isinstance(v, str) else v)
+                 for v in values]
+        return self._status(f"Y {self.id} {len(vr)} {' '.join(map(str, vr))} {' '.join(texts)}")
+
+    def get_integer(self, names: Sequence[str | int]) -> list[int]:
+        vr = self.refs(names)
+        reply = self._call(f"M {self.id} {len(vr)} {' '.join(map(str, vr))}")
+        if int(reply[0]) != OK:
+            raise RuntimeError(f"get integer returned {STATUS_NAMES[int(reply[0])]}")
+        return [int(x) for x in reply[1:]]
+
+    def get_string(self, names: Sequence[str | int]) -> list[str]:
+        vr = self.refs(names)
+        reply = self._call(f"Z {self.id} {len(vr)} {' '.join(map(str, vr))}")
+        if int(reply[0]) != OK:
+            raise RuntimeError(f"get string returned {STATUS_NAMES[int(reply[0])]}")
+        return ["" if x == "-" else bytes.fromhex(x).decode() for x in reply[1:]]
+
     def set(self, values: Mapping[str, float | bool]) -> int:
         reals = {k: v for k, v in values.items() if self.kind[k] in ("Real", "Float64")}
         bools = {k: v for k, v in values.items() if self.kind[k] == "Boolean"}
