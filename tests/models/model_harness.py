@@ -9,13 +9,17 @@ with the same methods, so every test runs on both versions.
 from __future__ import annotations
 
 import ctypes
+import struct
+import subprocess
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from fmi3_harness import Slave3
 from fmi_harness import OK, STATUS_NAMES, Slave
+from fmpy import read_model_description
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
 
@@ -143,3 +147,87 @@ def controller_parameters(kind: str = "adaptive", **options: Any) -> dict[str, A
         else:
             values[name] = value
     return values
+
+
+# ---- a fixed schedule per model, for binaries run outside Python (model_runner.cpp) -----------
+
+#: fmu_src/tests/model_runner.cpp: runs an FMI 2.0 model library on a schedule, writes its outputs
+RUNNER_SOURCE = Path(__file__).resolve().parents[2] / "fmu_src" / "tests" / "model_runner.cpp"
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Integer parameters, then per step: set the Real inputs, doStep(t, h), read the outputs."""
+
+    integers: dict[str, int]
+    inputs: list[str]
+    outputs: list[str]
+    steps: list[tuple[float, float, np.ndarray]]
+
+
+def schedule_of(model: str) -> Schedule:
+    """The controller: 1500 steps of random inputs, 300 rules at most (the rule base grows); the
+    mission: 3200 steps of 0.5 s with no inputs (its whole triangle and past it)."""
+    if model == "controller":
+        rng = np.random.default_rng(4)
+        scale = np.tile([2.0, 2.0, 2.0, 0.3, 0.3, 0.3], 5)
+        return Schedule({"max_rules": 300}, CONTROLLER_INPUTS, CONTROLLER_REALS,
+                        [(k * 0.01, 0.01, rng.uniform(-1.0, 1.0, 30) * scale) for k in range(1500)])
+    return Schedule({}, [], MISSION_OUTPUTS, [(k * 0.5, 0.5, np.zeros(0)) for k in range(3200)])
+
+
+def run_schedule(folder: Path, version: str, schedule: Schedule) -> np.ndarray:
+    """The schedule through fmpy on the extracted FMU's binary for this machine.
+
+    Returns (steps, outputs)."""
+    model = open_model(folder, version)
+    try:
+        assert start(model, schedule.integers) == OK
+        block = model.block(schedule.inputs, schedule.outputs)
+        rows = []
+        for t, h, x in schedule.steps:
+            if schedule.inputs:
+                block.set(x)
+            assert model.do_step(t, h) == OK, model.messages_since(0)[-1:]
+            rows.append(block.get())
+    finally:
+        model.free()
+    return np.array(rows)
+
+
+def _hexbits(x: float) -> str:
+    return struct.pack(">d", x).hex()
+
+
+def run_runner(command: Sequence[str], library: Path, folder: Path, schedule: Schedule,
+               work: Path, env: Mapping[str, str] | None = None) -> np.ndarray:
+    """The schedule through ``command`` (model_runner, e.g. under wine) on ``library``."""
+    md = read_model_description(str(folder))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    lines = [f"integers {len(schedule.integers)} "
+             + " ".join(f"{vr[k]} {v}" for k, v in schedule.integers.items()),
+             f"inputs {len(schedule.inputs)} " + " ".join(str(vr[n]) for n in schedule.inputs),
+             f"outputs {len(schedule.outputs)} " + " ".join(str(vr[n]) for n in schedule.outputs),
+             f"steps {len(schedule.steps)}"]
+    lines += [" ".join([_hexbits(t), _hexbits(h), *map(_hexbits, x)])
+              for t, h, x in schedule.steps]
+    given, result = work / "in.txt", work / "out.txt"
+    given.write_text("\n".join(lines) + "\n")
+    proc = subprocess.run([*command, str(library), md.guid, str(given), str(result)],
+                          capture_output=True, text=True, env=None if env is None else dict(env),
+                          timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return np.array([[struct.unpack(">d", bytes.fromhex(w))[0] for w in line.split()]
+                     for line in result.read_text().splitlines()])
+
+
+def assert_agree(other: np.ndarray, linux: np.ndarray, names: Sequence[str], what: str) -> None:
+    """Within 1e-12 of each output's range of the Linux binary's run (another libm: exp, sin, cos,
+    atan2 may differ in the last bit; a code-generation or ABI difference is 1e-8 or worse)."""
+    assert other.shape == linux.shape and np.isfinite(other).all()
+    scale = np.maximum(np.abs(linux).max(axis=0), 1e-300)
+    rel = np.abs(other - linux).max(axis=0) / scale
+    same = int(np.all(other == linux, axis=1).sum())
+    print(f"{what} vs fmpy/linux over {len(linux)} steps: {same} rows bit-identical, "
+          f"max relative difference {rel.max():.3g} ({names[int(rel.argmax())]})")
+    assert rel.max() <= 1e-12, dict(zip(names, rel, strict=True))
