@@ -17,7 +17,7 @@ if str(HERE) not in sys.path:  # the helper modules next to the tests, whatever 
 
 from fmi3_harness import Slave3  # noqa: E402
 from fmi_harness import Slave  # noqa: E402
-from native_build import FMU_KINDS, FmuKind, build, configure  # noqa: E402
+from native_build import FMU_KINDS, MODELS, FmuKind, build, configure  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -159,14 +159,79 @@ def exported_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def exported_fmu(kind: FmuKind, exported_dir: Path) -> Path:
-    """That version's all-platform archive."""
+    """That version's all-platform archive (of the plant)."""
     return exported_dir / kind.file_name
 
 
 @pytest.fixture(scope="session")
-def exported_unzipped(kind: FmuKind, exported_fmu: Path,
-                      tmp_path_factory: pytest.TempPathFactory) -> Path:
+def unzip_once(tmp_path_factory: pytest.TempPathFactory) -> Callable[[Path], Path]:
+    """unzip_once(archive): the archive extracted, once per session."""
+    cache: dict[Path, Path] = {}
+
+    def get(archive: Path) -> Path:
+        if archive not in cache:
+            target = tmp_path_factory.mktemp(archive.stem)
+            extract(str(archive), unzipdir=str(target))
+            cache[archive] = target
+        return cache[archive]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def exported_unzipped(exported_fmu: Path, unzip_once: Callable[[Path], Path]) -> Path:
     """That archive extracted."""
-    target = tmp_path_factory.mktemp(f"exported_fmi{kind.version[0]}")
-    extract(str(exported_fmu), unzipdir=str(target))
-    return target
+    return unzip_once(exported_fmu)
+
+
+# The checks that need nothing of the plant (what an archive holds, ELF/PE/Mach-O properties)
+# run on every model's archives: the plant's, the controller's and the mission's, both versions.
+@pytest.fixture(scope="session", params=list(MODELS))
+def model_kind(kind: FmuKind, request: pytest.FixtureRequest) -> FmuKind:
+    """Each model's archive of that version in turn."""
+    return kind.for_model(request.param)
+
+
+@pytest.fixture(scope="session")
+def model_exported_fmu(model_kind: FmuKind, exported_dir: Path) -> Path:
+    """That model's all-platform archive of that version."""
+    path = exported_dir / model_kind.file_name
+    assert path.is_file(), f"export-fmu wrote no {model_kind.file_name} into {exported_dir}"
+    return path
+
+
+@pytest.fixture(scope="session")
+def model_exported_unzipped(model_exported_fmu: Path, unzip_once: Callable[[Path], Path]) -> Path:
+    return unzip_once(model_exported_fmu)
+
+
+@pytest.fixture(scope="session")
+def model_installed_fmu(model_kind: FmuKind) -> Path:
+    """The archive ``pip install .`` made of that model and version."""
+    from cosim import fmu_path
+
+    return fmu_path(model_kind.version, model=model_kind.cosim_model)
+
+
+@pytest.fixture(scope="session")
+def model_installed_unzipped(model_installed_fmu: Path,
+                             unzip_once: Callable[[Path], Path]) -> Path:
+    return unzip_once(model_installed_fmu)
+
+
+@pytest.fixture(scope="session")
+def aarch64_driver(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """aarch64_driver(source): ``fmu_src/tests/<source>`` compiled once per session by Debian's
+    aarch64 g++ (for qemu-aarch64; the harnesses, ``fmi_wire.cpp``, ``handles_harness.cpp``)."""
+    from platform_tools import AARCH64_HINT, cross_compile
+
+    folder = tmp_path_factory.mktemp("aarch64_drivers")
+    cache: dict[str, Path] = {}
+
+    def get(source: str) -> Path:
+        if source not in cache:
+            cache[source] = cross_compile("aarch64-linux-gnu-g++", AARCH64_HINT, source,
+                                          folder / Path(source).stem, "-pthread", "-ldl")
+        return cache[source]
+
+    return get

@@ -17,7 +17,7 @@ import struct
 import subprocess
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,11 +42,22 @@ class FmuKind:
     api_source: str               #: the FMI entry points, relative to sources/
     harness_tests: tuple[str, ...]  #: the harness's named checks ("ok   <name>")
     all_platforms: tuple[str, ...]  #: the binaries/ folders ``export-fmu --all-platforms`` writes
+    model: str = "AUV6DOF"        #: the modelIdentifier (every binary's file name)
+
+    def for_model(self, model: str) -> FmuKind:
+        """The same FMI version's archive of another model of the project (``MODELS``)."""
+        suffix = "" if self.version == "2.0" else "-fmi3"
+        return replace(self, model=model, file_name=f"{model}{suffix}.fmu")
+
+    @property
+    def cosim_model(self) -> str:
+        """The name ``cosim.fmu_path(model=...)`` knows the model by."""
+        return MODELS[self.model]
 
     @property
     def binaries(self) -> dict[str, str]:
         """Platform folder -> the binary a complete archive holds there."""
-        return {self.linux: "AUV6DOF.so", self.windows: "AUV6DOF.dll"}
+        return {self.linux: f"{self.model}.so", self.windows: f"{self.model}.dll"}
 
     @property
     def library_subdir(self) -> str:
@@ -54,12 +65,16 @@ class FmuKind:
         return "" if self.version == "2.0" else "fmi3/"
 
     def binary_name(self, folder: str) -> str:
-        """The file a binaries/<folder> holds: AUV6DOF.so, .dll or .dylib."""
+        """The file a binaries/<folder> holds: AUV6DOF.so, .dll or .dylib (of its model)."""
         if folder.startswith("win") or folder.endswith("windows"):
-            return "AUV6DOF.dll"
+            return f"{self.model}.dll"
         if "darwin" in folder:
-            return "AUV6DOF.dylib"
-        return "AUV6DOF.so"
+            return f"{self.model}.dylib"
+        return f"{self.model}.so"
+
+
+#: Every model the project builds as FMUs (modelIdentifier -> its name for ``cosim.fmu_path``).
+MODELS = {"AUV6DOF": "plant", "AUVController": "controller", "AUVMission": "mission"}
 
 
 FMU_KINDS = {

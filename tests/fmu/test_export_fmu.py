@@ -52,9 +52,9 @@ def test_all_platforms_with_a_missing_toolchain_is_one_line_and_exit_2(tmp_path:
     assert not out.exists() or not list(out.iterdir()), "no archive may be written"
 
 
-def test_without_all_platforms_it_writes_what_this_machine_builds(tmp_path: Path,
-                                                                  fmu_file: Path,
-                                                                  fmu3_file: Path) -> None:
+def test_without_all_platforms_it_writes_what_this_machine_builds(tmp_path: Path) -> None:
+    from cosim import fmu_path
+
     out = tmp_path / "out"
     proc = export("--out", str(out), *NO_I686, *NO_ZIG)
     print(proc.stdout, proc.stderr)
@@ -65,18 +65,18 @@ def test_without_all_platforms_it_writes_what_this_machine_builds(tmp_path: Path
     assert ("without x86-windows: no i686-w64-mingw32-g++ "
             "(apt-get install g++-mingw-w64-i686-posix)") in proc.stdout
     assert "x86_64-linux is this machine's own build" in proc.stdout
-    written = sorted(p.name for p in out.iterdir())
-    assert written == ["AUV6DOF-fmi3.fmu", "AUV6DOF.fmu"]
-    expected = {"AUV6DOF.fmu": ["linux64", "win64"],
-                "AUV6DOF-fmi3.fmu": ["x86_64-linux", "x86_64-windows"]}
-    for name, folders in expected.items():
+    # every FMU of the project: the plant's, the controller's and the mission's, both versions
+    installed = {fmu_path(version, model=model).name: fmu_path(version, model=model)
+                 for model in ("plant", "controller", "mission") for version in ("2.0", "3.0")}
+    assert sorted(p.name for p in out.iterdir()) == sorted(installed)
+    for name, path in installed.items():
+        folders = ["x86_64-linux", "x86_64-windows"] if "-fmi3" in name else ["linux64", "win64"]
         with zipfile.ZipFile(out / name) as z:
             found = sorted({n.split("/")[1] for n in z.namelist() if n.startswith("binaries/")})
         assert found == folders, name
         assert f"wrote {out / name}" in proc.stdout
-    # this machine's platforms only: the archives pip install . made, byte for byte
-    assert (out / "AUV6DOF.fmu").read_bytes() == fmu_file.read_bytes()
-    assert (out / "AUV6DOF-fmi3.fmu").read_bytes() == fmu3_file.read_bytes()
+        # this machine's platforms only: the archives pip install . made, byte for byte
+        assert (out / name).read_bytes() == path.read_bytes(), name
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -33,7 +33,7 @@ from native_build import (
     schedule_60s,
     write_schedule,
 )
-from platform_tools import AARCH64_HINT, cross_compile, qemu_aarch64, run_driver
+from platform_tools import qemu_aarch64, run_driver
 from test_fmu_fuzz import N_CALLS, N_CASES, SEED, assert_contract_held
 
 pytestmark = pytest.mark.slow
@@ -52,11 +52,8 @@ def aarch64_dir(exported_dir: Path, tmp_path_factory: pytest.TempPathFactory) ->
 
 
 @pytest.fixture(scope="module")
-def drivers(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    folder = tmp_path_factory.mktemp("aarch64_drivers")
-    return {name: cross_compile("aarch64-linux-gnu-g++", AARCH64_HINT, source, folder / name,
-                                "-ldl")
-            for name, source in (("harness", "harness_fmi3.cpp"), ("wire", "fmi_wire.cpp"))}
+def drivers(aarch64_driver) -> dict[str, Path]:
+    return {"harness": aarch64_driver("harness_fmi3.cpp"), "wire": aarch64_driver("fmi_wire.cpp")}
 
 
 def _library(unzipped: Path, platform: str) -> Path:

@@ -1,6 +1,7 @@
 """The archives of ``auv-cosim export-fmu --all-platforms``: what they hold and who accepts them.
 
-Every test runs once per archive (fixture ``kind``). Each must hold one binary per platform
+Every test runs once per archive: the plant's, the controller's and the mission's, each of both
+FMI versions (fixture ``model_kind``). Each must hold one binary per platform
 folder of its FMI version (FMI 2.0: linux64, win64, win32, darwin64; FMI 3.0: the six platform
 tuples) and otherwise exactly the files of the FMU ``pip install .`` made (``modelDescription.xml``,
 ``sources/``, ``documentation/``, byte for byte), plus ``documentation/platforms.html`` describing
@@ -24,7 +25,8 @@ from native_build import FmuKind
 pytestmark = pytest.mark.slow
 
 
-def test_archive_holds_every_platform(kind: FmuKind, exported_fmu: Path) -> None:
+def test_archive_holds_every_platform(model_kind: FmuKind, model_exported_fmu: Path) -> None:
+    kind, exported_fmu = model_kind, model_exported_fmu
     with zipfile.ZipFile(exported_fmu) as z:
         binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
         infos = z.infolist()
@@ -36,8 +38,8 @@ def test_archive_holds_every_platform(kind: FmuKind, exported_fmu: Path) -> None
 
 
 def test_same_description_sources_and_documentation_as_the_installed_fmu(
-        kind: FmuKind, exported_fmu: Path, kind_fmu_file: Path) -> None:
-    with zipfile.ZipFile(exported_fmu) as a, zipfile.ZipFile(kind_fmu_file) as b:
+        model_exported_fmu: Path, model_installed_fmu: Path) -> None:
+    with zipfile.ZipFile(model_exported_fmu) as a, zipfile.ZipFile(model_installed_fmu) as b:
         ours = {n for n in a.namelist() if not n.startswith("binaries/")}
         theirs = {n for n in b.namelist() if not n.startswith("binaries/")}
         assert ours == theirs
@@ -79,8 +81,8 @@ class _Page(HTMLParser):
             self._cell.append(data)
 
 
-def test_platform_table_describes_every_binary(kind: FmuKind, exported_fmu: Path) -> None:
-    with zipfile.ZipFile(exported_fmu) as z:
+def test_platform_table_describes_every_binary(model_exported_fmu: Path) -> None:
+    with zipfile.ZipFile(model_exported_fmu) as z:
         page = z.read("documentation/platforms.html").decode()
         digests = {n: hashlib.sha256(z.read(n)).hexdigest() for n in z.namelist()
                    if n.startswith("binaries/")}
@@ -106,14 +108,15 @@ def test_platform_table_describes_every_binary(kind: FmuKind, exported_fmu: Path
     assert "The macOS binaries are cross-compiled and checked statically, not run" in text
 
 
-def test_fmpy_validates_the_archive(exported_fmu: Path) -> None:
-    problems = validate_fmu(str(exported_fmu))
+def test_fmpy_validates_the_archive(model_exported_fmu: Path) -> None:
+    problems = validate_fmu(str(model_exported_fmu))
     assert problems == [], problems
 
 
-def test_fmutool_checks_the_archive(kind: FmuKind, exported_fmu: Path) -> None:
+def test_fmutool_checks_the_archive(model_kind: FmuKind, model_exported_fmu: Path) -> None:
+    kind = model_kind
     exe = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
-    proc = subprocess.run([exe, "-input", str(exported_fmu), "-check"], capture_output=True,
+    proc = subprocess.run([exe, "-input", str(model_exported_fmu), "-check"], capture_output=True,
                           text=True, timeout=300)
     output = proc.stdout + proc.stderr
     print(output)

@@ -1,5 +1,7 @@
 """The macOS binaries of the all-platform archives, checked statically: no macOS runs here.
 
+Every model's archives (plant, controller, mission; both versions: fixture ``model_kind``).
+
 What a Mac's loader (dyld) reads, through LLVM's tools (Debian ``llvm``):
 
 - the architectures: ``llvm-lipo -info`` gives ``x86_64 arm64`` for the FMI 2.0 ``darwin64``
@@ -38,12 +40,12 @@ MINIMUM_MACOS = "11.0"
 
 
 def _dylibs(kind: FmuKind, unzipped: Path) -> list[tuple[str, Path, tuple[str, ...]]]:
-    return [(folder, unzipped / "binaries" / folder / "AUV6DOF.dylib", archs)
+    return [(folder, unzipped / "binaries" / folder / kind.binary_name(folder), archs)
             for folder, archs in DARWIN[kind.version].items()]
 
 
-def test_architectures(kind: FmuKind, exported_unzipped: Path) -> None:
-    for folder, dylib, archs in _dylibs(kind, exported_unzipped):
+def test_architectures(model_kind: FmuKind, model_exported_unzipped: Path) -> None:
+    for folder, dylib, archs in _dylibs(model_kind, model_exported_unzipped):
         found = lipo_archs(dylib)
         print(f"{folder}: {found}")
         assert sorted(found) == sorted(archs), folder
@@ -53,8 +55,8 @@ def test_architectures(kind: FmuKind, exported_unzipped: Path) -> None:
 
 
 def test_each_slice_is_a_signed_dylib_for_macos_11_linking_only_libsystem(
-        kind: FmuKind, exported_unzipped: Path) -> None:
-    for folder, dylib, archs in _dylibs(kind, exported_unzipped):
+        model_kind: FmuKind, model_exported_unzipped: Path) -> None:
+    for folder, dylib, archs in _dylibs(model_kind, model_exported_unzipped):
         for arch in archs:
             info = macho_info(dylib, arch)
             print(folder, info)
@@ -66,11 +68,12 @@ def test_each_slice_is_a_signed_dylib_for_macos_11_linking_only_libsystem(
             assert info.code_signature == (arch == "arm64"), (folder, arch)
 
 
-def test_exports_exactly_the_fmi_functions(kind: FmuKind, exported_unzipped: Path) -> None:
-    functions = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
+def test_exports_exactly_the_fmi_functions(model_kind: FmuKind,
+                                           model_exported_unzipped: Path) -> None:
+    functions = FMI2_CS_FUNCTIONS if model_kind.version == "2.0" else FMI3_CS_FUNCTIONS
     expected = {f"_{n}" for n in functions}
     nm = llvm_tool("llvm-nm")
-    for folder, dylib, archs in _dylibs(kind, exported_unzipped):
+    for folder, dylib, archs in _dylibs(model_kind, model_exported_unzipped):
         for arch in archs:
             info = macho_info(dylib, arch)
             assert info.exported - LINKER_HEADER_SYMBOLS == expected, (

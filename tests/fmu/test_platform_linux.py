@@ -4,11 +4,13 @@ Read the way auditwheel judges a manylinux2014 wheel (pyelftools, ``platform_too
 the symbol versions every ``DT_NEEDED`` library must provide are at most ``GLIBC_2.17`` (CentOS 7,
 Ubuntu 14.04 and newer), the needed libraries are glibc's own (no ``libstdc++``/``libgcc_s``:
 zig links libc++ statically), and the dynamic symbol table exports exactly the FMI functions of
-the version, as code. The x86_64 binary also runs here: FMPy simulates the exported FMU, the
-native C++ harness of the version (built by ``test_build`` with the host's g++) passes every
-check on it, and on the 60 s schedule it gives the host build's outputs bit for bit (same C++
-source, no floating-point contraction, the same glibc libm at run time). The aarch64 binary runs
-under qemu in ``test_platform_aarch64.py``.
+the version, as code: for every model's archives (plant, controller, mission). The plant's
+x86_64 binary also runs here: FMPy simulates the exported FMU, the native C++ harness of the
+version (built by ``test_build`` with the host's g++) passes every check on it, and on the 60 s
+schedule it gives the host build's outputs bit for bit (same C++ source, no floating-point
+contraction, the same glibc libm at run time). The aarch64 binary runs under qemu in
+``test_platform_aarch64.py``; the controller's and the mission's run in
+``test_platform_models.py``.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ MACHINE = {"linux64": "EM_X86_64", "x86_64-linux": "EM_X86_64", "aarch64-linux":
 
 
 def _linux_binaries(kind: FmuKind, unzipped: Path) -> list[tuple[str, Path]]:
-    return [(folder, unzipped / "binaries" / folder / "AUV6DOF.so")
+    return [(folder, unzipped / "binaries" / folder / kind.binary_name(folder))
             for folder in LINUX[kind.version]]
 
 
@@ -46,10 +48,13 @@ def _version_text(v: tuple[int, ...]) -> str:
 
 
 def test_linux_binaries_need_at_most_glibc_2_17_and_no_cxx_runtime(
-        kind: FmuKind, exported_unzipped: Path, kind_fmu_dir: Path) -> None:
-    host = elf_info(kind_fmu_dir / "binaries" / kind.linux / "AUV6DOF.so")
-    print(f"installed (host) {kind.linux}: newest {_version_text(host.glibc_versions()[-1])}")
-    for folder, so in _linux_binaries(kind, exported_unzipped):
+        model_kind: FmuKind, model_exported_unzipped: Path, model_installed_unzipped: Path) -> None:
+    kind = model_kind
+    host = elf_info(model_installed_unzipped / "binaries" / kind.linux
+                    / kind.binary_name(kind.linux))
+    print(f"installed (host) {kind.model} {kind.linux}: newest "
+          f"{_version_text(host.glibc_versions()[-1])}")
+    for folder, so in _linux_binaries(kind, model_exported_unzipped):
         info = elf_info(so)
         versions = info.glibc_versions()
         print(f"exported {folder}: newest {_version_text(versions[-1])}, needs {list(info.needed)}")
@@ -64,10 +69,10 @@ def test_linux_binaries_need_at_most_glibc_2_17_and_no_cxx_runtime(
         assert not any(n.startswith(("libstdc++", "libgcc_s", "libc++")) for n in info.needed)
 
 
-def test_linux_binaries_export_exactly_the_fmi_functions(kind: FmuKind,
-                                                         exported_unzipped: Path) -> None:
-    expected = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
-    for folder, so in _linux_binaries(kind, exported_unzipped):
+def test_linux_binaries_export_exactly_the_fmi_functions(model_kind: FmuKind,
+                                                         model_exported_unzipped: Path) -> None:
+    expected = FMI2_CS_FUNCTIONS if model_kind.version == "2.0" else FMI3_CS_FUNCTIONS
+    for folder, so in _linux_binaries(model_kind, model_exported_unzipped):
         exported = elf_info(so).exported
         assert set(exported) == expected, (folder, sorted(set(exported) ^ expected))
         assert set(exported.values()) == {"STT_FUNC"}, folder

@@ -1,5 +1,9 @@
 """The Windows binaries of the all-platform archives: 64-bit as installed, 32-bit under wine.
 
+Every model's archives (plant, controller, mission) for what needs nothing of the plant: the
+64-bit DLLs equal to the installed ones, the 32-bit DLLs' format, imports and exports. The
+controller's and the mission's 32-bit DLLs run under wine in ``test_platform_models.py``.
+
 - ``win64`` / ``x86_64-windows``: the same MinGW-w64 build as the FMU ``pip install .`` makes, so
   the DLL must be the installed one byte for byte (the DLLs carry no link time); everything
   ``test_fmu_win64.py`` checks of that one (imports, exports, the harness and a 60 s run under
@@ -45,6 +49,12 @@ def win32_dll(kind: FmuKind, exported_unzipped: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
+def model_win32_dll(model_kind: FmuKind, model_exported_unzipped: Path) -> Path:
+    folder = WIN32[model_kind.version]
+    return model_exported_unzipped / "binaries" / folder / model_kind.binary_name(folder)
+
+
+@pytest.fixture(scope="session")
 def win32_harness(kind: FmuKind, tmp_path_factory: pytest.TempPathFactory) -> Path:
     source = "harness.cpp" if kind.version == "2.0" else "harness_fmi3.cpp"
     folder = tmp_path_factory.mktemp(f"win32_harness_{kind.version[0]}")
@@ -56,25 +66,26 @@ def _objdump32() -> str:
     return tool("i686-w64-mingw32-objdump", MINGW_I686_HINT)
 
 
-def test_win64_dll_is_the_installed_one(kind: FmuKind, exported_fmu: Path,
-                                        kind_fmu_file: Path) -> None:
-    name = f"binaries/{WIN64[kind.version]}/AUV6DOF.dll"
-    with zipfile.ZipFile(exported_fmu) as a, zipfile.ZipFile(kind_fmu_file) as b:
+def test_win64_dll_is_the_installed_one(model_kind: FmuKind, model_exported_fmu: Path,
+                                        model_installed_fmu: Path) -> None:
+    folder = WIN64[model_kind.version]
+    name = f"binaries/{folder}/{model_kind.binary_name(folder)}"
+    with zipfile.ZipFile(model_exported_fmu) as a, zipfile.ZipFile(model_installed_fmu) as b:
         assert a.read(name) == b.read(name)
 
 
-def test_win32_dll_is_pe32_i386_importing_only_system_dlls(win32_dll: Path) -> None:
-    assert pe_format(_objdump32(), win32_dll) == "pei-i386"
-    imports = pe_imports(_objdump32(), win32_dll)
+def test_win32_dll_is_pe32_i386_importing_only_system_dlls(model_win32_dll: Path) -> None:
+    assert pe_format(_objdump32(), model_win32_dll) == "pei-i386"
+    imports = pe_imports(_objdump32(), model_win32_dll)
     print("imports:", imports)
     assert imports
     assert [n for n in imports if not n.lower().startswith(WINDOWS_SYSTEM_DLLS)] == []
 
 
-def test_win32_dll_exports_exactly_the_fmi_functions_undecorated(kind: FmuKind,
-                                                                 win32_dll: Path) -> None:
-    names = pe_exports(_objdump32(), win32_dll)
-    expected = FMI2_CS_FUNCTIONS if kind.version == "2.0" else FMI3_CS_FUNCTIONS
+def test_win32_dll_exports_exactly_the_fmi_functions_undecorated(model_kind: FmuKind,
+                                                                 model_win32_dll: Path) -> None:
+    names = pe_exports(_objdump32(), model_win32_dll)
+    expected = FMI2_CS_FUNCTIONS if model_kind.version == "2.0" else FMI3_CS_FUNCTIONS
     assert len(names) == len(set(names)) == len(expected), names
     assert set(names) == expected, sorted(set(names) ^ expected)
     assert not any(n.startswith("_") or "@" in n for n in names)
