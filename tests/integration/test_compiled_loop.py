@@ -25,10 +25,11 @@ from controllers import jit
 from controllers.adaptive import AdaptiveFNNController
 from controllers.pd import PDController
 from cosim import fmu_path
-from cosim.master import run_scenario
+from cosim.channels import MEASURED_OUTPUTS, NU_NAMES
 from cosim.paper import make_scenario
 from cosim.plant_fmu import PlantFMU
-from cosim.scenario import StartSpec, build_current, build_trajectory
+from cosim.run import build_current, build_trajectory, run_scenario
+from cosim.scenario import StartSpec
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -148,10 +149,10 @@ class _BadReferenceAfter:
 
 
 def test_refused_input_ends_both_runs_alike(tmp_path, monkeypatch):
-    import cosim.scenario as scenario_module
+    import cosim.run as run_module
 
-    original = scenario_module.build_trajectory
-    monkeypatch.setattr(scenario_module, "build_trajectory",
+    original = run_module.build_trajectory
+    monkeypatch.setattr(run_module, "build_trajectory",
                         lambda spec: _BadReferenceAfter(original(spec), 12.345))
     general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 30.0))
     assert general.status == "failed"
@@ -176,10 +177,10 @@ class _NaNCurrentAfter:
 
 @pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
 def test_failing_fmu_step_ends_both_runs_alike(tmp_path, monkeypatch, fmi_version):
-    import cosim.scenario as scenario_module
+    import cosim.run as run_module
 
-    original = scenario_module.build_current
-    monkeypatch.setattr(scenario_module, "build_current",
+    original = run_module.build_current
+    monkeypatch.setattr(run_module, "build_current",
                         lambda spec: _NaNCurrentAfter(original(spec), 7.5))
     general, _ = _both(tmp_path, make_scenario("rectangle", "rounded", "adaptive", 20.0),
                        fmu=fmi_version)
@@ -198,14 +199,52 @@ def test_nonfinite_tau_ends_both_runs_alike(tmp_path):
     assert "non-finite tau" in general.message
 
 
-def test_user_controller_runs_in_the_general_loop(tmp_path):
-    class Zero(PDController):  # a subclass: its step may differ, so no kernel
+def test_a_subclass_that_changes_step_runs_in_the_general_loop(tmp_path):
+    class Halved(PDController):  # its step differs from the kernel's: no kernel
+        def step(self, *args):
+            return 0.5 * super().step(*args)
+
+    class Same(PDController):  # inherits step, so the kernel still stands for it
         pass
 
     scenario = make_scenario("triangle", "rounded", "pd", 5.0)
-    res = run_scenario(scenario, controller=Zero())
-    assert res.status == "completed"
-    assert res.compiled_samples == 0
+    halved = run_scenario(scenario, controller=Halved())
+    assert halved.status == "completed" and halved.compiled_samples == 0
+    assert Halved().kernel_args() is None
+    _, fast = _both(tmp_path, scenario, controller=Same)
+    assert fast.compiled_samples > 400
+
+
+def test_a_third_controller_joins_the_compiled_loop_through_the_protocol(tmp_path):
+    # saturated_pd.py is written to controllers.protocol alone; nothing in cosim/ names it
+    from saturated_pd import SaturatedPD
+
+    from controllers.protocol import KernelController
+
+    assert isinstance(SaturatedPD(), KernelController)
+    # starting 20 m beside the path: the sway force saturates until the vehicle is back
+    scenario = dataclasses.replace(make_scenario("rectangle", "rounded", "pd", 120.0),
+                                   start=StartSpec(eta0=(50.0, 20.0, 10.0, 0.0, 0.0, 0.0)))
+    general, fast = _both(tmp_path, scenario, controller=SaturatedPD)
+    assert general.status == "completed"
+    assert fast.compiled_samples == 12001  # every sample in the kernel
+    tau_y = fast.data.column("/auv/control", "tau_Y")
+    assert np.max(np.abs(tau_y)) == 1500.0  # the saturation acts
+    error = fast.data.column("/auv/error", "position_error")
+    assert error[0] == 20.0 and error[-1] < 2.0  # and the vehicle comes back to the path
+
+
+def test_a_refused_input_of_the_third_controller_goes_to_python(tmp_path, monkeypatch):
+    from saturated_pd import SaturatedPD
+
+    import cosim.run as run_module
+
+    original = run_module.build_trajectory
+    monkeypatch.setattr(run_module, "build_trajectory",
+                        lambda spec: _BadReferenceAfter(original(spec), 3.21))
+    general, fast = _both(tmp_path, make_scenario("triangle", "rounded", "pd", 10.0),
+                          controller=SaturatedPD)
+    assert general.status == "failed" and "finite" in general.message
 
 
 def test_block_evaluators_equal_scalar_ones():
@@ -249,6 +288,7 @@ class _PythonPlant:
 
     fmi_version = "2.0"
     STEP_FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+    output_names = MEASURED_OUTPUTS + tuple(f"nu_dot.{n}" for n in NU_NAMES)
 
     def __init__(self, warn_at=(), fail_at=None):
         import ctypes
@@ -341,3 +381,20 @@ def test_fmu_warnings_and_errors_land_where_the_general_loop_puts_them(tmp_path,
     assert f_file == g_file
     if fail_at is not None:
         assert g_out.status == "failed" and "step at t = 12.33 s" in g_out.message
+
+
+def test_the_loop_template_is_compiled_once_per_controller_kernel():
+    from saturated_pd import saturated_pd_loop_step
+
+    from controllers import _kernels as K
+    from cosim import compiled_loop as cl
+
+    pd = jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=K.pd_loop_step)
+    assert jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=K.pd_loop_step) is pd
+    other = jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=saturated_pd_loop_step)
+    assert other is not pd
+    # each copy is named after its kernels (and their sources), so numba caches each apart
+    assert "controllers__kernels_pd_loop_step" in pd.py_func.__qualname__
+    assert "saturated_pd_saturated_pd_loop_step" in other.py_func.__qualname__
+    with pytest.raises(TypeError, match="controller_step: a compiled numba function"):
+        jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=lambda *a: 0)

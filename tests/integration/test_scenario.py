@@ -9,6 +9,7 @@ import pytest
 
 from cosim.errors import ScenarioError
 from cosim.paper import paper_scenarios
+from cosim.plant_spec import stability_limit
 from cosim.scenario import (
     ControllerSpec,
     Scenario,
@@ -16,7 +17,6 @@ from cosim.scenario import (
     load_scenario,
     scenario_from_dict,
     scenario_to_toml,
-    stability_limit,
 )
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
@@ -65,6 +65,30 @@ def test_toml_round_trip_and_defaults(fmu_file: Path, tmp_path: Path) -> None:
     minimal = load_scenario(write(tmp_path, '[trajectory]\nkind = "comb"\n'))
     assert minimal.name == "s" and minimal.h == 0.01 and minimal.duration is None
     assert minimal.controller.kind == "adaptive"
+
+
+@pytest.mark.parametrize("name", ["two\nlines", "cr\rlf", 'a "quote" and a \\ backslash',
+                                  "tab\tbell\x07del\x7f", "ünïcødé ψ"])
+def test_any_name_is_written_as_toml_that_reads_back(tmp_path: Path, name: str) -> None:
+    # the hand-written writer put a newline raw into a basic string, which tomllib refuses
+    import tomllib
+
+    s = load_scenario(write(tmp_path, BASE)).replace(name=name)
+    text = scenario_to_toml(s)
+    assert tomllib.loads(text)["name"] == name
+    assert load_scenario(write(tmp_path, text)) == s
+
+
+def test_lists_and_quoted_keys_round_trip(fmu_file: Path, tmp_path: Path) -> None:
+    K_d = [[2e4 if i == j else 1.0 for j in range(6)] for i in range(6)]
+    s = scenario_from_dict({
+        "name": "lists", "duration": 5.0, "trajectory": {"kind": "comb"},
+        "start": {"eta0": [50.0, 0.0, 10.0, 0.0, 0.0, 0.0]},
+        "controller": {"kind": "pd", "options": {"K_d": K_d, "lam": [0.1] * 6}},
+        "plant": {"parameters": {"I_o[3,3]": 14000.0, "r_g.x": 0.05}},
+    })
+    again = load_scenario(write(tmp_path, scenario_to_toml(s)))
+    assert again == s and again.controller.options["K_d"] == K_d
 
 
 def test_python_objects_are_validated_on_construction(fmu_file: Path) -> None:
@@ -161,3 +185,38 @@ def test_the_documented_toml_layout_loads(fmu_file: Path, tmp_path: Path) -> Non
     assert s.trajectory.geometry == {"side": 600.0}
     assert s.current.params["direction_deg"] == 50.0
     assert s.start.nu0 == (2.0578, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_loaded_scenario_that_runs_once_builds_each_part_once(tmp_path: Path,
+                                                                monkeypatch) -> None:
+    import pickle
+    from collections import Counter
+
+    import cosim.scenario as sc
+    from cosim.run import run_scenario
+
+    built: Counter[str] = Counter()
+
+    def counting(part, make):
+        def counted(*args, **kwargs):
+            built[part] += 1
+            return make(*args, **kwargs)
+        return counted
+
+    monkeypatch.setattr(sc, "make_trajectory", counting("trajectory", sc.make_trajectory))
+    monkeypatch.setattr(sc, "make_current", counting("current", sc.make_current))
+    monkeypatch.setattr(sc, "CONTROLLER_CLASSES", {k: counting("controller", c)
+                                                   for k, c in sc.CONTROLLER_CLASSES.items()})
+    scenario = load_scenario(write(tmp_path, BASE.replace("duration = 10.0", "duration = 2.0")))
+    assert built == {"trajectory": 1, "current": 1, "controller": 1}  # the checks built them
+    first = run_scenario(scenario)
+    assert built == {"trajectory": 1, "current": 1, "controller": 1}  # and the run used them
+    second = run_scenario(scenario)  # a second run: a new controller, the same path and current
+    assert built == {"trajectory": 1, "current": 1, "controller": 2}
+    assert (first.data.signals["/auv/state"] == second.data.signals["/auv/state"]).all()
+    # a scenario shipped to a worker (pickled) brings its path and current, not a controller
+    shipped = pickle.loads(pickle.dumps(scenario))
+    assert shipped == scenario and shipped.n_steps == scenario.n_steps == 200
+    third = run_scenario(shipped)
+    assert built == {"trajectory": 1, "current": 1, "controller": 3}
+    assert (third.data.signals["/auv/state"] == first.data.signals["/auv/state"]).all()
