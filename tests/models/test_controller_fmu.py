@@ -123,7 +123,7 @@ def test_outputs_are_zero_until_the_first_step_and_do_not_follow_the_inputs(make
 
 @pytest.mark.slow
 def test_replay_of_a_recorded_run_gives_its_control(make, version):
-    from cosim.master import run_scenario
+    from cosim.run import run_scenario
     from cosim.scenario import load_scenario
 
     scenario = load_scenario(SCENARIOS / "triangle_adaptive.toml")

@@ -19,7 +19,8 @@ import pytest
 from fmi_harness import ERROR, OK
 from model_harness import MISSION_OUTPUTS, start
 
-from cosim.scenario import build_current, build_trajectory, load_scenario
+from cosim.run import build_current, build_trajectory
+from cosim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "results" / "scenarios"
 TOL = 1e-12
