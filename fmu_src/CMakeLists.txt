@@ -43,6 +43,7 @@ include(cmake/platforms.cmake)
 include(cmake/fmu_binaries.cmake)
 include(cmake/fmu_sources.cmake)
 include(cmake/fmu_archive.cmake)
+include(cmake/fmu_model.cmake)
 auv_fmi2_platform(AUV_FMI2_PLATFORM)
 auv_fmi3_platform(AUV_FMI3_PLATFORM)
 
@@ -186,6 +187,9 @@ function(auv_harness name source include_dir)
   endif()
 endfunction()
 
+# the controller and mission FMUs: their cores, tables and libraries (cmake/models.cmake)
+include(cmake/models.cmake)
+
 if(AUV_LIBRARY_ONLY)
   if(AUV_BUILD_TESTS)
     auv_harness(fmi2_harness tests/harness.cpp "${FMI2_INCLUDE_DIR}")
@@ -196,12 +200,13 @@ if(AUV_LIBRARY_ONLY)
   return()
 endif()
 
-# build-time tool: modelDescription.xml of either version (and the Markdown variable table);
-# documentation/index.html is written by tools/documentation.py (cmake/fmu_archive.cmake)
+# build-time tool: modelDescription.xml of either version (and the Markdown variable table), one
+# source for every model: compiled once, linked with each model's table (auv_fmu_model makes
+# <model>_model_description); documentation/index.html is written by tools/documentation.py
 add_library(fmi3cs_info STATIC fmi3cs/model_info.cpp)
 target_link_libraries(fmi3cs_info PUBLIC fmicore_info PRIVATE auv_options)
-add_executable(auv6dof_model_description tools/model_description.cpp)
-target_link_libraries(auv6dof_model_description PRIVATE auv6dof_table fmi2cs_info fmi3cs_info auv_options)
+add_library(fmu_model_description_tool OBJECT tools/model_description.cpp)
+target_link_libraries(fmu_model_description_tool PRIVATE auv_options)
 
 # ---- the other platforms: one nested build of this same tree per platform (cmake/fmu_binaries.cmake) --
 auv_select_platforms()
@@ -232,26 +237,19 @@ if(NOT AUV_MPL2_TEXT)
 endif()
 message(STATUS "FMUs: sources/ with ${_n_eigen} Eigen ${Eigen3_VERSION} headers, licence text ${AUV_MPL2_TEXT}")
 
-# ---- the archives: every platform that was built ----------------------------------------------------
+# ---- the archives, their tool and checks: one call per model (cmake/fmu_model.cmake) ---------------
 find_package(Python3 COMPONENTS Interpreter QUIET)
-set(_fmu "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF.fmu")
-set(_fmu3 "${CMAKE_CURRENT_BINARY_DIR}/AUV6DOF-fmi3.fmu")
 # documentation/index.html: the README's top and its sections for a user of the FMU (not build, tests,
 # architecture, performance)
-set(_doc_sections "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour"
-                  "Step limits")
-set(_doc_links "VARIABLES.md=#variable-table")
-auv_fmu_archive(fmu OUTPUT "${_fmu}" FMI_VERSION 2.0 SUFFIX "" LIBRARY AUV6DOF
-  SOURCES ${AUV_FMU_SOURCES}
-  FMI_HEADERS "${FMI2_INCLUDE_DIR}" fmi2Functions.h fmi2FunctionTypes.h fmi2TypesPlatform.h
-  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} DOC_LINKS ${_doc_links})
-auv_fmu_archive(fmu3 OUTPUT "${_fmu3}" FMI_VERSION 3.0 SUFFIX "-fmi3" LIBRARY AUV6DOF_fmi3
-  SOURCES ${AUV_FMI3_SOURCES}
-  FMI_HEADERS "${FMI3_INCLUDE_DIR}" fmi3Functions.h fmi3FunctionTypes.h fmi3PlatformTypes.h
-  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md" DOC_SECTIONS ${_doc_sections} "FMI 3.0 twin" DOC_LINKS ${_doc_links})
+auv_fmu_model(AUV6DOF TABLE auv6dof_table LIBRARIES AUV6DOF AUV6DOF_fmi3
+  FMI2_SOURCES ${AUV_FMU_SOURCES} FMI3_SOURCES ${AUV_FMI3_SOURCES}
+  README "${CMAKE_CURRENT_SOURCE_DIR}/README.md"
+  DOC_SECTIONS "Equations" "Default vehicle: NPS AUV II" "Variables" "Capabilities" "Error behaviour" "Step limits"
+  FMI3_DOC_SECTIONS "FMI 3.0 twin"
+  VARIABLES_MD "${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md")
+auv_model_fmus()  # the controller's and the mission's (cmake/models.cmake)
 
 if(SKBUILD)
-  install(FILES "${_fmu}" "${_fmu3}" DESTINATION cosim)
   # the tree itself, so that `auv-cosim export-fmu` of an installed copy builds from its own sources
   install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/" DESTINATION cosim/fmu_src)
 endif()
@@ -275,21 +273,6 @@ if(AUV_BUILD_TESTS)
   add_dependencies(fmi3_harness fmu3)
   add_test(NAME fmi3_harness
            COMMAND fmi3_harness "$<TARGET_FILE:AUV6DOF_fmi3>" "${CMAKE_CURRENT_BINARY_DIR}/modelDescription-fmi3.xml")
-
-  # both FMUs carry the modelDescription.xml the table gives now
-  string(REPLACE ";" "|" _sources_arg "${AUV_FMU_SOURCES}")
-  add_test(NAME model_descriptions_current
-           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
-                   -DFMU2=${_fmu} -DFMU3=${_fmu3} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/md_check
-                   "-DSOURCES=${_sources_arg}"
-                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_model_descriptions.cmake")
-
-  # the Markdown variable table committed beside the README must match the code's table
-  add_test(NAME variables_md_current
-           COMMAND "${CMAKE_COMMAND}" -DTOOL=$<TARGET_FILE:auv6dof_model_description>
-                   -DCOMMITTED=${CMAKE_CURRENT_SOURCE_DIR}/VARIABLES.md
-                   -DOUT=${CMAKE_CURRENT_BINARY_DIR}/VARIABLES.md
-                   -P "${CMAKE_CURRENT_SOURCE_DIR}/tests/check_variables_md.cmake")
 
   # the same harnesses, cross-compiled, drive the .dll files under wine
   find_program(AUV_WINE NAMES wine wine64)

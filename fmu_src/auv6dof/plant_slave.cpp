@@ -250,7 +250,11 @@ void PlantSlave::reset() {
 
 void PlantSlave::save_state(unsigned char* out) const { std::memcpy(out, &s_, sizeof s_); }
 
-bool PlantSlave::load_state(const unsigned char* in, bool initialized, std::string& error) {
+bool PlantSlave::load_state(const unsigned char* in, std::size_t size, bool initialized, std::string& error) {
+    if (size != sizeof(PlantState)) {
+        error = "a plant state has " + std::to_string(sizeof(PlantState)) + " bytes, this one " + std::to_string(size);
+        return false;
+    }
     PlantState s;
     std::memcpy(&s, in, sizeof s);
     if (s.munk > 1u) {

@@ -1,10 +1,14 @@
-# One FMU archive of this project (the FMI 2.0 AUV6DOF.fmu and the FMI 3.0 AUV6DOF-fmi3.fmu are
-# both made by it, so the two hold the same kinds of files the same way).
+# One FMU archive of this project: every model's FMI 2.0 and FMI 3.0 archive is made by it, with the
+# same arguments, so they all hold the same kinds of files the same way.
 #
 #   auv_fmu_archive(<target>
-#     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>
+#     OUTPUT <file.fmu>  FMI_VERSION 2.0|3.0  SUFFIX <"" or e.g. -fmi3>   (the SUFFIX keeps the build-folder
+#                                                    files of different archives apart)
 #     LIBRARY <target>                               its FMU library (auv_fmu_library): binaries/ gets
-#                                                    it for every platform the build makes
+#                                                    it for every platform the build makes; its file
+#                                                    name is the modelIdentifier, whose table's tool
+#                                                    <identifier in lower case>_model_description writes
+#                                                    modelDescription.xml
 #     SOURCES <files relative to fmu_src/...>         compiled into the binary, shipped in sources/
 #     FMI_HEADERS <dir> <header>...                  the FMI headers shipped in sources/
 #     [BINARIES <platform>|<file>...]                further binaries/<platform>/ entries
@@ -15,9 +19,10 @@
 #                                                    from the page
 #     [DEPENDS <targets or files>...])
 #
-# What goes in: modelDescription.xml (auv6dof_model_description; FMI 2.0 with <SourceFiles>),
+# What goes in: modelDescription.xml (the model's tool; FMI 2.0 with <SourceFiles>),
 # binaries/<platform>/ for every entry of BINARIES, sources/ (the SOURCES, the headers beside them,
-# the FMI headers, the Eigen headers they include with Eigen's licence, buildDescription.xml),
+# the FMI headers, buildDescription.xml, and when one of those files includes <Eigen/...> the
+# Eigen headers with Eigen's licence),
 # documentation/index.html (tools/documentation.py: markdown-it-py renders the README's top and
 # DOC_SECTIONS, the variable table comes from the modelDescription.xml just written),
 # documentation/platforms.html (how each binary was built and is checked, cmake/platform_table.cmake),
@@ -25,7 +30,7 @@
 # Every archive is listed in <build>/fmu_archives.txt (what `auv-cosim export-fmu` copies).
 # Packed by package_fmu.cmake (fixed order, timestamps and permissions). Files of the build folder
 # that the tests read: modelDescription<SUFFIX>.xml, index<SUFFIX>.html, buildDescription<SUFFIX>.xml.
-# Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for both FMUs).
+# Uses the caller's _eigen_include, _eigen_files and AUV_MPL2_TEXT (computed once for every FMU).
 
 # The documentation page needs a Python with markdown-it-py (the build requirement of
 # pyproject.toml): refuse to configure without one, saying how to get it.
@@ -59,6 +64,9 @@ function(auv_fmu_archive target)
     set(_major 2)
   endif()
   get_filename_component(_name "${A_OUTPUT}" NAME)
+  get_target_property(A_MODEL ${A_LIBRARY} OUTPUT_NAME)  # the modelIdentifier
+  string(TOLOWER "${A_MODEL}" _tool)
+  set(_tool ${_tool}_model_description)
 
   # sources/: the compiled files, the headers in their folders, the FMI and Eigen headers
   set(_manifest "")
@@ -82,12 +90,31 @@ function(auv_fmu_archive target)
   foreach(_h IN LISTS A_FMI_HEADERS)
     string(APPEND _manifest "sources/${_h}|${_fmi_dir}/${_h}\n")
   endforeach()
-  foreach(_f IN LISTS _eigen_files)
-    string(APPEND _manifest "sources/${_f}|${_eigen_include}/${_f}\n")
+  # Eigen's headers (every one <Eigen/Dense> reaches) and licence, if a shipped file includes Eigen
+  set(_uses_eigen FALSE)
+  foreach(_f IN LISTS _inputs)
+    file(STRINGS "${_f}" _eigen_lines REGEX "^[ \t]*#[ \t]*include[ \t]*<Eigen/")
+    if(_eigen_lines)
+      set(_uses_eigen TRUE)
+      break()
+    endif()
   endforeach()
-  string(APPEND _manifest "sources/Eigen/COPYING.MPL2|${AUV_MPL2_TEXT}\n")
+  set(_own "")
+  set(_eigen_licence "")
+  if(_uses_eigen)
+    foreach(_f IN LISTS _eigen_files)
+      string(APPEND _manifest "sources/${_f}|${_eigen_include}/${_f}\n")
+    endforeach()
+    string(APPEND _manifest "sources/Eigen/COPYING.MPL2|${AUV_MPL2_TEXT}\n")
+    set(_own " outside sources/Eigen/")
+    set(_eigen_licence "
+sources/Eigen/: headers of Eigen ${Eigen3_VERSION} (https://eigen.tuxfamily.org), copied unmodified.
+Eigen is licensed under the Mozilla Public License 2.0; its text is sources/Eigen/COPYING.MPL2.
+Files that carry a different notice in their header (BSD) are licensed as that notice says.
+")
+  endif()
   set(_build_description "${_bin}/buildDescription${A_SUFFIX}.xml")
-  auv_build_description("${_build_description}" AUV6DOF "${A_SOURCES}" "${AUV_FMU_DEFINITIONS}")
+  auv_build_description("${_build_description}" ${A_MODEL} "${A_SOURCES}" "${AUV_FMU_DEFINITIONS}")
   string(APPEND _manifest "sources/buildDescription.xml|${_build_description}\n")
 
   # documentation/
@@ -95,13 +122,9 @@ function(auv_fmu_archive target)
   file(CONFIGURE OUTPUT "${_licenses}" CONTENT
 "Licences of the files in this FMU
 
-AUV6DOF (modelDescription.xml, binaries/, sources/ outside sources/Eigen/, documentation/):
+${A_MODEL} (modelDescription.xml, binaries/, sources/${_own}, documentation/):
 MIT licence, auv-cosim contributors.
-
-sources/Eigen/: headers of Eigen ${Eigen3_VERSION} (https://eigen.tuxfamily.org), copied unmodified.
-Eigen is licensed under the Mozilla Public License 2.0; its text is sources/Eigen/COPYING.MPL2.
-Files that carry a different notice in their header (BSD) are licensed as that notice says.
-
+${_eigen_licence}
 sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Association, 2-Clause BSD licence (see their headers).
 " @ONLY)
   # the library for every platform of the build (binaries/, below), and documentation/platforms.html
@@ -141,8 +164,8 @@ sources/fmi${_major}*.h: the FMI ${A_FMI_VERSION} headers of the Modelica Associ
   set(_html "${_bin}/index${A_SUFFIX}.html")
   add_custom_command(
     OUTPUT "${_xml}"
-    COMMAND auv6dof_model_description ${_flag} "${_xml}" ${_xml_sources}
-    DEPENDS auv6dof_model_description
+    COMMAND ${_tool} ${_flag} "${_xml}" ${_xml_sources}
+    DEPENDS ${_tool}
     COMMENT "Writing modelDescription.xml of ${_name}"
     VERBATIM)
   add_custom_command(

@@ -11,6 +11,8 @@ const char* type_name(Type t, FmiVersion version) {
     switch (t) {
         case Type::Float64: return version == FmiVersion::v2 ? "Real" : "Float64";
         case Type::Boolean: return "Boolean";
+        case Type::Int32: return version == FmiVersion::v2 ? "Integer" : "Int32";
+        case Type::String: return "String";
     }
     return "?";
 }
@@ -30,6 +32,7 @@ const char* to_string(Variability v) {
     switch (v) {
         case Variability::fixed: return "fixed";
         case Variability::tunable: return "tunable";
+        case Variability::discrete: return "discrete";
         case Variability::continuous: return "continuous";
     }
     return "?";
@@ -153,13 +156,26 @@ std::string xml_value_attributes(const Variable& v) {
     if (v.type == Type::Float64) {
         if (!v.unit.empty()) x += " unit=\"" + xml_escape(v.unit) + "\"";
         if (!v.display_unit.empty()) x += " displayUnit=\"" + xml_escape(v.display_unit) + "\"";
-        if (v.min) x += " min=\"" + shortest(*v.min) + "\"";
-        if (v.max) x += " max=\"" + shortest(*v.max) + "\"";
-        if (v.has_start()) x += " start=\"" + shortest(v.start) + "\"";
-    } else if (v.has_start()) {
-        x += std::string(" start=\"") + (v.start != 0.0 ? "true" : "false") + "\"";
     }
+    if (v.min) x += " min=\"" + value_text(v, *v.min) + "\"";
+    if (v.max) x += " max=\"" + value_text(v, *v.max) + "\"";
+    if (v.has_start()) x += " start=\"" + xml_escape(start_text(v)) + "\"";
     return x;
+}
+
+std::string value_text(const Variable& v, double x) {
+    switch (v.type) {
+        case Type::Boolean: return x != 0.0 ? "true" : "false";
+        case Type::Int32: return integer(x);
+        case Type::Float64:
+        case Type::String: break;
+    }
+    return shortest(x);
+}
+
+std::string start_text(const Variable& v) {
+    if (!v.has_start()) return "";
+    return v.type == Type::String ? v.start_text : value_text(v, v.start);
 }
 
 }  // namespace fmicore

@@ -11,15 +11,15 @@
 
 namespace fmicore {
 
-/// Variable types: Float64 (FMI 2.0 "Real") and Boolean. The names per version are in
-/// type_name().
-enum class Type { Float64, Boolean };
+/// Variable types: Float64 (FMI 2.0 "Real"), Boolean, Int32 (FMI 2.0 "Integer") and String. The
+/// names per version are in type_name().
+enum class Type { Float64, Boolean, Int32, String };
 enum class FmiVersion { v2, v3 };
 enum class Causality { parameter, input, output };
-enum class Variability { fixed, tunable, continuous };
+enum class Variability { fixed, tunable, discrete, continuous };
 enum class Initial { none, exact, calculated };
 
-/// "Real"/"Boolean" for FMI 2.0, "Float64"/"Boolean" for FMI 3.0.
+/// "Real"/"Boolean"/"Integer"/"String" for FMI 2.0, "Float64"/"Boolean"/"Int32"/"String" for FMI 3.0.
 const char* type_name(Type t, FmiVersion version);
 /// "2.0" or "3.0".
 const char* to_string(FmiVersion version);
@@ -37,8 +37,9 @@ struct Variable {
     std::string unit;          ///< Float64 only; empty for none
     std::string display_unit;  ///< Float64 only; empty for none
     std::string description;
-    double start = 0.0;        ///< used when initial is exact or for inputs
-    /// Float64 only: the bounds modelDescription.xml declares (min, max attributes), so that
+    double start = 0.0;        ///< used when initial is exact or for inputs (Int32: the integer)
+    std::string start_text;    ///< the start value of a String
+    /// Float64 and Int32: the bounds modelDescription.xml declares (min, max attributes), so that
     /// importers see them; the binding refuses values outside them (its own checks).
     std::optional<double> min, max;
     /// Initial unknowns: value references of the knowns this output depends on at
@@ -104,7 +105,7 @@ struct ModelInfo {
 /// bounds belong to the interface: a binary refuses what its bounds exclude.
 std::string interface_guid(const ModelInfo& info, FmiVersion version);
 
-/// Index into info.variables of the Float64 or Boolean variable with value reference vr, or -1.
+/// Index into info.variables of the variable with value reference vr, or -1.
 long index_of(const ModelInfo& info, unsigned vr);
 
 /// FNV-1a 64-bit hash of a byte range (also the checksum of serialized FMU states).
@@ -119,7 +120,14 @@ std::string xml_escape(const std::string& s);
 std::string xml_shared_sections(const ModelInfo& info);
 
 /// The type-specific attributes of a variable's XML element, with a leading space each: unit,
-/// displayUnit, min, max and start of a Float64, start ("true"/"false") of a Boolean.
+/// displayUnit, min, max and start of a Float64, min, max and start of an Int32, start
+/// ("true"/"false") of a Boolean and (FMI 2.0 only: FMI 3.0 writes a <Start> element) of a String.
 std::string xml_value_attributes(const Variable& v);
+
+/// A number as modelDescription.xml writes a value of v's type: "true"/"false" (Boolean), the
+/// integer (Int32), the shortest round-trip decimal (Float64).
+std::string value_text(const Variable& v, double x);
+/// The start value as modelDescription.xml writes it (the text of a String); empty without one.
+std::string start_text(const Variable& v);
 
 }  // namespace fmicore

@@ -105,12 +105,16 @@ def read_interface(path: Path) -> Interface:
         unit = typed.get("unit", "")
         if typed.get("displayUnit"):
             unit += f" (display {typed.get('displayUnit')})"
+        start = typed.get("start", "")
+        if typed.tag == "String" and not fmi.startswith("2."):  # FMI 3.0: a <Start> element
+            start_element = typed.find("Start")
+            start = start_element.get("value", "") if start_element is not None else ""
         variables.append(Variable(
             vr=element.get("valueReference", ""), name=element.get("name", ""), type=typed.tag,
             causality=element.get("causality", "local"),
             variability=element.get("variability", "continuous"),
             initial=element.get("initial", ""), unit=unit, min=typed.get("min", ""),
-            max=typed.get("max", ""), start=typed.get("start", ""),
+            max=typed.get("max", ""), start=start,
             description=element.get("description", "")))
     return Interface(
         fmi_version=fmi, model_name=root.get("modelName", ""),

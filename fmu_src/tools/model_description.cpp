@@ -13,13 +13,9 @@
 
 #include "../fmi2cs/model_info.hpp"
 #include "../fmi3cs/model_info.hpp"
-#include "../fmicore/format.hpp"
 #include "../fmicore/slave.hpp"
 
 namespace {
-
-// the same number form as the XML
-std::string num(double x) { return fmicore::shortest(x); }
 
 // The tool's own name (argv[0] without folder and .exe), as the Markdown says how it was made.
 std::string tool_name(const char* argv0) {
@@ -51,11 +47,10 @@ std::string markdown(const fmi2cs::ModelInfo& info, const std::string& tool) {
     for (const fmi2cs::Variable& v : info.variables) {
         std::string unit = v.unit;
         if (!v.display_unit.empty()) unit += " (display " + v.display_unit + ")";
-        std::string start;
-        if (v.has_start()) start = v.type == fmi2cs::Type::Boolean ? (v.start != 0.0 ? "true" : "false") : num(v.start);
         s += "| " + std::to_string(v.vr) + " | `" + v.name + "` | " + fmi2cs::type_name(v.type, fmicore::FmiVersion::v2) + " | " +
              fmi2cs::to_string(v.causality) + " | " + fmi2cs::to_string(v.variability) + " | " + unit + " | " +
-             (v.min ? num(*v.min) : "") + " | " + (v.max ? num(*v.max) : "") + " | " + start + " | " +
+             (v.min ? fmicore::value_text(v, *v.min) : "") + " | " + (v.max ? fmicore::value_text(v, *v.max) : "") +
+             " | " + cell(fmicore::start_text(v)) + " | " +
              cell(v.description) + " |\n";
     }
     return s;
