@@ -120,6 +120,15 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(default 2.0)")
     r.add_argument("--every", metavar="K", type=int, default=1,
                    help="record every K-th sample only (smaller files; --verify needs 1)")
+    r.add_argument("--controller", choices=("python", "fmu"), default=None,
+                   help="run the controller in Python or as AUVController.fmu with the "
+                        "scenario's options (overrides [models] controller)")
+    r.add_argument("--mission", choices=("python", "fmu"), default=None,
+                   help="run the reference and current in Python or as AUVMission.fmu "
+                        "(overrides [models] mission)")
+    r.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="when the plant gets tau: at its own step (gauss-seidel) or one step "
+                        "later, as libcosim (jacobi); overrides the scenario's coupling")
     _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
@@ -371,6 +380,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
+    scenario = _with_models(scenario, args.controller, args.mission, args.coupling)
     if args.duration is not None:
         _warn_past_path_end(scenario, args.duration)
     if args.every < 1:
@@ -405,6 +415,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.status == "interrupted":
         return 128 + (caught[0] if caught else signal.SIGINT)
     return 0
+
+
+def _with_models(scenario: Scenario, controller: str | None, mission: str | None,
+                 coupling: str | None) -> Scenario:
+    """Return the scenario with the run's --controller, --mission and --coupling applied."""
+    import dataclasses
+
+    models = scenario.models
+    if controller is not None or mission is not None:
+        models = dataclasses.replace(models, controller=controller or models.controller,
+                                     mission=mission or models.mission)
+    if models == scenario.models and coupling is None:
+        return scenario
+    return scenario.replace(models=models, coupling=coupling or scenario.coupling)
 
 
 class _Announcing:

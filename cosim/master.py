@@ -168,6 +168,7 @@ class Master:
         epoch_ns: int = DEFAULT_EPOCH_NS,
         progress: Callable[[int, int], None] | None = None,
         progress_every: int = 1000,
+        coupling: str = "gauss-seidel",
     ) -> RunOutcome:
         """Run one closed loop of ``n_steps`` steps of ``h`` [s] from (eta0, nu0) at ``t0``.
 
@@ -203,6 +204,12 @@ class Master:
             Called every ``progress_every`` steps and at the end.
         progress_every : int
             Steps between progress calls.
+        coupling : {"gauss-seidel", "jacobi"}
+            "gauss-seidel": the step from t_k applies u_k (the order above). "jacobi": it
+            applies u_(k-1) (0 on the first step), as a master that steps every FMU from the
+            values of t_k before exchanging any (OSP libcosim's fixed-step algorithm); the
+            samples still record u_k, the controller's output at t_k. Jacobi runs every step
+            in the general loop.
 
         Returns
         -------
@@ -212,6 +219,10 @@ class Master:
             raise ValueError(f"n_steps must be in [0, {MAX_STEPS}] (MAX_STEPS), got {n_steps}")
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"h must be a positive finite step [s], got {h}")
+        if coupling not in ("gauss-seidel", "jacobi"):
+            raise ValueError(f"coupling must be 'gauss-seidel' or 'jacobi', got {coupling!r}")
+        # jacobi: the tau the controller gave at the previous sample (the plant's next input)
+        held_tau = np.zeros(6) if coupling == "jacobi" else None
         plant = self.plant
         # a long run compiles the kernels at its first steps, a short one stays interpreted
         jit.prepare(n_steps + 1)
@@ -273,7 +284,7 @@ class Master:
                     progress(k, n_steps)
 
             # ordinary steps go to the compiled loop where it can run them (same samples)
-            want_fast = self.compiled
+            want_fast = self.compiled and held_tau is None
 
             def compiled_loop() -> CompiledLoop | None:
                 return compiled_loop_for(plant, controller, trajectory, current, recorders,
@@ -347,7 +358,11 @@ class Master:
                 if stop.is_set():
                     status, message = "interrupted", f"stopped at t = {t:.6g} s (sample {k})"
                     break
-                tau_in[:] = ctrl_tau
+                if held_tau is None:
+                    tau_in[:] = ctrl_tau
+                else:  # jacobi: the plant gets the previous sample's tau
+                    tau_in[:] = held_tau
+                    held_tau[:] = ctrl_tau
                 inputs[IN_CURRENT_SPEED] = speed
                 inputs[IN_CURRENT_DIRECTION] = direction
                 step(t, h)

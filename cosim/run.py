@@ -23,6 +23,7 @@ from controllers.protocol import Controller
 from cosim.analysis import MIN_FROM_S, Metrics, compute_metrics
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
+from cosim.fmu_models import open_fmu_models
 from cosim.limits import check_run_size
 from cosim.master import Master
 from cosim.observer import Recorder, RunData
@@ -206,11 +207,16 @@ def run_scenario(
 
             out_path.parent.mkdir(parents=True, exist_ok=True)
             recs.append(McapRecorder(out_path, every=record_every))
+        # [models]: the controller and mission FMUs in place of the Python parts
+        run_ctrl, run_traj, run_current = open_fmu_models(
+            stack, scenario, plant.fmi_version, ctrl, traj, current,
+            own_controller=controller is not None)
         master = Master(plant, stop, compiled=compiled)
         outcome = master.run(
-            controller=ctrl,
-            trajectory=traj,
-            current=current,
+            controller=run_ctrl,
+            trajectory=run_traj,
+            current=run_current,
+            coupling=scenario.coupling,
             h=scenario.h,
             n_steps=n_steps,
             eta0=eta0,

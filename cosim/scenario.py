@@ -21,6 +21,7 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     duration = 120.0          # [s]; default: the trajectory's duration
     seed = 0
     output = "run.mcap"       # optional; the CLI's --out wins
+    coupling = "gauss-seidel" # gauss-seidel | jacobi: when the plant gets tau (below)
 
     [trajectory]
     kind = "triangle"         # triangle | rectangle | comb | 3d
@@ -48,6 +49,17 @@ TOML layout (every table but ``[trajectory]`` is optional)::
     kind = "adaptive"         # pd | adaptive
     [controller.options]      # passed through to the controller's constructor
     gamma_w = 1000.0
+
+    [models]                  # which implementation runs each part (default: python)
+    controller = "fmu"        # python | fmu: AUVController.fmu with [controller]'s options
+    mission = "fmu"           # python | fmu: AUVMission.fmu with [trajectory] and [current]
+
+``coupling``: "gauss-seidel" (default) steps the controller before the plant at each
+communication point, so tau(t_k) acts over [t_k, t_k+1]; "jacobi" steps every part from the
+values of t_k and exchanges afterwards, as OSP libcosim's fixed-step algorithm does, so the
+plant gets tau(t_k-1) (0 over the first step). ``[models]``: "fmu" runs the controller
+(mission) FMU of the plant's FMI version in place of the Python controller (reference and
+current), with the scenario's own values as its parameters (:mod:`cosim.fmu_models`).
 
 A pass-through value (geometry, current coefficients, controller options) is a number, a
 string or a bool, a list of numbers or a matrix (equal-length lists of numbers).
@@ -111,10 +123,12 @@ from cosim.trajectories import (
 __all__ = [
     "CONTROLLER_CLASSES",
     "CONTROLLER_KINDS",
+    "COUPLINGS",
     "KNOT",
     "MAX_SCENARIO_BYTES",
     "ControllerSpec",
     "CurrentSpec",
+    "ModelsSpec",
     "PlantSpec",
     "Scenario",
     "StartSpec",
@@ -132,6 +146,10 @@ __doc__ = (__doc__ or "") + "".join(
 ) + "\n"
 
 CURRENT_MODELS = ("paper", "constant", "none")
+#: How the master couples the controller and the plant (the top-level ``coupling`` key).
+COUPLINGS = ("gauss-seidel", "jacobi")
+#: What may run a part (``[models]`` ``controller`` / ``mission``).
+MODEL_IMPLEMENTATIONS = ("python", "fmu")
 _TRAJ_KEYS = ("kind", "corners", "radius", "speed", "laps", "geometry")
 #: Largest scenario file [B]; a real one is about 1 kB.
 MAX_SCENARIO_BYTES = 1 << 20
@@ -304,6 +322,33 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
+class ModelsSpec:
+    """Which implementation runs the controller and the mission (``[models]``).
+
+    Attributes
+    ----------
+    controller : str
+        "python" (the controller of ``[controller]``) or "fmu" (AUVController.fmu with the
+        same kind and options as its parameters).
+    mission : str
+        "python" (the reference of ``[trajectory]`` and the current of ``[current]``) or
+        "fmu" (AUVMission.fmu with them as its parameters).
+    """
+
+    controller: str = "python"
+    mission: str = "python"
+
+    def __post_init__(self) -> None:
+        string("models.controller", self.controller, MODEL_IMPLEMENTATIONS)
+        string("models.mission", self.mission, MODEL_IMPLEMENTATIONS)
+
+    @property
+    def is_default(self) -> bool:
+        """Whether both parts run in Python (the table is then left out of the TOML)."""
+        return self.controller == "python" and self.mission == "python"
+
+
+@dataclass(frozen=True)
 class StartSpec:
     """Initial state; None means "on the path at cruise" (the trajectory's start state)."""
 
@@ -338,6 +383,10 @@ class Scenario:
         Recording path (MCAP), relative to the working directory.
     seed : int
         Recorded with the run (the loop itself is deterministic).
+    models : ModelsSpec
+        Which parts run as FMUs (``[models]``).
+    coupling : str
+        One of :data:`COUPLINGS` (module docstring).
     """
 
     name: str
@@ -350,6 +399,8 @@ class Scenario:
     h: float = 0.01
     output: str | None = None
     seed: int = 0
+    models: ModelsSpec = field(default_factory=ModelsSpec)
+    coupling: str = COUPLINGS[0]
 
     def __post_init__(self) -> None:
         name = string("name", self.name)
@@ -361,6 +412,7 @@ class Scenario:
             ("controller", ControllerSpec),
             ("start", StartSpec),
             ("plant", PlantSpec),
+            ("models", ModelsSpec),
         ):
             if not isinstance(getattr(self, key), typ):
                 raise error(key, f"expected a {typ.__name__}")
@@ -370,6 +422,7 @@ class Scenario:
         if self.output is not None:
             string("output", self.output)
         integer("seed", self.seed, lo=0)
+        string("coupling", self.coupling, COUPLINGS)
         limit, lam_max = stability_limit(self.controller, self.plant)
         if h >= limit:
             vehicle = "the default vehicle" if not self.plant.parameters else "this vehicle"
@@ -415,13 +468,19 @@ class Scenario:
         d["current"] = {"model": self.current.model, **clean(dict(self.current.params))}
         if self.plant.is_default:
             del d["plant"]
+        # the defaults are left out, so a scenario's TOML (and its run_id) is as before
+        if self.models.is_default:
+            del d["models"]
+        if self.coupling == COUPLINGS[0]:
+            del d["coupling"]
         return d
 
 
 # -- loading -----------------------------------------------------------------------------
 
 _TOP_KEYS = ("name", "trajectory", "current", "controller", "start", "plant", "duration", "h",
-             "output", "seed")
+             "output", "seed", "models", "coupling")
+_MODELS_KEYS = ("controller", "mission")
 _PLANT_KEYS = ("fmu", "parameters", "variables")
 _CTRL_KEYS = ("kind", "options")
 _START_KEYS = ("eta0", "nu0")
@@ -472,6 +531,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario
         if key in plant:
             plant[key] = dict(table(f"plant.{key}", plant[key], tuple(plant[key])
                                           if isinstance(plant[key], Mapping) else ()))
+    models = dict(table("models", top.get("models", {}), _MODELS_KEYS))
     try:
         return Scenario(
             name=top.get("name", default_name),
@@ -484,6 +544,8 @@ def scenario_from_dict(data: Mapping[str, Any], *, default_name: str = "scenario
             h=top.get("h", 0.01),
             output=top.get("output"),
             seed=top.get("seed", 0),
+            models=ModelsSpec(**models),
+            coupling=top.get("coupling", COUPLINGS[0]),
         )
     except TypeError as exc:  # a dataclass refused an argument: should not pass the key check
         raise ScenarioError(f"scenario: {exc}") from None

@@ -1,0 +1,368 @@
+"""The controller and the mission FMUs in the master, in place of their Python twins.
+
+``[models] controller = "fmu"`` (``auv-cosim run --controller fmu``) runs
+``AUVController[-fmi3].fmu`` as the run's controller: :class:`FMUController` implements the
+controller protocol (:class:`controllers.protocol.Controller`) on one FMU instance whose
+parameters are the scenario's ``[controller]`` kind and options
+(:func:`controller_parameters`). ``[models] mission = "fmu"`` runs ``AUVMission[-fmi3].fmu``
+as the reference and the current: :class:`FMUMission` gives the master's trajectory and
+current protocols (:attr:`FMUMission.trajectory`, :attr:`FMUMission.current`) on one instance
+whose parameters are ``[trajectory]`` and ``[current]`` (:func:`mission_parameters`).
+
+Timing (the FMUs' own pages, ``fmu_src/auvcontroller``, ``fmu_src/auvmission``):
+
+- the controller samples its inputs at the start of ``DoStep(t_k, h)`` and outputs tau(t_k)
+  after it, so ``step(t_k, ...)`` is set the 30 inputs, ``DoStep(t_k, h)``, get the outputs:
+  the Python controller's ``step(t_k, ...)``;
+- the mission's outputs are the mission at the start time after initialization and at
+  t_0 + (k + 1)·h after ``DoStep(t_0 + k·h, h)``: the reference of sample k is read before the
+  step from t_k, which is taken when sample k + 1 asks for its time.
+
+Both FMUs are of the plant's FMI version (found by :func:`cosim.fmu_path` with ``model=``).
+Neither gives a compiled-loop kernel, so a run with either runs every step in the master's
+general loop. The start state (on the path at cruise) and the planned path of the recording
+still come from the Python trajectory of the same ``[trajectory]``; the mission FMU agrees with
+it to 1e-12 (``tests/models/test_mission_fmu.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.model_fmu import ModelFMU
+
+__all__ = [
+    "CONTROLLER_INPUTS",
+    "CONTROLLER_INTEGERS",
+    "CONTROLLER_REALS",
+    "MISSION_OUTPUTS",
+    "FMUController",
+    "FMUMission",
+    "controller_parameters",
+    "mission_parameters",
+    "open_fmu_models",
+]
+
+_E6 = ("x", "y", "z", "phi", "theta", "psi")
+_T6 = ("X", "Y", "Z", "K", "M", "N")
+#: the controller FMU's inputs, in the order of ``step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot)``
+CONTROLLER_INPUTS = ([f"eta.{n}" for n in _E6] + [f"nu.{n}" for n in ("u", "v", "w", "p", "q", "r")]
+                     + [f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in _E6])
+#: its Real outputs: the control row (tau, tau_pd, f_hat, alpha), then s, b_norm, ||w_k||
+CONTROLLER_REALS = ([f"{p}.{n}" for p in ("tau", "tau_pd", "f_hat", "alpha") for n in _T6]
+                    + [f"s.{n}" for n in _E6] + ["b_norm"] + [f"w_norm.{n}" for n in _T6])
+#: its Integer outputs
+CONTROLLER_INTEGERS = ("n_rules", "rules_added", "projection_active")
+#: the mission FMU's outputs: eta_d, eta_d_dot, eta_d_ddot, then the current
+MISSION_OUTPUTS = ([f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in _E6]
+                   + ["current.speed", "current.direction"])
+_S, _B_NORM, _W_NORM = 24, 30, 31  # where s, b_norm and the weight norms sit in CONTROLLER_REALS
+
+
+def controller_parameters(kind: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the controller FMU's parameters for a scenario's ``[controller]`` kind and options.
+
+    A vector option becomes its 1-based entries (``lam[1]`` ... ``lam[6]``; a number goes into
+    every entry), ``K_d`` the full matrix ``K_d[i,j]`` (a number or 6 numbers on the
+    diagonal), ``M`` and ``input_scale`` of None the FMU's 0 (its default); ``backend`` has no
+    parameter (the FMU has one implementation). The other options keep their names.
+    """
+    values: dict[str, Any] = {"kind": kind}
+    for name, value in options.items():
+        if name == "backend" or value is None:
+            continue
+        if name in ("lam", "F_max", "M"):
+            vec = np.broadcast_to(np.asarray(value, dtype=float), (6,))
+            values.update({f"{name}[{i + 1}]": float(vec[i]) for i in range(6)})
+        elif name == "K_d":
+            arr = np.asarray(value, dtype=float)
+            mat = np.diag(np.broadcast_to(arr, (6,))) if arr.ndim <= 1 else arr
+            values.update({f"K_d[{i + 1},{j + 1}]": float(mat[i, j])
+                           for i in range(6) for j in range(6)})
+        elif name == "input_scale":
+            values.update({f"input_scale[{i + 1}]": float(v)
+                           for i, v in enumerate(np.asarray(value, dtype=float))})
+        elif name in ("max_rules", "initial_capacity"):
+            values[name] = int(value)
+        elif isinstance(value, bool | str):
+            values[name] = value
+        else:
+            values[name] = float(value)
+    return values
+
+
+def mission_parameters(trajectory: Any, current: Any) -> dict[str, Any]:
+    """Return the mission FMU's parameters for a scenario's ``TrajectorySpec`` and ``CurrentSpec``.
+
+    The FMU's names are the scenario's keys (``trajectory.radius``,
+    ``trajectory.geometry.side``, ``current.speed_kn``, ...); ``laps`` of None is the FMU's 0
+    (the kind's default).
+    """
+    values: dict[str, Any] = {
+        "trajectory.kind": trajectory.kind, "trajectory.corners": trajectory.corners,
+        "trajectory.radius": float(trajectory.radius), "trajectory.speed": float(trajectory.speed),
+        "current.model": current.model,
+    }
+    if trajectory.laps is not None:
+        values["trajectory.laps"] = int(trajectory.laps)
+    for key, value in dict(trajectory.geometry).items():
+        values[f"trajectory.geometry.{key}"] = int(value) if key == "legs" else float(value)
+    for key, value in dict(current.params).items():
+        values[f"current.{key}"] = float(value)
+    return values
+
+
+class FMUController:
+    """The controller protocol on one instance of the controller FMU (module docstring).
+
+    Use it inside ``with``: entering opens the FMU, leaving frees it. :meth:`reset`
+    initializes (or resets) the instance at ``t0``; every :meth:`step` is one ``DoStep`` of
+    ``h``.
+
+    Parameters
+    ----------
+    spec : cosim.scenario.ControllerSpec
+        The scenario's ``[controller]`` (kind, options; its stability bound is the Python
+        controller's, which the FMU's step equals).
+    h : float
+        The communication step [s] of the run.
+    path : str or Path
+        The controller FMU file (FMI 2.0 or 3.0).
+    t0 : float
+        Start time of the run [s].
+    """
+
+    def __init__(self, spec: Any, h: float, path: str | Path, t0: float = 0.0) -> None:
+        self.spec = spec
+        self.h = float(h)
+        self.t0 = float(t0)
+        self.fmu = ModelFMU(path, controller_parameters(spec.kind, spec.options),
+                            instance_name="controller")
+
+    def __enter__(self) -> FMUController:
+        fmu = self.fmu.__enter__()
+        self._in = fmu.block(CONTROLLER_INPUTS)
+        self._out = fmu.block(CONTROLLER_REALS)
+        self._ints = fmu.block(CONTROLLER_INTEGERS, integer=True)
+        self._tau = self._out.values[0:6]
+        self._fmi3 = fmu.fmi_version == "3.0"
+        self._src: tuple[Any, ...] = ()
+        self._groups: list[tuple[int, int, int]] = []
+        self._copy = False
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.fmu.close()
+
+    def reset(self) -> None:
+        """Initialize the instance at ``t0`` (a used one is reset): no rules, outputs 0."""
+        self.fmu.initialize(self.t0)
+        self._out.values[:] = 0.0
+        self._ints.values[:] = 0
+        self._set, self._do_step, self._get, self._get_int, self._c = self.fmu.step_functions()
+
+    def _plan(self, arrays: tuple[np.ndarray, ...]) -> None:
+        """How :meth:`step` hands these input arrays to the FMU (they are the same every step).
+
+        The master passes the same views every step (eta and nu side by side in the plant's
+        output buffer, the reference's three rows in one array): their memory goes to
+        ``SetReal`` directly, one call per contiguous run, with no copy. Other arrays are
+        copied into the input block first.
+        """
+        self._src = arrays
+        direct = all(isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (6,)
+                     and a.flags.c_contiguous for a in arrays)
+        self._copy = not direct
+        if not direct:
+            self._groups = [(self._in.vr_address, 30, self._in.buf_address)]
+            return
+        groups: list[list[int]] = []  # [vr address, n, data address]
+        for i, a in enumerate(arrays):
+            data = a.ctypes.data
+            if groups and groups[-1][2] + 8 * groups[-1][1] == data:
+                groups[-1][1] += 6
+            else:  # value references are 4-byte unsigned ints
+                groups.append([self._in.vr_address + 4 * 6 * i, 6, data])
+        self._groups = [(vr, n, data) for vr, n, data in groups]
+
+    def step(self, t: float, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray,
+             eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray) -> np.ndarray:
+        """Return tau (6,) at t [s]: set the inputs, ``DoStep(t, h)``, read the outputs.
+
+        The FMU refuses a non-finite input or |theta| at 90 deg with a logged message: that is
+        a ``ValueError`` here (the master ends the run naming it), as the Python controller's.
+        """
+        src = self._src
+        if not (src and eta is src[0] and nu is src[1] and eta_d is src[2]
+                and eta_d_dot is src[3] and eta_d_ddot is src[4]):
+            self._plan((eta, nu, eta_d, eta_d_dot, eta_d_ddot))
+        if self._copy:
+            x = self._in.values
+            x[0:6], x[6:12], x[12:18], x[18:24], x[24:30] = (
+                eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+        c = self._c
+        out, ints = self._out, self._ints
+        if self._fmi3:
+            for vr, n, data in self._groups:
+                if (st := self._set(c, vr, n, data, n)) > 1:
+                    raise self._refused(t, "fmi3SetFloat64", st)
+            try:
+                self.fmu.do_step(t, self.h)
+            except Exception as exc:
+                raise ValueError(str(exc)) from None
+            if (st := max(self._get(c, out.vr_address, out.n, out.buf_address, out.n),
+                          self._get_int(c, ints.vr_address, ints.n, ints.buf_address,
+                                        ints.n))) > 1:
+                raise self._refused(t, "fmi3GetFloat64/fmi3GetInt32", st)
+            return self._tau
+        for vr, n, data in self._groups:
+            if (st := self._set(c, vr, n, data)) > 1:
+                raise self._refused(t, "fmi2SetReal", st)
+        if (st := self._do_step(c, t, self.h, 1)) > 1:
+            raise self._refused(t, "fmi2DoStep", st)
+        if (st := max(self._get(c, out.vr_address, out.n, out.buf_address),
+                      self._get_int(c, ints.vr_address, ints.n, ints.buf_address))) > 1:
+            raise self._refused(t, "fmi2GetReal/fmi2GetInteger", st)
+        return self._tau
+
+    def _refused(self, t: float, function: str, status: int) -> ValueError:
+        return ValueError(str(self.fmu.error(f"step at t = {t:.6g} s", function, status)))
+
+    def write_parts(self, ctrl: np.ndarray, fnn: np.ndarray) -> tuple[float, int]:
+        """Write the last step's parts into the master's control and learning rows.
+
+        ``|s|`` is ``math.hypot`` of the FMU's ``s.*``, as for the Python controllers (the
+        FMU's own ``s_norm`` is a plain root of the sum of squares, 1 ulp away at most).
+        """
+        o = self._out.values
+        ctrl[:] = o[0:24]
+        n_rules, added, projected = self._ints.values.tolist()
+        fnn[0] = n_rules
+        fnn[1] = o[_B_NORM]
+        fnn[2:8] = o[_W_NORM : _W_NORM + 6]
+        fnn[8] = added
+        fnn[9] = projected
+        return math.hypot(*o[_S : _S + 6].tolist()), int(added)
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Return the parts of the last step (the keys of the Python controllers)."""
+        o = self._out.values
+        n_rules, added, projected = self._ints.values.tolist()
+        return {
+            "tau": o[0:6].copy(), "tau_pd": o[6:12].copy(), "f_hat": o[12:18].copy(),
+            "alpha": o[18:24].copy(), "s": o[_S : _S + 6].copy(), "b_norm": float(o[_B_NORM]),
+            "w_norms": o[_W_NORM : _W_NORM + 6].copy(), "n_rules": int(n_rules),
+            "rules_added": int(added), "projection_active": int(projected),
+        }
+
+    def max_step(self, M: Any) -> float:
+        """Return the Python controller's stability bound (the FMU's step is the same)."""
+        return float(self.spec.max_step(M))
+
+
+class _MissionTrajectory:
+    """The master's trajectory protocol on the mission FMU (``evaluate(t, out)``)."""
+
+    def __init__(self, mission: FMUMission, duration: float) -> None:
+        self._mission = mission
+        self.duration = duration
+
+    def evaluate(self, t: float, out: np.ndarray) -> np.ndarray:
+        values = self._mission.at(t)
+        out.reshape(18)[:] = values[0:18]
+        return out
+
+
+class _MissionCurrent:
+    """The master's current protocol on the mission FMU (``evaluate(t)``)."""
+
+    def __init__(self, mission: FMUMission) -> None:
+        self._mission = mission
+
+    def evaluate(self, t: float) -> tuple[float, float]:
+        values = self._mission.at(t)
+        return float(values[18]), float(values[19])
+
+
+class FMUMission:
+    """The reference and the current of a run from one instance of the mission FMU.
+
+    Use it inside ``with``; :meth:`start` initializes the instance at ``t0``.
+    :attr:`trajectory` and :attr:`current` are what the master evaluates: the outputs at a
+    time t_k of the run's grid t0 + k·h, stepping the FMU once whenever a later time is
+    asked for (the master asks for the reference, then the current, of each sample).
+
+    Parameters
+    ----------
+    trajectory, current : cosim.scenario.TrajectorySpec, CurrentSpec
+        The scenario's ``[trajectory]`` and ``[current]``.
+    h : float
+        The communication step [s].
+    path : str or Path
+        The mission FMU file (FMI 2.0 or 3.0).
+    duration : float
+        The path's duration [s] (the Python trajectory's; the master reads it).
+    """
+
+    def __init__(self, trajectory: Any, current: Any, h: float, path: str | Path,
+                 duration: float) -> None:
+        self.h = float(h)
+        self.fmu = ModelFMU(path, mission_parameters(trajectory, current),
+                            instance_name="mission")
+        self.trajectory = _MissionTrajectory(self, duration)
+        self.current = _MissionCurrent(self)
+        self._t = math.nan
+
+    def __enter__(self) -> FMUMission:
+        self._out = self.fmu.__enter__().block(MISSION_OUTPUTS)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.fmu.close()
+
+    def start(self, t0: float = 0.0) -> None:
+        """Initialize the instance at ``t0`` and read the mission there."""
+        self.fmu.initialize(t0)
+        self.fmu.get(self._out)
+        self._t = float(t0)
+
+    def at(self, t: float) -> np.ndarray:
+        """Return the outputs (20,) at ``t``: the current ones, or one step of h further."""
+        if t != self._t:
+            if not t > self._t:
+                raise ValueError(f"the mission FMU is at t = {self._t:.9g} s and cannot go back "
+                                 f"to {t:.9g} s")
+            self.fmu.do_step(self._t, self.h)
+            self.fmu.get(self._out)
+            self._t = t
+        return self._out.values
+
+
+def open_fmu_models(stack: contextlib.ExitStack, scenario: Any, fmi_version: str,
+                    controller: Any, trajectory: Any, current: Any, *,
+                    own_controller: bool = False) -> tuple[Any, Any, Any]:
+    """Return the controller, trajectory and current of a run, FMUs where ``[models]`` says so.
+
+    The FMUs are opened on ``stack`` (closed when it closes), of ``fmi_version`` (the plant's),
+    at :func:`cosim.fmu_path` ``(fmi_version, model=...)``. The others are returned as given,
+    and so is the controller when ``own_controller`` (the caller's, e.g. a test's).
+    """
+    from cosim import fmu_path
+
+    models = scenario.models
+    if models.controller == "fmu" and not own_controller:
+        controller = stack.enter_context(FMUController(
+            scenario.controller, scenario.h, fmu_path(fmi_version, model="controller")))
+    if models.mission == "fmu":
+        mission = stack.enter_context(FMUMission(
+            scenario.trajectory, scenario.current, scenario.h,
+            fmu_path(fmi_version, model="mission"), trajectory.duration))
+        mission.start(0.0)
+        trajectory, current = mission.trajectory, mission.current
+    return controller, trajectory, current
