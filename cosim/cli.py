@@ -184,9 +184,10 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
 
-    from cosim import export_fmu
+    from cosim import export_fmu, export_ssp
 
     export_fmu.add_parser(sub)
+    export_ssp.add_parser(sub)
     return p
 
 

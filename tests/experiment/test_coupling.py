@@ -1,4 +1,4 @@
-"""``coupling = "jacobi"``: the plant gets the previous sample's tau, as in libcosim's fixed-step loop.
+"""``coupling = "jacobi"``: the plant gets the previous sample's tau, as in libcosim's loop.
 
 Checked against a construction that does not use the switch: a Gauss-Seidel run of a controller
 that hands out its previous tau (0 first) moves the vehicle exactly as the Jacobi run does. The
