@@ -16,6 +16,7 @@ two SSP importers that were not written here.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import zipfile
@@ -192,3 +193,22 @@ def test_cli_export_ssp(tmp_path):
                               str(tmp_path / "none.toml"), "--out", str(tmp_path / "z.ssp")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "not found" in missing.stderr
+
+
+def test_the_readme_libcosim_example_runs(tmp_path):
+    import re
+
+    readme = (SCENARIOS.parents[1] / "README.md").read_text(encoding="utf-8")
+    (code,) = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+               if "from_ssp_file" in b]
+    ok = subprocess.run([sys.executable, "-m", "cosim.cli", "export-ssp",
+                         str(SCENARIOS / "triangle_adaptive.toml"), "--out",
+                         str(tmp_path / "triangle.ssp"), "--duration", "20"],
+                        capture_output=True, text=True, timeout=120, cwd=SCENARIOS.parents[1])
+    assert ok.returncode == 0, ok.stderr
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (line,) = [ln for ln in proc.stdout.splitlines() if re.match(r"\[-?\d", ln)]
+    x, y = json.loads(line)
+    assert math.isfinite(x) and math.isfinite(y) and x > 80.0  # on the triangle's first leg
