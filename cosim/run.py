@@ -102,6 +102,8 @@ def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: s
             "controller": scenario.controller.kind,
             "trajectory": scenario.trajectory.kind,
             "corners": scenario.trajectory.corners,
+            # when the plant got tau (replay --verify re-drives it the same way)
+            "coupling": scenario.coupling,
         },
         "versions": {
             "auv-cosim": cosim.__version__,

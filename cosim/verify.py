@@ -66,7 +66,8 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
 
     Sample k's control (``/auv/control`` tau) and current (``/environment/current``
     speed, direction) are applied over [t_k, t_k+1) from the state of sample 0, with
-    the step h of the run's metadata (``run.dt``), exactly as the master did.
+    the step h of the run's metadata (``run.dt``), exactly as the master did; a run with
+    ``run.coupling = "jacobi"`` got sample k-1's tau there (0 over the first step).
 
     Parameters
     ----------
@@ -101,6 +102,8 @@ def verify_run(data: RunData, fmu: str | Path | None = None) -> Verification:
         t0 = float(data.metadata["run"].get("t0", "0.0"))
     except (KeyError, ValueError):
         raise RecordingError("cannot verify: the recording has no run.dt metadata") from None
+    if data.metadata["run"].get("coupling") == "jacobi":  # the plant got the previous tau
+        tau = np.vstack([np.zeros((1, 6)), tau[:-1]])
     fields = data.fields[STATE_TOPIC]
     t = np.asarray(data.t, float)
     k = np.rint((t - t0) / h).astype(np.int64)

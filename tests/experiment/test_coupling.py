@@ -67,3 +67,16 @@ def test_jacobi_with_the_fmus_is_the_python_jacobi_run():
     fmus = run_scenario(s.replace(models=ModelsSpec(controller="fmu", mission="fmu")))
     for topic, values in python.data.signals.items():
         assert np.array_equal(values, fmus.data.signals[topic], equal_nan=True), topic
+
+
+def test_replay_verify_re_drives_a_jacobi_recording(tmp_path):
+    from cosim.recording import read_run
+    from cosim.verify import verify_run
+
+    s = load_scenario(SCENARIOS / "comb_adaptive.toml", duration=20.0).replace(coupling="jacobi")
+    res = run_scenario(s, out=tmp_path / "jacobi.mcap")
+    back = read_run(tmp_path / "jacobi.mcap")
+    assert back.metadata["run"]["coupling"] == "jacobi"
+    v = verify_run(back)
+    assert v.n_steps == s.n_steps and v.max_deviation == 0.0, v
+    assert res.status == "completed"
