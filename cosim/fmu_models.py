@@ -19,15 +19,19 @@ Timing (the FMUs' own pages, ``fmu_src/auvcontroller``, ``fmu_src/auvmission``):
   step from t_k, which is taken when sample k + 1 asks for its time.
 
 Both FMUs are of the plant's FMI version (found by :func:`cosim.fmu_path` with ``model=``).
-Neither gives a compiled-loop kernel, so a run with either runs every step in the master's
-general loop. The start state (on the path at cruise) and the planned path of the recording
-still come from the Python trajectory of the same ``[trajectory]``; the mission FMU agrees with
-it to 1e-12 (``tests/models/test_mission_fmu.py``).
+The master's compiled loop runs them too: the controller FMU (FMI 2.0) gives a loop step
+kernel that calls the FMU's functions through their C pointers
+(:meth:`FMUController.kernel_args`), and the mission evaluates blocks of times
+(``evaluate_block``), so with the default coupling the runs are about as fast as the Python
+ones and record the same samples and events. The start state (on the path at cruise) and the
+planned path of the recording still come from the Python trajectory of the same
+``[trajectory]``; the mission FMU agrees with it to 1e-12 (``tests/models/test_mission_fmu.py``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from controllers.jit import is_compiled, kernel
+from controllers.protocol import STEP_OK
 from cosim.model_fmu import ModelFMU
 
 __all__ = [
@@ -63,6 +69,46 @@ CONTROLLER_INTEGERS = ("n_rules", "rules_added", "projection_active")
 MISSION_OUTPUTS = ([f"{p}.{n}" for p in ("eta_d", "eta_d_dot", "eta_d_ddot") for n in _E6]
                    + ["current.speed", "current.direction"])
 _S, _B_NORM, _W_NORM = 24, 30, 31  # where s, b_norm and the weight norms sit in CONTROLLER_REALS
+#: what the loop step kernel returns besides STEP_OK: the step added a rule (taken: Python
+#: only reports it), or an FMU call failed (not taken: Python repeats it and names the error)
+_RULE_ADDED, _FMU_FAILED = 1, 2
+
+
+@kernel
+def _controller_loop_step(t, eta, nu, eta_d, eta_d_dot, eta_d_ddot, args, ctrl, fnn, s):
+    """Take one step of the controller FMU in the master's compiled loop (FMI 2.0).
+
+    Copies the 30 inputs into the input buffer, calls fmi2SetReal, fmi2DoStep(t, h),
+    fmi2GetReal and fmi2GetInteger through their C pointers, and fills the control and
+    learning rows and s as :meth:`FMUController.write_parts` does.
+    """
+    (fset, fdo, fget, fgeti, comp, a_vr_in, a_in, x, h, a_vr_out, n_out, a_out, o,
+     a_vr_int, a_int, ints, stepped) = args
+    for i in range(6):
+        x[i] = eta[i]
+        x[6 + i] = nu[i]
+        x[12 + i] = eta_d[i]
+        x[18 + i] = eta_d_dot[i]
+        x[24 + i] = eta_d_ddot[i]
+    if fset(comp, a_vr_in, 30, a_in) > 1:
+        return _FMU_FAILED
+    if fdo(comp, t, h, 1) > 1:
+        return _FMU_FAILED
+    if fget(comp, a_vr_out, n_out, a_out) > 1 or fgeti(comp, a_vr_int, 3, a_int) > 1:
+        return _FMU_FAILED
+    stepped[0] = t
+    for i in range(24):
+        ctrl[i] = o[i]
+    fnn[0] = ints[0]
+    fnn[1] = o[_B_NORM]
+    for i in range(6):
+        fnn[2 + i] = o[_W_NORM + i]
+        s[i] = o[_S + i]
+    fnn[8] = ints[1]
+    fnn[9] = ints[2]
+    if ints[1] != 0:
+        return _RULE_ADDED
+    return STEP_OK
 
 
 def controller_parameters(kind: str, options: Mapping[str, Any]) -> dict[str, Any]:
@@ -155,6 +201,9 @@ class FMUController:
         self._src: tuple[Any, ...] = ()
         self._groups: list[tuple[int, int, int]] = []
         self._copy = False
+        #: the time of the last step the loop step kernel took (its outputs are current)
+        self._stepped = np.full(1, np.nan)
+        self._kernel_args: tuple[Any, ...] | None = None
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -166,6 +215,37 @@ class FMUController:
         self._out.values[:] = 0.0
         self._ints.values[:] = 0
         self._set, self._do_step, self._get, self._get_int, self._c = self.fmu.step_functions()
+        self._stepped[0] = np.nan
+        self._kernel_args = None
+
+    def kernel_args(self) -> tuple[Any, tuple[Any, ...]] | None:
+        """Return the loop step kernel and its arguments, or None (FMI 3.0, not compiled).
+
+        The kernel (:func:`_controller_loop_step`) calls the FMU's own functions through
+        their C pointers on this object's buffers, so the master's compiled loop runs the
+        controller FMU's ordinary steps with no Python in between. A step that adds a rule is
+        taken by the kernel, which then hands it back: :meth:`step` at that time returns the
+        outputs the kernel read (the FMU is not stepped twice), and the master records the
+        rule's event as for the Python controllers.
+        """
+        if self._fmi3 or not is_compiled():
+            return None
+        if self._kernel_args is None:
+            size_t, c_int, c_double = ctypes.c_size_t, ctypes.c_int, ctypes.c_double
+            block = ctypes.CFUNCTYPE(c_int, size_t, size_t, size_t, size_t)
+            do_step = ctypes.CFUNCTYPE(c_int, size_t, c_double, c_double, c_int)
+            fset, fdo, fget, fgeti = (int(ctypes.cast(f, ctypes.c_void_p).value or 0) for f in
+                                      (self._set, self._do_step, self._get, self._get_int))
+            i, o, n = self._in, self._out, self._ints
+            self._kernel_args = (
+                block(fset), do_step(fdo), block(fget), block(fgeti), self._c,
+                i.vr_address, i.buf_address, i.values, self.h, o.vr_address, o.n,
+                o.buf_address, o.values, n.vr_address, n.buf_address, n.values,
+                self._stepped)
+        return globals()["_controller_loop_step"], self._kernel_args
+
+    def sync_from_kernel(self) -> None:
+        """Nothing to take over: the kernel works on this object's own buffers."""
 
     def _plan(self, arrays: tuple[np.ndarray, ...]) -> None:
         """How :meth:`step` hands these input arrays to the FMU (they are the same every step).
@@ -198,6 +278,8 @@ class FMUController:
         The FMU refuses a non-finite input or |theta| at 90 deg with a logged message: that is
         a ``ValueError`` here (the master ends the run naming it), as the Python controller's.
         """
+        if t == self._stepped[0]:  # the loop step kernel took this step (a rule added)
+            return self._tau
         src = self._src
         if not (src and eta is src[0] and nu is src[1] and eta_d is src[2]
                 and eta_d_dot is src[3] and eta_d_ddot is src[4]):
@@ -267,7 +349,7 @@ class FMUController:
 
 
 class _MissionTrajectory:
-    """The master's trajectory protocol on the mission FMU (``evaluate(t, out)``)."""
+    """The master's trajectory protocol on the mission FMU (``evaluate``, ``evaluate_block``)."""
 
     def __init__(self, mission: FMUMission, duration: float) -> None:
         self._mission = mission
@@ -278,9 +360,15 @@ class _MissionTrajectory:
         out.reshape(18)[:] = values[0:18]
         return out
 
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        at = self._mission.at
+        for i, t in enumerate(times.tolist()):
+            out[i] = at(t)[0:18]
+        return out
+
 
 class _MissionCurrent:
-    """The master's current protocol on the mission FMU (``evaluate(t)``)."""
+    """The master's current protocol on the mission FMU (``evaluate``, ``evaluate_block``)."""
 
     def __init__(self, mission: FMUMission) -> None:
         self._mission = mission
@@ -289,14 +377,28 @@ class _MissionCurrent:
         values = self._mission.at(t)
         return float(values[18]), float(values[19])
 
+    def evaluate_block(self, times: np.ndarray, out: np.ndarray) -> np.ndarray:
+        at = self._mission.at
+        for i, t in enumerate(times.tolist()):
+            out[i] = at(t)[18:20]
+        return out
+
+
+#: Communication points of the mission kept for asking again (the compiled loop evaluates a
+#: block of up to 1024 ahead and may hand a step back to the general loop)
+MISSION_WINDOW = 4096
+
 
 class FMUMission:
     """The reference and the current of a run from one instance of the mission FMU.
 
     Use it inside ``with``; :meth:`start` initializes the instance at ``t0``.
     :attr:`trajectory` and :attr:`current` are what the master evaluates: the outputs at a
-    time t_k of the run's grid t0 + k·h, stepping the FMU once whenever a later time is
-    asked for (the master asks for the reference, then the current, of each sample).
+    time t_k of the run's grid t0 + k·h. The FMU is stepped forward to the latest t_k asked
+    for, and the outputs of the last :data:`MISSION_WINDOW` points are kept, so a time asked
+    for again (the reference, then the current of a sample; a block the compiled loop
+    evaluated ahead) is answered from them. The mission has no inputs, so stepping it ahead
+    changes nothing.
 
     Parameters
     ----------
@@ -317,7 +419,10 @@ class FMUMission:
                             instance_name="mission")
         self.trajectory = _MissionTrajectory(self, duration)
         self.current = _MissionCurrent(self)
-        self._t = math.nan
+        self._t0 = 0.0
+        self._k = -1  # the grid index of the FMU's outputs
+        self._times = np.full(MISSION_WINDOW, np.nan)
+        self._rows = np.zeros((MISSION_WINDOW, len(MISSION_OUTPUTS)))
 
     def __enter__(self) -> FMUMission:
         self._out = self.fmu.__enter__().block(MISSION_OUTPUTS)
@@ -329,19 +434,30 @@ class FMUMission:
     def start(self, t0: float = 0.0) -> None:
         """Initialize the instance at ``t0`` and read the mission there."""
         self.fmu.initialize(t0)
-        self.fmu.get(self._out)
-        self._t = float(t0)
+        self._t0 = float(t0)
+        self._times[:] = np.nan
+        self._k = 0
+        self._times[0] = self._t0
+        self._rows[0] = self.fmu.get(self._out)
 
     def at(self, t: float) -> np.ndarray:
-        """Return the outputs (20,) at ``t``: the current ones, or one step of h further."""
-        if t != self._t:
-            if not t > self._t:
-                raise ValueError(f"the mission FMU is at t = {self._t:.9g} s and cannot go back "
-                                 f"to {t:.9g} s")
-            self.fmu.do_step(self._t, self.h)
-            self.fmu.get(self._out)
-            self._t = t
-        return self._out.values
+        """Return the outputs (20,) at the grid time ``t`` (t0 + k·h), stepping up to it."""
+        k = round((t - self._t0) / self.h)
+        n = MISSION_WINDOW
+        if k > self._k:
+            times, rows, h, t0 = self._times, self._rows, self.h, self._t0
+            do_step, get, out = self.fmu.do_step, self.fmu.get, self._out
+            while self._k < k:
+                do_step(times[self._k % n], h)
+                self._k += 1
+                j = self._k % n
+                times[j] = t if self._k == k else t0 + self._k * h
+                rows[j] = get(out)
+        j = k % n
+        if not (k >= 0 and self._times[j] == t and k > self._k - n):
+            raise ValueError(f"the mission FMU cannot give t = {t:.9g} s: not on its grid "
+                             f"t0 + k·h or more than {n} steps back")
+        return self._rows[j]
 
 
 def open_fmu_models(stack: contextlib.ExitStack, scenario: Any, fmi_version: str,

@@ -38,6 +38,7 @@ def assert_same_samples(a, b) -> None:
             k, j = np.argwhere(~((values == other) | (np.isnan(values) & np.isnan(other))))[0]
             pytest.fail(f"{topic} field {j} differs first at sample {k}: "
                         f"{values[k, j]!r} != {other[k, j]!r}")
+    assert a.data.events == b.data.events  # the rules' events too
 
 
 @pytest.mark.parametrize(("name", "seconds"), [("triangle_adaptive", 90.0), ("comb_pd", 30.0),
@@ -50,6 +51,19 @@ def test_fmu_runs_record_the_python_runs_bit_for_bit(name, seconds, fmi):
     assert python.metrics == both.metrics
     if name == "triangle_adaptive":  # the first corner grows the rule base
         assert both.metrics.final_rules >= 1
+    general = run_scenario(scenario(name, seconds, controller="fmu", mission="fmu"), fmu=fmi,
+                           compiled=False)
+    assert_same_samples(general, both)  # the compiled loop's steps are the general loop's
+    assert general.compiled_samples == 0
+    if fmi == "2.0" and both.compiled_samples == 0:
+        # a short run may stay interpreted (controllers.jit's policy): compile and run again
+        from controllers import jit
+
+        jit.compile_kernels()
+        both = run_scenario(scenario(name, seconds, controller="fmu", mission="fmu"), fmu=fmi)
+        assert_same_samples(python, both)
+    if fmi == "2.0":  # the controller FMU's loop step kernel ran most steps
+        assert both.compiled_samples > 0.9 * both.data.t.size
 
 
 def test_each_fmu_alone_and_changed_options():
