@@ -17,8 +17,10 @@ errors differ). Then the cost of one controller step at 200 rules in the same pr
 Python kernel's ``AdaptiveFNNController.step`` and :class:`cosim.fmu_models.FMUController`'s
 ``step`` (set 30 inputs, fmi2DoStep, get 31 Reals and 3 Integers), best of 5 blocks of 20,000
 steps with the inputs as the master passes them (views of its state and reference rows,
-refilled before each step), and their ratio (issue 20's target: the FMU's step costs no more
-than the kernel's).
+refilled before each step), and their ratio; then both controllers' loop step kernels (what
+the master's compiled loop calls: the numba kernel, and the one that calls the controller FMU
+through its C pointers) driven from compiled code over the same inputs. Issue 20's target:
+the FMU's step costs no more than the Python kernel's.
 Prints figures; asserts nothing.
 """
 
@@ -70,6 +72,38 @@ def compare_table1(names: list[str], duration: float | None) -> None:
               f"{mp.rms_m:9.6f} {mj.rms_m:9.6f} {mj.rms_m / mp.rms_m - 1:+9.2e}", flush=True)
 
 
+def _drive(n, t0, h, x, args, ctrl, fnn, s):
+    """Call a loop step kernel on n rows of inputs (a template: controller_step is bound)."""
+    bad = 0
+    for k in range(n):
+        r = x[k]
+        bad += controller_step(t0 + k * h, r[0:6], r[6:12], r[12:18], r[18:24], r[24:30],  # noqa: F821
+                               args, ctrl, fnn, s) != 0
+    return bad
+
+
+def kernel_costs(python, fmu, near: np.ndarray, t0: float, h: float, repeat: int) -> dict:
+    """Best-of-repeat CPU µs per step of both loop step kernels, called from compiled code."""
+    from controllers import jit
+
+    rows = np.zeros(24), np.zeros(10), np.zeros(6)
+    best = {}
+    for label, c in (("python", python), ("fmu", fmu)):
+        loop_step, args = c.kernel_args()
+        drive = jit.bind(_drive, controller_step=loop_step)
+        drive(1, t0, h, near, args, *rows)  # compile (or load from the cache)
+        t1 = t0 + h
+        times = []
+        for _ in range(repeat):
+            t = time.process_time()
+            bad = drive(near.shape[0], t1, h, near, args, *rows)
+            times.append((time.process_time() - t) / near.shape[0] * 1e6)
+            t1 += near.shape[0] * h
+            assert bad == 0, f"{label}: {bad} steps were not ordinary"
+        best[label] = min(times)
+    return best
+
+
 def step_costs(rules: int = 200, steps: int = 20_000, repeat: int = 5) -> None:
     from controllers import AdaptiveFNNController, jit
     from cosim import fmu_path
@@ -116,9 +150,13 @@ def step_costs(rules: int = 200, steps: int = 20_000, repeat: int = 5) -> None:
                 best[label] = min(best[label], (time.process_time() - t) / steps * 1e6)
             k += steps
         assert python.n_rules == fmu.diagnostics()["n_rules"], "the rule bases drifted apart"
-    print(f"controller step at {rules} rules (CPU µs, best of {repeat} x {steps}): Python kernel "
-          f"{best['python']:.2f}, FMUController.step {best['fmu']:.2f}, "
+        kernels = kernel_costs(python, fmu, near, k * h, h, repeat)
+    print(f"controller step at {rules} rules (CPU µs, best of {repeat} x {steps}), called from "
+          f"Python: Python controller {best['python']:.2f}, FMUController.step {best['fmu']:.2f}, "
           f"ratio FMU/Python {best['fmu'] / best['python']:.2f}")
+    print(f"  the loop step kernels, called from compiled code (as the master's compiled loop "
+          f"does): Python controller {kernels['python']:.2f}, controller FMU "
+          f"{kernels['fmu']:.2f}, ratio FMU/Python {kernels['fmu'] / kernels['python']:.2f}")
 
 
 def main() -> None:
