@@ -8,8 +8,9 @@ adaptive controller, full length), then times, each in its own process, best of 
 - libcosim (libcosimpy): ``CosimExecution.from_ssp_file`` with the package's step annotation,
   then ``simulate_until`` the stop time (load and run timed apart; no observer);
 - the same with ``step_size=`` passed;
-- our master: ``run_scenario`` of the scenario with ``coupling = "jacobi"`` and the three FMUs
-  (in-memory recording of every sample), and the Python run (compiled loop) for scale.
+- our master: ``run_scenario`` of the scenario with the three FMUs (in-memory recording of
+  every sample) with ``coupling = "jacobi"`` (libcosim's answer; the general loop) and with
+  the default coupling (the compiled loop), and the Python run (compiled loop) for scale.
 
 and prints the wall times and the ratios to libcosim's run. Prints figures; asserts nothing.
 """
@@ -46,8 +47,8 @@ import json, sys, time
 from cosim.run import run_scenario
 from cosim.scenario import ModelsSpec, load_scenario
 s = load_scenario(sys.argv[1], duration=float(sys.argv[2]) if sys.argv[2] != "-" else None)
-if sys.argv[3] == "fmus":
-    s = s.replace(coupling="jacobi", models=ModelsSpec(controller="fmu", mission="fmu"))
+if sys.argv[3] != "python":
+    s = s.replace(coupling=sys.argv[3], models=ModelsSpec(controller="fmu", mission="fmu"))
 t = time.perf_counter()
 r = run_scenario(s)
 print(json.dumps({"run_s": time.perf_counter() - t, "status": r.status,
@@ -80,7 +81,8 @@ def main() -> None:
         stepped = best([sys.executable, "-c", LIBCOSIM, str(package),
                         str(round(scenario.h * 1e9)), str(stop_ns)])
     duration = "-" if args.duration is None else repr(args.duration)
-    fmus = best([sys.executable, "-c", OURS, args.scenario, duration, "fmus"])
+    fmus = best([sys.executable, "-c", OURS, args.scenario, duration, "jacobi"])
+    gauss = best([sys.executable, "-c", OURS, args.scenario, duration, "gauss-seidel"])
     python = best([sys.executable, "-c", OURS, args.scenario, duration, "python"])
     base = annotated["run_s"]
     print(f"{scenario.name}: {scenario.n_steps} steps of {scenario.h} s (best of 3, wall s)")
@@ -90,6 +92,8 @@ def main() -> None:
           f"{stepped['run_s']:.2f} ({stepped['run_s'] / base:.2f}x)")
     print(f"  our master, jacobi, the three FMUs: run {fmus['run_s']:.2f} "
           f"({fmus['run_s'] / base:.2f}x), {fmus['rules']} rules")
+    print(f"  our master, gauss-seidel, the three FMUs (compiled loop): run {gauss['run_s']:.2f} "
+          f"({gauss['run_s'] / base:.2f}x), {gauss['rules']} rules")
     print(f"  our master, Python parts (compiled): run {python['run_s']:.2f} "
           f"({python['run_s'] / base:.2f}x), {python['rules']} rules")
 
