@@ -125,10 +125,10 @@ def system_structure(scenario: Any, fmus: dict[str, Path]) -> bytes:
         eta0 = scenario.start.eta0
     if scenario.start.nu0 is not None:
         nu0 = scenario.start.nu0
-    start = {f"eta0.{n}": float(x) for n, x in zip(_E6, eta0, strict=True)}
-    start.update({f"nu0.{n}": float(x) for n, x in zip(_N6, nu0, strict=True)})
+    start_values = {f"eta0.{n}": float(x) for n, x in zip(_E6, eta0, strict=True)}
+    start_values.update({f"nu0.{n}": float(x) for n, x in zip(_N6, nu0, strict=True)})
     mapped = dict(scenario.plant.variables).get  # a foreign plant's own names
-    plant_values: dict[str, Any] = {mapped(n, n): x for n, x in start.items()}
+    plant_values: dict[str, Any] = {mapped(n, n): x for n, x in start_values.items()}
     plant_values.update(scenario.plant.parameters)
     values = {
         "plant": plant_values,

@@ -460,18 +460,31 @@ class FMUMission:
         return self._rows[j]
 
 
+#: Steps from which a run with the controller FMU compiles the kernels at its start: numba's
+#: start-up (0.4 s, controllers.jit) against the ~60 us a step saves in the compiled loop
+#: (83 us per step of the general loop with both FMUs, 22 us compiled, this machine). The
+#: controllers.jit policy cannot see it: it times the Python controllers' kernels only.
+FMU_COMPILE_STEPS = 7000
+
+
 def open_fmu_models(stack: contextlib.ExitStack, scenario: Any, fmi_version: str,
                     controller: Any, trajectory: Any, current: Any, *,
-                    own_controller: bool = False) -> tuple[Any, Any, Any]:
+                    own_controller: bool = False, n_steps: int = 0) -> tuple[Any, Any, Any]:
     """Return the controller, trajectory and current of a run, FMUs where ``[models]`` says so.
 
     The FMUs are opened on ``stack`` (closed when it closes), of ``fmi_version`` (the plant's),
     at :func:`cosim.fmu_path` ``(fmi_version, model=...)``. The others are returned as given,
-    and so is the controller when ``own_controller`` (the caller's, e.g. a test's).
+    and so is the controller when ``own_controller`` (the caller's, e.g. a test's). A run of
+    ``n_steps`` >= :data:`FMU_COMPILE_STEPS` with the controller FMU compiles the kernels
+    (unless ``AUV_COSIM_JIT=never``), so that its steps take the compiled loop.
     """
+    from controllers import jit
     from cosim import fmu_path
 
     models = scenario.models
+    if models.controller == "fmu" and not own_controller and n_steps >= FMU_COMPILE_STEPS:
+        with contextlib.suppress(ImportError):  # without numba: the general loop
+            jit.compile_kernels()
     if models.controller == "fmu" and not own_controller:
         controller = stack.enter_context(FMUController(
             scenario.controller, scenario.h, fmu_path(fmi_version, model="controller")))

@@ -212,7 +212,7 @@ def run_scenario(
         # [models]: the controller and mission FMUs in place of the Python parts
         run_ctrl, run_traj, run_current = open_fmu_models(
             stack, scenario, plant.fmi_version, ctrl, traj, current,
-            own_controller=controller is not None)
+            own_controller=controller is not None, n_steps=n_steps)
         master = Master(plant, stop, compiled=compiled)
         outcome = master.run(
             controller=run_ctrl,
