@@ -125,6 +125,15 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--tf-rate", metavar="HZ", type=float, default=None,
                    help="rate of the vehicle's transforms in the file (default 30; 1.5 lets "
                         "Lichtblick's default preload hold a full 2251 s paper run)")
+    r.add_argument("--controller", choices=("python", "fmu"), default=None,
+                   help="run the controller in Python or as AUVController.fmu with the "
+                        "scenario's options (overrides [models] controller)")
+    r.add_argument("--mission", choices=("python", "fmu"), default=None,
+                   help="run the reference and current in Python or as AUVMission.fmu "
+                        "(overrides [models] mission)")
+    r.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="when the plant gets tau: at its own step (gauss-seidel) or one step "
+                        "later, as libcosim (jacobi); overrides the scenario's coupling")
     _add_live_options(r, replay=False)
     r.set_defaults(func=_cmd_run)
 
@@ -185,9 +194,10 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_live_options(rp, replay=True)
     rp.set_defaults(func=_cmd_replay)
 
-    from cosim import export_fmu
+    from cosim import export_fmu, export_ssp
 
     export_fmu.add_parser(sub)
+    export_ssp.add_parser(sub)
     return p
 
 
@@ -404,6 +414,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise _UserError(f"--fmu: {args.fmu!r} is neither 2.0, 3.0 nor an existing FMU file")
     # the override is part of the scenario, so its run-size check sees the run that will happen
     scenario = load_scenario(args.scenario, duration=args.duration)
+    scenario = _with_models(scenario, args.controller, args.mission, args.coupling)
     check_with_fmu(scenario.plant, args.fmu)  # the FMU's own rules, before anything runs
     _warn_unchecked_h_bound(scenario)
     if args.duration is not None:
@@ -445,6 +456,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.status == "interrupted":
         return 128 + (caught[0] if caught else signal.SIGINT)
     return 0
+
+
+def _with_models(scenario: Scenario, controller: str | None, mission: str | None,
+                 coupling: str | None) -> Scenario:
+    """Return the scenario with the run's --controller, --mission and --coupling applied."""
+    import dataclasses
+
+    models = scenario.models
+    if controller is not None or mission is not None:
+        models = dataclasses.replace(models, controller=controller or models.controller,
+                                     mission=mission or models.mission)
+    if models == scenario.models and coupling is None:
+        return scenario
+    return scenario.replace(models=models, coupling=coupling or scenario.coupling)
 
 
 class _Announcing:

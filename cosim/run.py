@@ -25,6 +25,7 @@ from cosim.analysis import Metrics, MetricsRecorder
 from cosim.channels import channels_for
 from cosim.current import CurrentModel
 from cosim.errors import RecordingError
+from cosim.fmu_models import open_fmu_models
 from cosim.limits import check_run_size
 from cosim.master import Master
 from cosim.observer import Event, Recorder, RunData
@@ -114,6 +115,8 @@ def run_metadata(scenario: Scenario, plant: PlantFMU, n_steps: int, toml_text: s
             "controller": scenario.controller.kind,
             "trajectory": scenario.trajectory.kind,
             "corners": scenario.trajectory.corners,
+            # when the plant got tau (replay --verify re-drives it the same way)
+            "coupling": scenario.coupling,
         },
         "versions": {
             "auv-cosim": cosim.__version__,
@@ -249,6 +252,10 @@ def run_scenario(
                                      f"{out_path.parent}: {exc.strerror or exc}") from None
             recs.append(McapRecorder(out_path, every=record_every) if tf_rate_hz is None
                         else McapRecorder(out_path, every=record_every, tf_rate_hz=tf_rate_hz))
+        # [models]: the controller and mission FMUs in place of the Python parts
+        run_ctrl, run_traj, run_current = open_fmu_models(
+            stack, scenario, plant.fmi_version, ctrl, traj, current,
+            own_controller=controller is not None, n_steps=n_steps)
         master = Master(plant, stop, compiled=compiled)
         metadata = run_metadata(scenario, plant, n_steps, toml_text)
         # numpy's floating-point warnings off: the interpreted kernels (AUV_COSIM_JIT=never,
@@ -258,9 +265,10 @@ def run_scenario(
         stack.enter_context(np.errstate(over="ignore", invalid="ignore", divide="ignore",
                                         under="ignore"))
         outcome = master.run(
-            controller=ctrl,
-            trajectory=traj,
-            current=current,
+            controller=run_ctrl,
+            trajectory=run_traj,
+            current=run_current,
+            coupling=scenario.coupling,
             h=scenario.h,
             n_steps=n_steps,
             eta0=eta0,
