@@ -39,3 +39,9 @@ class VerifyError(CosimError, ValueError):
 
 class BadFMUError(FMUError, ValueError):
     """A file given as an FMU is not a readable FMU archive within the bounds: bad input."""
+
+
+class FMUUnpackError(FMUError):
+    """An FMU could not be unpacked for want of room (full disk, quota, file-size limit): the
+    machine's trouble, not the FMU's or the user's input (a failure, exit 1).
+    """

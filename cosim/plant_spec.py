@@ -285,7 +285,7 @@ def check_with_fmu(plant: PlantSpec, fmu: str | Path | None = None) -> None:
 def _fmu_verdict(path: str, mtime_ns: int, size: int, parameters: tuple[tuple[str, Any], ...],
                  variables: tuple[tuple[str, str], ...]) -> str:
     """Return '' if the FMU initializes with the parameters, else its message (one line)."""
-    from cosim.errors import BadFMUError
+    from cosim.errors import BadFMUError, FMUUnpackError
     from cosim.plant_fmu import PlantFMU
 
     zeros = np.zeros(6)
@@ -293,7 +293,7 @@ def _fmu_verdict(path: str, mtime_ns: int, size: int, parameters: tuple[tuple[st
         with PlantFMU(path, instance_name="parameter_check", parameters=dict(parameters),
                       variables=dict(variables)) as fmu:
             fmu.initialize(0.0, zeros, zeros)
-    except BadFMUError:
+    except (BadFMUError, FMUUnpackError):  # not the FMU's verdict on the parameters
         raise
     except FMUError as exc:
         text = " ".join(str(exc).split())

@@ -13,6 +13,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import ctypes
+import errno
 import hashlib
 import shutil
 import tempfile
@@ -26,7 +27,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cosim.channels import INPUT_NAMES, MEASURED_OUTPUTS, START_NAMES, output_signals
-from cosim.errors import BadFMUError, FMUError
+from cosim.errors import BadFMUError, FMUError, FMUUnpackError
 from cosim.fmu_archive import check_fmu_archive
 from cosim.model_description import fmi_version_of
 
@@ -490,6 +491,11 @@ def _remove_unpacked() -> None:
     _UNPACKED.clear()
 
 
+#: errno values of a write that failed for want of room (full disk, quota, file size limit)
+_NO_ROOM = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS")
+                     if hasattr(errno, n))
+
+
 def _unpack(path: Path, fmi_version: str) -> _Unpacked:
     import fmpy
     from fmpy import extract, read_model_description
@@ -524,6 +530,12 @@ def _unpack(path: Path, fmi_version: str) -> _Unpacked:
             extract(str(path), directory)
         with path.open("rb") as f:
             digest = hashlib.file_digest(f, "sha256").hexdigest()
+    except OSError as exc:
+        shutil.rmtree(directory, ignore_errors=True)
+        if exc.errno in _NO_ROOM:  # the machine's trouble, not the FMU's: a run failure (exit 1)
+            raise FMUUnpackError(f"cannot unpack {path} into {Path(directory).parent}: "
+                           f"{exc.strerror or exc}") from None
+        raise
     except BaseException:
         shutil.rmtree(directory, ignore_errors=True)
         raise

@@ -195,7 +195,7 @@ def test_overflowing_metrics_print_short() -> None:
                    events=[], metadata={}, status="failed", message="diverged\nbadly")
     m = compute_metrics(data)
     assert np.isfinite(m.rms_m) and m.rms_m == pytest.approx(1e308 / np.sqrt(5), rel=1e-3)
-    text = _summary("diverging", data.status, data.message, m)
+    text = _summary("diverging", data.status, data.message, m, data.metadata)
     assert max(len(line) for line in text.splitlines()) < 120 and "diverged badly" in text
 
 

@@ -270,20 +270,23 @@ values = [4000.0, 5000.0, 6000.0]
 
 def test_a_failing_run_is_a_row_not_the_end_of_the_study(fmu_file: Path, tmp_path: Path,
                                                          capsys) -> None:
-    # an asymmetric inertia tensor passes the scenario checks but the FMU refuses it
+    # lambda = 3.8e240 passes the scenario checks, then the controller's first tau is not finite
+    # and the FMU refuses the step (a parameter the FMU refuses is asked before the study
+    # starts instead: test_plant_parameters_checked.py)
     path = write_study(tmp_path, """
 [[axis]]
-key = "plant.parameters.I_o[1,2]"
-values = [13.58, 500.0]
+name = "controller"
+key = "controller"
+values = [{ kind = "pd" }, { kind = "adaptive", options = { lam = 3.8e240 } }]
+labels = ["pd", "diverging"]
 """)
     rc = cli.main(["sweep", str(path), "--out-dir", str(tmp_path / "out"), "--workers", "1"])
     assert rc == 0
     assert "2 runs: 1 completed, 1 failed" in capsys.readouterr().out
-    rows = {float(x["plant.parameters.I_o[1,2]"]): x for x in read_csv(tmp_path / "out" /
-                                                                         "results.csv")}
-    assert rows[13.58]["status"] == "completed"
-    bad = rows[500.0]
-    assert bad["status"] == "failed" and "I_o[1,2]" in bad["message"]
+    rows = {x["controller"]: x for x in read_csv(tmp_path / "out" / "results.csv")}
+    assert rows["pd"]["status"] == "completed"
+    bad = rows["diverging"]
+    assert bad["status"] == "failed" and "DoStep" in bad["message"]
     # --record failed (the default) keeps the failed run's recording only
     kept = list((tmp_path / "out" / "runs").iterdir())
     assert [p.name for p in kept] == [f"{bad['run_id']}.mcap"]

@@ -293,8 +293,11 @@ def test_a_failing_disk_is_one_line_and_exit_1(done_folder: Path, tmp_path: Path
                            preexec_fn=lambda: _file_limit(limit))
     assert r.returncode == 1, r.stderr
     line = one_error_line(r.stderr)
-    assert "cannot write the study's files" in line and "File too large" in line
-    assert "the same command resumes" in line
+    # the first write that does not fit fails: the study's own files, or unpacking the FMU to
+    # ask it about the runs' parameters before the first run starts (issue 18 item 2)
+    assert "File too large" in line
+    assert ("cannot write the study's files" in line and "the same command resumes" in line
+            or line.startswith("auv-cosim: FMU error: cannot unpack")), line
     # what fitted stays: the first row, perhaps a new one, and the torn start of the row
     # that failed (as a full disk leaves it), which the resume drops and runs again
     assert csv.read_text().startswith("".join(lines[:2]))

@@ -170,7 +170,7 @@ def test_a_study_or_base_that_is_not_a_regular_file_is_refused(fmu_file: Path, t
     study = target if where == "study" else write_study(tmp_path, "", base=str(target))
     r = _cli_subprocess("sweep", str(study), "--out-dir", str(tmp_path / "out"), cwd=tmp_path)
     assert r.returncode == 2, r.stderr
-    assert r.stderr.count("\n") == 1 and "is not a regular file" in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and "not a regular file" in r.stderr, r.stderr
 
 
 # -- 17.13: the loader's former tracebacks ---------------------------------------------------
