@@ -42,6 +42,7 @@ class BadFMUError(FMUError, ValueError):
 
 
 class FMUUnpackError(FMUError):
-    """An FMU could not be unpacked for want of room (full disk, quota, file-size limit): the
-    machine's trouble, not the FMU's or the user's input (a failure, exit 1).
+    """An FMU could not be unpacked for want of room: a failure (exit 1), not bad input.
+
+    A full disk, a quota or a file-size limit is the machine's trouble, not the FMU's.
     """
