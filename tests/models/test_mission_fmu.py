@@ -19,27 +19,12 @@ import pytest
 from fmi_harness import ERROR, OK
 from model_harness import MISSION_OUTPUTS, start
 
+from cosim.fmu_models import mission_parameters
 from cosim.run import build_current, build_trajectory
 from cosim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "results" / "scenarios"
 TOL = 1e-12
-
-
-def mission_parameters(trajectory: Any, current: Any) -> dict[str, Any]:
-    """The mission FMU's parameters for a scenario's TrajectorySpec and CurrentSpec."""
-    values: dict[str, Any] = {
-        "trajectory.kind": trajectory.kind, "trajectory.corners": trajectory.corners,
-        "trajectory.radius": float(trajectory.radius), "trajectory.speed": float(trajectory.speed),
-        "current.model": current.model,
-    }
-    if trajectory.laps is not None:
-        values["trajectory.laps"] = int(trajectory.laps)
-    for key, value in dict(trajectory.geometry).items():
-        values[f"trajectory.geometry.{key}"] = int(value) if key == "legs" else float(value)
-    for key, value in dict(current.params).items():
-        values[f"current.{key}"] = float(value)
-    return values
 
 
 def python_outputs(trajectory: Any, current: Any, times: np.ndarray) -> np.ndarray:
