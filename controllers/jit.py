@@ -136,10 +136,10 @@ def mode() -> str:
     return value
 
 
-def _njit(fn: Callable[..., Any]) -> Any:
+def _njit(fn: Callable[..., Any], nogil: bool = False) -> Any:
     from numba import njit
 
-    return njit(cache=True)(fn)
+    return njit(cache=True, nogil=nogil)(fn)
 
 
 def kernel(fn: F) -> F:
@@ -295,7 +295,7 @@ def _kernel_tag(dispatcher: Any) -> str:
     return "".join(c if c.isalnum() else "_" for c in name) + "_" + digest
 
 
-def bind(template: Callable[..., Any], **kernels: Any) -> Any:
+def bind(template: Callable[..., Any], /, *, release_gil: bool = False, **kernels: Any) -> Any:
     """Return a compiled copy of ``template`` in which the global names ``kernels`` are bound.
 
     ``template`` is a plain function in numba's nopython subset that calls kernels it does
@@ -311,6 +311,11 @@ def bind(template: Callable[..., Any], **kernels: Any) -> Any:
     copy's name carries each bound kernel's module, name and a digest of its source file,
     so it has its own cache entry, and a changed kernel gets a new one.
 
+    With ``release_gil`` the copy runs without Python's GIL (``nogil``): for a template
+    that runs for milliseconds per call, so that the process's other threads (a recorder's
+    chunk writer, a Dask worker's event loop) run Python meanwhile instead of waiting for
+    the call to return. The template must touch no Python object.
+
     Raises
     ------
     RuntimeError
@@ -323,7 +328,7 @@ def bind(template: Callable[..., Any], **kernels: Any) -> Any:
     for name, k in kernels.items():
         if not hasattr(k, "py_func"):
             raise TypeError(f"{name}: a compiled numba function is needed, got {k!r}")
-    key = (template, *sorted(kernels.items(), key=lambda item: item[0]))
+    key = (template, release_gil, *sorted(kernels.items(), key=lambda item: item[0]))
     with _lock:
         bound = _BOUND.get(key)
         if bound is None:
@@ -332,8 +337,11 @@ def bind(template: Callable[..., Any], **kernels: Any) -> Any:
             copy = types.FunctionType(template.__code__, namespace, template.__name__,
                                       template.__defaults__, template.__closure__)
             tags = "__".join(_kernel_tag(kernels[n]) for n in sorted(kernels))
-            copy.__qualname__ = f"{template.__qualname__}__{tags}"
+            # numba's on-disk cache keys a function by its name and signature, not by its
+            # flags: the GIL-releasing copy needs a name of its own
+            copy.__qualname__ = (f"{template.__qualname__}__{tags}"
+                                 + ("__nogil" if release_gil else ""))
             copy.__module__ = template.__module__
             copy.__doc__ = template.__doc__
-            bound = _BOUND[key] = _njit(copy)
+            bound = _BOUND[key] = _njit(copy, nogil=release_gil)
     return bound

@@ -291,7 +291,8 @@ class CompiledLoop:
             raise RuntimeError(f"{type(ctrl).__name__}.kernel_args() gave a kernel when the run "
                                "started and None now (it must keep giving one)")
         loop_step, ctrl_args = given
-        run = jit.bind(_run, fmu_step=self._fmu_step, controller_step=loop_step)
+        run = jit.bind(_run, release_gil=True, fmu_step=self._fmu_step,
+                       controller_step=loop_step)
         m = k_last - k + 1
         times = self._times[:m]
         np.multiply(self._steps[:m] + k, self.h, out=times)

@@ -383,3 +383,75 @@ def test_the_loop_template_is_compiled_once_per_controller_kernel():
     assert "saturated_pd_saturated_pd_loop_step" in other.py_func.__qualname__
     with pytest.raises(TypeError, match="controller_step: a compiled numba function"):
         jit.bind(cl._run, fmu_step=cl._step_fmi2, controller_step=lambda *a: 0)
+
+
+def _spin_step(n):
+    """Busy work of ``n`` iterations (the kernel the GIL test's template calls)."""
+    acc = 0.0
+    for i in range(n):
+        acc += math.sin(i * 1e-3)
+    return acc
+
+
+def _spin_template(n, rounds):
+    """A template like the loop's: it calls a kernel it does not define."""
+    total = 0.0
+    for _ in range(rounds):
+        total += spin_step(n)  # noqa: F821 - bound by jit.bind
+    return total
+
+
+@pytest.mark.parametrize("release_gil", [True, False])
+def test_a_template_bound_with_release_gil_lets_other_threads_run(release_gil: bool) -> None:
+    """While a copy bound with ``release_gil`` runs (as the loop's does), Python runs on
+    another thread; without it that thread waits for the call to return."""
+    import time
+
+    import numba
+
+    spin = numba.njit(cache=False)(_spin_step)
+    run = jit.bind(_spin_template, release_gil=release_gil, spin_step=spin)
+    assert run.targetoptions.get("nogil", False) is release_gil
+    run(10, 1)  # compiled before the timed call
+    span: list[float] = []
+
+    def worker() -> None:
+        span.append(time.perf_counter())
+        run(1_000_000, 40)  # a few tenths of a second in one call
+        span.append(time.perf_counter())
+
+    t = threading.Thread(target=worker)
+    ticks: list[float] = []
+    t.start()
+    while t.is_alive():
+        ticks.append(time.perf_counter())  # Python bytecode on this thread: needs the GIL
+    t.join()
+    t0, t1 = span
+    assert t1 - t0 > 0.05, "the call was too short to tell"
+    # the longest time this thread did not run while the call lasted: with the GIL held,
+    # the call's whole length (but the few ms before the call takes the GIL); without, a
+    # scheduler's time slice at most
+    inside = [t0, *(x for x in ticks if t0 < x < t1), t1]
+    longest = max(b - a for a, b in zip(inside, inside[1:], strict=False))
+    if release_gil:
+        assert longest < 0.5 * (t1 - t0), (longest, t1 - t0)
+    else:
+        assert longest > 0.5 * (t1 - t0), (longest, t1 - t0)
+
+
+def test_the_loop_runs_its_kernel_calls_without_the_gil(monkeypatch) -> None:
+    """Every kernel call of a compiled run is of a copy bound with ``release_gil``."""
+    from cosim import compiled_loop as cl
+
+    calls = []
+    real_bind = jit.bind
+
+    def bind(template, /, **kw):
+        calls.append((template, kw.get("release_gil", False)))
+        return real_bind(template, **kw)
+
+    monkeypatch.setattr(cl.jit, "bind", bind)
+    out = run_scenario(make_scenario("rectangle", "rounded", "pd", duration=30.0),
+                       keep="metrics")
+    assert out.status == "completed"
+    assert calls and all(t is cl._run and nogil for t, nogil in calls)
