@@ -65,18 +65,21 @@ class NoCurrent:
         return 0.0, 0.0
 
 
-def bench_simulate_fmu(fmu: Path, n: int, repeat: int = 3) -> tuple[float, float]:
+def time_simulate_fmu(fmu: Path, steps: int) -> float:
+    """Wall time of one ``fmpy.simulate_fmu`` run of ``steps`` steps of 0.01 s [s]."""
     from fmpy import simulate_fmu
 
-    def run(steps: int) -> float:
-        t = time.perf_counter()
-        simulate_fmu(str(fmu), stop_time=steps * 0.01, step_size=0.01, output_interval=0.01,
-                     fmi_type="CoSimulation")
-        return time.perf_counter() - t
+    t = time.perf_counter()
+    simulate_fmu(str(fmu), stop_time=steps * 0.01, step_size=0.01, output_interval=0.01,
+                 fmi_type="CoSimulation")
+    return time.perf_counter() - t
 
-    # slope between two lengths: the per-step cost without the fixed start-up
-    a = best_of(lambda: run(n // 5), repeat)
-    b = best_of(lambda: run(n), repeat)
+
+def bench_simulate_fmu(fmu: Path, n: int, repeat: int = 3) -> tuple[float, float]:
+    # slope between two lengths: the per-step cost without the fixed start-up; each length
+    # keeps its own best (the best of a difference would favour a slow short run)
+    a = best_of(lambda: time_simulate_fmu(fmu, n // 5), repeat)
+    b = best_of(lambda: time_simulate_fmu(fmu, n), repeat)
     return (b - a) / (n - n // 5), b / n
 
 
@@ -262,7 +265,8 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int
                rounds: int = 5) -> tuple[dict[str, float], dict[str, float]]:
     """Full adaptive loop (the paper's run_scenario): compiled and general, MCAP and memory.
 
-    The variants and ``fmpy.simulate_fmu`` (key ``simulate_fmu``, its per-step slope) are
+    The variants and ``fmpy.simulate_fmu`` (key ``simulate_fmu``: its per-step slope between
+    a run of ``n_sim`` steps and one of a fifth of that, each the best of its rounds) are
     timed in turns, ``rounds`` times, and each keeps its best: a load change of the shared
     machine then hits the loop and its yardstick alike. The general loop, 4x slower and
     no target, gets two rounds. A recording run keeps no rows in memory (``keep="metrics"``,
@@ -274,6 +278,10 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int
     sizes: dict[str, float] = {}
 
     def run(out, compiled=True, keep="metrics", **mcap) -> float:
+        if out is not None:
+            # a new file, as a run usually writes: replacing last round's would time the
+            # file system freeing its pages (tens of ms for a 40 MB file) as the run's
+            out.unlink(missing_ok=True)
         recs = [] if out is None else [McapRecorder(out, **mcap)]
         t = time.perf_counter()
         run_scenario(scenario, recorders=recs, plant=plant, compiled=compiled, keep=keep)
@@ -283,7 +291,8 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int
         return dt
 
     variants = {
-        "simulate_fmu": lambda: bench_simulate_fmu(fmu, n_sim, repeat=1)[0],
+        "simulate_fmu_short": lambda: time_simulate_fmu(fmu, n_sim // 5),
+        "simulate_fmu_long": lambda: time_simulate_fmu(fmu, n_sim),
         "mcap": lambda: run(tmp / "mcap.mcap"),
         "memory": lambda: run(None, keep="all"),
         "mcap_memory": lambda: run(tmp / "mcap_memory.mcap", keep="all"),
@@ -300,6 +309,8 @@ def bench_full(plant: PlantFMU, seconds: float, tmp: Path, fmu: Path, n_sim: int
             if name.startswith("general") and r >= 2:
                 continue
             best[name] = min(best[name], fn())
+    short, long = best.pop("simulate_fmu_short"), best.pop("simulate_fmu_long")
+    best["simulate_fmu"] = (long - short) / (n_sim - n_sim // 5)
     return best, sizes
 
 
@@ -390,7 +401,8 @@ def main() -> None:
               f"(ratio {full['inline'] / sim:.2f}; default here: {default})")
         for level in ("1", "-1"):
             key = f"zstd{level}"
-            print(f"  zstd level {level:>2} instead of the dfast set {full[key] * us:6.2f} us/step "
+            print(f"  zstd level {level:>2} instead of CHUNK_COMPRESSION "
+                  f"{full[key] * us:5.2f} us/step "
                   f"(ratio {full[key] / sim:.2f}; {sizes[key]:.0f} B/sample, "
                   f"{100 * (sizes[key] / sizes['mcap'] - 1):+.0f} %)")
         print(f"full loop adaptive, memory only       {full['memory'] * us:8.2f} us/step")

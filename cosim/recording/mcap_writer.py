@@ -100,19 +100,21 @@ __all__ = [
     "usable_cpus",
 ]
 
-#: Default zstd parameters of the chunks: zstd's level-3 strategy (dfast) with 4-byte
-#: matches and a 4 MiB window (level 3 uses 5-byte matches and 2 MiB). The shorter
-#: matches catch the leading bytes a double shares with the same field one frame
-#: earlier: ratio 2.36 against 2.19 for level 1 on a real run. Hash tables of 2^16 and
-#: 2^14 entries (level 3: 2^17 and 2^16) stay in the CPU's cache: on a 600 s run's chunks
-#: 3.5 instead of 4.1 us per sample (zstd is the largest part of a compiled closed-loop
-#: step) for 0.9 % more bytes (492 against 487 B per sample). The optimal parsers (btopt
-#: and up, ratio 2.8) compress at 10-20 MB/s and would slow a run down about twofold.
-#: ``benchmarks/bench_recording.py --size`` prints the comparison.
+#: Default zstd parameters of the chunks: zstd's fastest strategy (that of levels 1 and
+#: below) with 4-byte matches, a 4 MiB window and a hash table of 2^14 entries (level 1:
+#: 6-byte matches, 2^13 entries). The short matches catch the leading bytes a double shares
+#: with the same field one frame earlier. On a 600 s run's chunks (1169 raw bytes per
+#: sample), in one run: 534 B per sample at 2.3 us of zstd; level 1 591 B at 2.0 us; the
+#: same with 2^16 entries 514 B at 2.6 us; the level-3 strategy (dfast) with 2^16 entries
+#: 500 B at 3.3 us. That last was the default until the chunk writer thread (below) made
+#: zstd the pace of a recording run on two cores: a thread slower than the simulation
+#: holds the run back at its end (``benchmarks/bench_cosim.py``). The optimal parsers
+#: (btopt and up, ratio 2.8) compress at 10-20 MB/s. ``benchmarks/bench_recording.py
+#: --size`` prints a comparison.
 CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
-    strategy=zstandard.STRATEGY_DFAST,
+    strategy=zstandard.STRATEGY_FAST,
     window_log=22,
-    hash_log=16,
+    hash_log=14,
     chain_log=14,
     search_log=1,
     min_match=4,
@@ -120,7 +122,7 @@ CHUNK_COMPRESSION = zstandard.ZstdCompressionParameters(
 )
 
 #: CPUs a process needs before the chunks go to a worker thread by default.
-THREAD_MIN_CPUS = 3
+THREAD_MIN_CPUS = 2
 
 
 def usable_cpus() -> int:
@@ -177,9 +179,11 @@ class McapRecorder:
     compress_in_thread : bool or None, optional
         Compress and write closed chunks on a worker thread (zstd and the file
         writes release the GIL, so they overlap the simulation when a core is free).
-        None (default): a worker thread only when this process may use more than
-        :data:`THREAD_MIN_CPUS` - 1 CPUs; on two shared cores the thread's hand-offs
-        cost more than they overlap (``benchmarks/bench_cosim.py`` prints both).
+        None (default): a worker thread when this process may use at least
+        :data:`THREAD_MIN_CPUS` CPUs. The master's compiled loop runs without the GIL,
+        so the thread's Python parts (message indexes, records) run beside it; on one
+        CPU the thread would only take turns with the simulation
+        (``benchmarks/bench_cosim.py`` prints both).
         Chunks are written in order either way, the same bytes.
 
     Notes

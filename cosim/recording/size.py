@@ -9,9 +9,10 @@ from __future__ import annotations
 
 __all__ = ["ESTIMATED_BYTES_PER_SAMPLE", "estimated_bytes"]
 
-#: Bytes of MCAP per recorded sample (one sample = one step of every channel): 593 on the
-#: full triangle run, 604 on its first 200 s (`benchmarks/bench_recording.py --size`), rounded up.
-ESTIMATED_BYTES_PER_SAMPLE = 620
+#: Bytes of MCAP per recorded sample (one sample = one step of every channel): 637 on the
+#: full triangle run, 639 on its first 200 s (`benchmarks/bench_recording.py --size`, with
+#: the chunk compression of `cosim.recording.mcap_writer.CHUNK_COMPRESSION`), rounded up.
+ESTIMATED_BYTES_PER_SAMPLE = 650
 
 
 def estimated_bytes(n_samples: int) -> int:

@@ -490,11 +490,13 @@ def test_field_names_that_protobuf_refuses_round_trip(tmp_path: Path) -> None:
     assert back.signals["/extra/odd"].tobytes() == live.data().signals["/extra/odd"].tobytes()
 
 
-def test_chunk_thread_by_default_only_with_three_or_more_cpus(tmp_path, monkeypatch) -> None:
+def test_chunk_thread_by_default_only_with_two_or_more_cpus(tmp_path, monkeypatch) -> None:
     from cosim.recording import mcap_writer
 
-    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 2)
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 1)
     assert not McapRecorder(tmp_path / "a.mcap").compress_in_thread
-    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 3)
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 2)
     assert McapRecorder(tmp_path / "b.mcap").compress_in_thread
     assert not McapRecorder(tmp_path / "c.mcap", compress_in_thread=False).compress_in_thread
+    monkeypatch.setattr(mcap_writer, "usable_cpus", lambda: 1)
+    assert McapRecorder(tmp_path / "d.mcap", compress_in_thread=True).compress_in_thread
