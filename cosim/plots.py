@@ -167,6 +167,10 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
+#: Panels a row of a study's figure (:func:`plot_study`).
+STUDY_PANELS_PER_ROW = 4
+
+
 def plot_study(study: Any, rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     """Plot a study's RMS error against each numeric swept column; False if there is none.
 
@@ -185,8 +189,19 @@ def plot_study(study: Any, rows: Sequence[Mapping[str, Any]], path: Path) -> boo
     text_cols = [c for c in study.columns if c not in numeric and c != "draw"]
     groups = sorted({tuple(str(r.get(c)) for c in text_cols) for r in ok})
     plt = _plt()
-    fig, axes = plt.subplots(1, len(numeric), figsize=(4.2 * len(numeric), 3.6), squeeze=False)
-    for ax, col in zip(axes[0], numeric, strict=True):
+    # a grid of at most STUDY_PANELS_PER_ROW panels a row, one shared RMS axis: a random
+    # study has a column per drawn number (the Monte Carlo study 21), which in one row would
+    # be a strip too wide to read
+    cols = min(len(numeric), STUDY_PANELS_PER_ROW)
+    n_rows = -(-len(numeric) // cols)
+    # margins in inches (tight_layout would draw the whole figure once more just to find them)
+    width, height = 3.6 * cols + 0.3, 3.0 * n_rows + 0.6
+    fig, axes = plt.subplots(n_rows, cols, figsize=(width, height), squeeze=False, sharey=True,
+                             gridspec_kw={"left": 0.75 / width, "right": 1 - 0.15 / width,
+                                          "bottom": 0.55 / height, "top": 1 - 0.45 / height,
+                                          "wspace": 0.08, "hspace": 0.5})
+    flat = list(axes.flat)
+    for ax, col in zip(flat, numeric, strict=False):
         for g in groups:
             sel = [r for r in ok if tuple(str(r.get(c)) for c in text_cols) == g]
             label = ", ".join(g) if g else "runs"
@@ -198,13 +213,17 @@ def plot_study(study: Any, rows: Sequence[Mapping[str, Any]], path: Path) -> boo
             else:
                 ax.plot([r[col] for r in sel], [r["rms_m"] for r in sel], "o", ms=3,
                         label=label)
-        ax.set_xlabel(col)
-        ax.set_ylabel("RMS position error [m]")
+        ax.set_xlabel(col, fontsize=8)
+        ax.tick_params(labelsize=7)
         ax.set_yscale("log")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    fig.suptitle(f"study {study.name}: RMS error ‖p_d − p‖ per run")
-    fig.tight_layout()
+        ax.grid(True, which="major", alpha=0.3)
+    for ax in flat[len(numeric):]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("RMS position error [m]", fontsize=8)
+    flat[0].legend(fontsize=7)
+    fig.suptitle(f"study {study.name}: RMS error ‖p_d − p‖ per run", y=1 - 0.1 / height,
+                 va="top")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True

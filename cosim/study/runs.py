@@ -222,7 +222,8 @@ def run_many(tasks: Iterable[RunTask], client: Any = None,
     """Run tasks and yield their result rows as they finish.
 
     With ``client`` None the tasks run one after the other in this process; with a Dask
-    client each is a task on its cluster. A task whose worker process dies is run again on
+    client each is a task on its cluster, submitted longest first (``scenario.n_steps``).
+    A task whose worker process dies is run again on
     another worker, up to :data:`ALLOWED_FAILURES` times, each retry announced on ``log`` in
     one line naming the run (from the scheduler's ``remove-worker`` events); after that it is
     a "failed" row saying so.
@@ -235,7 +236,10 @@ def run_many(tasks: Iterable[RunTask], client: Any = None,
     from distributed.scheduler import KilledWorker
 
     pending = {}
-    for t in tasks:
+    # longest first: Dask hands tasks out in the order they were submitted, so the runs
+    # still going when the queue runs dry are the short ones and the workers finish close
+    # together (a long run started last would leave the other workers idle until it ends)
+    for t in sorted(tasks, key=lambda t: -t.scenario.n_steps):
         fut = client.submit(run_task, t, pure=False, key=f"run-{t.run_id}-{os.urandom(4).hex()}")
         pending[fut.key] = (fut, t)
     deaths: dict[str, int] = {}

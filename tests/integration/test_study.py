@@ -293,6 +293,25 @@ labels = ["pd", "diverging"]
     assert read_run(kept[0]).status == "failed"
 
 
+def test_dask_runs_the_longest_tasks_first(fmu_file: Path, tmp_path: Path) -> None:
+    """On one worker the rows come back longest first, whatever the order given: the runs
+    still going when the queue runs dry are then the short ones."""
+    from cosim.study import dask_client
+
+    path = write_study(tmp_path, """
+[[axis]]
+key = "duration"
+values = [1.0, 3.0, 2.0]
+""", duration=1.0)
+    runs = load_study(path).runs
+    tasks = [RunTask(r.run_id, r.scenario) for r in runs]
+    with dask_client(1) as client:
+        rows = list(run_many(tasks, client))
+    by_id = {r.run_id: r.scenario.duration for r in runs}
+    assert [by_id[r["run_id"]] for r in rows] == [3.0, 2.0, 1.0]
+    assert all(r["status"] == "completed" for r in rows)
+
+
 def test_sweep_submits_to_a_running_scheduler(fmu_file: Path, tmp_path: Path, capsys) -> None:
     from distributed import LocalCluster
 
