@@ -1,15 +1,23 @@
 """Study throughput on a Dask LocalCluster of 1 and 2 workers, and the study machinery's overhead.
 
     python benchmarks/bench_study.py [--runs 8] [--duration 120]
-    python benchmarks/bench_study.py --full [--runs 40] [--profile]
+    python benchmarks/bench_study.py --full [--runs 40] [--rounds 2] [--profile]
 
 ``--full`` times full-length metrics-only runs (``--record none``): ``--runs`` random draws
 of ``results/montecarlo/study.toml`` (its four paths, both controllers, random vehicles and
 currents; ``--runs`` / 8 draws per point). It prints runs per second with 1 and 2 workers,
 µs per step per worker, the per-run overhead measured in a worker (a run's wall time minus
 its steps' own, ``RunResult.loop_s``), the ratio to the compiled loop alone on the same
-vehicles timed in the same run, and the extrapolated wall time of 1000 such runs on 2
+runs' vehicles, currents and paths, and the extrapolated wall time of 1000 such runs on 2
 workers. ``--profile`` adds a cProfile of full-length runs in a worker process.
+
+A study's wall time is its runs (first task submitted to last row in the table) and a part
+it pays once however many runs it has (the folder and the table before; the Parquet file
+and ``rms.png``, about 2 s, after). The per-step figures and the speedup are of the runs;
+the once-per-study part is printed beside them, and the 1000-run figure is that part once
+plus 1000 times a run. The machine's speed drifts (shared cores, other tenants): each
+figure is timed once per round, the rounds in turns, and the best of each is kept, so a
+ratio compares two figures timed minutes apart at most.
 
 Without ``--full``:
 
@@ -28,6 +36,7 @@ time in this process) / runs, with 1 worker (where nothing runs in parallel).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import tempfile
@@ -64,10 +73,12 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=600.0, help="simulated s per run")
     ap.add_argument("--full", action="store_true",
                     help="full-length random runs of results/montecarlo/study.toml")
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="with --full: rounds of the timings, in turns (best of each)")
     ap.add_argument("--profile", action="store_true", help="with --full: cProfile in a worker")
     args = ap.parse_args()
     if args.full:
-        full(args.runs or 40, args.profile)
+        full(args.runs or 40, max(1, args.rounds), args.profile)
         return
     args.runs = args.runs or 8
     root = ROOT
@@ -182,7 +193,52 @@ def profile_runs(tasks: list[RunTask], top: int = 22) -> str:
     return out.getvalue()
 
 
-def full(runs: int, profile: bool) -> None:
+def overhead_probes(client, points, profile: bool) -> None:
+    """Print the per-run overhead in a worker (and with ``profile`` a cProfile of runs)."""
+    probes = [client.submit(timed_run, RunTask(r.run_id, r.scenario), pure=False).result()
+              for r in points]
+    over = [w - s for w, s, _ in probes]
+    cpu_share = sum(c for *_, c in probes) / sum(w for w, *_ in probes)
+    print(f"per-run overhead in a worker (wall - the steps' own), {len(probes)} runs: mean "
+          f"{1e3 * sum(over) / len(over):.1f} ms, max {1e3 * max(over):.1f} ms (target <= 30 ms; "
+          f"the worker had {100 * cpu_share:.0f} % of a CPU)")
+    # the same scenarios for one step: everything but the steps, in CPU time
+    ones = [client.submit(timed_run, RunTask(r.run_id, r.scenario.replace(
+        duration=r.scenario.h)), pure=False).result() for r in points]
+    print(f"  one-step runs of the same scenarios: wall "
+          f"{1e3 * sum(w for w, *_ in ones) / len(ones):.1f} ms, CPU "
+          f"{1e3 * sum(c for *_, c in ones) / len(ones):.1f} ms per run")
+    if profile:
+        print(client.submit(profile_runs, [RunTask(r.run_id, r.scenario) for r in points],
+                            pure=False).result())
+
+
+def timed_study(study: Study, out: Path, workers: int, warm: list[RunTask],
+                before=None) -> tuple[float, float, float]:
+    """The study on a new ``workers``-worker LocalCluster, metrics only.
+
+    Returns (wall, the runs' part of it, the workers' CPU time) [s]. The runs' part is from
+    the first task submitted to the last row in the table (the study's progress callback is
+    called once before the first task and once per row); the rest is once per study: the
+    folder and the table before, the Parquet file and ``rms.png`` after.
+    """
+    with dask_client(workers) as client:
+        for t in warm:
+            client.run(run_task, t)
+        if before is not None:
+            before(client)
+        marks: list[float] = []
+        cpu0 = client.run(cpu_seconds)
+        t1 = time.perf_counter()
+        rows = run_study(study, out, client=client, record="none", log=lambda m: None,
+                         progress=lambda *_: marks.append(time.perf_counter()))
+        wall = time.perf_counter() - t1
+        cpu1 = client.run(cpu_seconds)
+    assert all(r["status"] == "completed" for r in rows), [r["message"] for r in rows]
+    return wall, marks[-1] - marks[0], sum(cpu1[w] - cpu0[w] for w in cpu1)
+
+
+def full(runs: int, rounds: int, profile: bool) -> None:
     from controllers import jit
 
     with tempfile.TemporaryDirectory() as d:
@@ -190,8 +246,9 @@ def full(runs: int, profile: bool) -> None:
         n = len(study.runs)
         steps = sum(r.scenario.n_steps for r in study.runs)
         print(f"{n} full-length runs of {MONTE_CARLO.relative_to(ROOT)} ({n // 8} draws x 4 "
-              f"paths x 2 controllers), {steps} steps, {os.cpu_count()} CPUs (shared)")
-        # one run per point: the same vehicles for the compiled loop alone and the overhead
+              f"paths x 2 controllers), {steps} steps, {os.cpu_count()} CPUs (shared); "
+              f"{rounds} rounds in turns (the loop alone, 1 worker, 2 workers), best of each")
+        # one run per point for the overhead probes
         points = list({(r.values["path"], r.values["controller"]): r
                        for r in study.runs}.values())
         warm = [RunTask(f"warm-{r.run_id}", r.scenario.replace(duration=200.0))
@@ -199,58 +256,49 @@ def full(runs: int, profile: bool) -> None:
         jit.compile_kernels()
         for t in warm:
             run_task(t)
-        loop_s = loop_cpu = loop_steps = 0.0
-        for r in points:
-            s, c, k = compiled_loop_alone(r.scenario)
-            loop_s, loop_cpu, loop_steps = loop_s + s, loop_cpu + c, loop_steps + k
-        loop_us, loop_cpu_us = 1e6 * loop_s / loop_steps, 1e6 * loop_cpu / loop_steps
+        # the machine's speed drifts (shared cores): every figure is timed once a round, the
+        # rounds in turns, and each keeps its best; a ratio is of two bests
+        loop = [math.inf, math.inf]  # wall, CPU [s]
+        best = {w: [math.inf, math.inf, math.inf] for w in (1, 2)}  # wall, runs' part, CPU
+        for rnd in range(rounds):
+            # the compiled loop alone on every run's vehicle, current and path: a run's cost
+            # per step depends on its draw (the adaptive controller's rule count)
+            loop_s = loop_cpu = 0.0
+            for r in study.runs:
+                s, c, _ = compiled_loop_alone(r.scenario)
+                loop_s, loop_cpu = loop_s + s, loop_cpu + c
+            loop = [min(loop[0], loop_s), min(loop[1], loop_cpu)]
+            line = [f"round {rnd + 1}: loop alone {1e6 * loop_s / steps:.3f} us/step"]
+            for workers in (1, 2):
+                before = ((lambda c: overhead_probes(c, points, profile))
+                          if workers == 1 and rnd == 0 else None)
+                got = timed_study(study, Path(d) / f"out{rnd}-{workers}", workers, warm, before)
+                best[workers] = [min(a, b) for a, b in zip(best[workers], got, strict=True)]
+                line.append(f"{workers} worker(s) {1e6 * got[1] * workers / steps:.3f} "
+                            f"us/step per worker ({got[0]:.2f} s wall)")
+            print("; ".join(line))
+        loop_us, loop_cpu_us = 1e6 * loop[0] / steps, 1e6 * loop[1] / steps
         print(f"compiled loop alone (FMU, controller, reference, current, rows; this process), "
-              f"{len(points)} runs: {loop_us:.3f} us/step wall, {loop_cpu_us:.3f} CPU")
-        walls: dict[int, float] = {}
+              f"the same {n} runs: {loop_us:.3f} us/step wall, {loop_cpu_us:.3f} CPU")
         for workers in (1, 2):
-            with dask_client(workers) as client:
-                for t in warm:
-                    client.run(run_task, t)
-                if workers == 1:
-                    probes = [client.submit(timed_run, RunTask(r.run_id, r.scenario),
-                                            pure=False).result() for r in points]
-                    over = [w - s for w, s, _ in probes]
-                    cpu_share = sum(c for *_, c in probes) / sum(w for w, *_ in probes)
-                    print(f"per-run overhead in a worker (wall - the steps' own), "
-                          f"{len(probes)} runs: mean {1e3 * sum(over) / len(over):.1f} ms, "
-                          f"max {1e3 * max(over):.1f} ms (target <= 30 ms; the worker had "
-                          f"{100 * cpu_share:.0f} % of a CPU)")
-                    # the same scenarios for one step: everything but the steps, in CPU time
-                    ones = [client.submit(timed_run, RunTask(r.run_id, r.scenario.replace(
-                        duration=r.scenario.h)), pure=False).result() for r in points]
-                    print(f"  one-step runs of the same scenarios: wall "
-                          f"{1e3 * sum(w for w, *_ in ones) / len(ones):.1f} ms, CPU "
-                          f"{1e3 * sum(c for *_, c in ones) / len(ones):.1f} ms per run")
-                    if profile:
-                        print(client.submit(profile_runs, [RunTask(r.run_id, r.scenario)
-                                                           for r in points],
-                                            pure=False).result())
-                cpu0 = client.run(cpu_seconds)
-                t1 = time.perf_counter()
-                rows = run_study(study, Path(d) / f"out{workers}", client=client,
-                                 record="none", log=lambda m: None)
-                wall = time.perf_counter() - t1
-                cpu1 = client.run(cpu_seconds)
-            assert all(r["status"] == "completed" for r in rows), [r["message"] for r in rows]
-            walls[workers] = wall
-            per_step = 1e6 * wall * workers / steps
-            cpu_us = 1e6 * sum(cpu1[w] - cpu0[w] for w in cpu1) / steps
-            print(f"study, {workers} worker(s): {wall:7.2f} s wall, {n / wall:.3f} runs/s, "
-                  f"{per_step:.3f} us/step per worker ({per_step / loop_us:.2f}x the compiled "
-                  f"loop alone; target <= 1.3); workers' CPU {cpu_us:.3f} us/step "
-                  f"({cpu_us / loop_cpu_us:.2f}x its CPU)")
-        speedup = walls[1] / walls[2]
-        print(f"speedup 2 workers / 1 worker: {speedup:.2f}x (target >= 1.8 on an idle machine; "
-              "2 cores shared with whatever else runs)")
-        t1000 = 1000 * walls[2] / n
+            wall, runs_s, cpu = best[workers]
+            per_step = 1e6 * runs_s * workers / steps
+            print(f"study, {workers} worker(s): {wall:7.2f} s wall = {runs_s:.2f} s of runs + "
+                  f"{wall - runs_s:.2f} s once per study (folder and table before, Parquet and "
+                  f"rms.png after); {n / runs_s:.3f} runs/s")
+            print(f"  {per_step:.3f} us/step per worker ({per_step / loop_us:.2f}x the compiled "
+                  f"loop alone; target <= 1.3); with the once-per-study part "
+                  f"{1e6 * wall * workers / steps:.3f} ({wall * workers / loop[0]:.2f}x); workers' "
+                  f"CPU {1e6 * cpu / steps:.3f} us/step ({cpu / loop[1]:.2f}x its CPU)")
+        speedup = best[1][1] / best[2][1]
+        print(f"speedup 2 workers / 1 worker: {speedup:.2f}x over the runs, "
+              f"{best[1][0] / best[2][0]:.2f}x with the once-per-study part (target >= 1.8 on "
+              "an idle machine; 2 cores shared with whatever else runs)")
+        wall_2, runs_2, _ = best[2]
+        t1000 = (wall_2 - runs_2) + 1000 * runs_2 / n
         print(f"1000 such runs on 2 workers, extrapolated: {t1000:.0f} s = {t1000 / 60:.1f} min "
-              "(target <= 5 min)")
-
+              f"(target <= 5 min): {wall_2 - runs_2:.1f} s once + 1000 x {1e3 * runs_2 / n:.0f} "
+              "ms")
 
 if __name__ == "__main__":
     main()
