@@ -36,10 +36,10 @@ def test_fuzzed_call_sequences_hold_the_contract(version, fmu_dir, fmu3_dir):
     assert_contract_held(result)
 
 
-def assert_contract_held(result: dict) -> None:
+def assert_contract_held(result: dict, n_cases: int = N_CASES) -> None:
     """The probe's checks all held, and it reached every kind of call, accepted and refused."""
     assert result["n_failures"] == 0, result["failures"]
-    assert result["cases"] == N_CASES and result["calls"] > N_CASES * N_CALLS // 2
+    assert result["cases"] == n_cases and result["calls"] > n_cases * N_CALLS // 2
     outcomes = result["outcomes"]
     for kind in ("set", "step", "enter", "exit", "terminate"):
         assert outcomes.get(f"{kind}:OK", 0) > 0 and outcomes.get(f"{kind}:Error", 0) > 0, kind

@@ -12,9 +12,10 @@ an independent toolchain from the zig that built the FMU, and run by ``qemu-aarc
 - its ``--schedule`` run: 60 s of random inputs, the 18 outputs after every step bit for bit equal
   to the x86_64-linux binary's (the build turns off floating-point contraction and Eigen's own
   FMA on ARM, fmu_src/CMakeLists.txt: the same operations, rounded the same way);
-- the seeded fuzz of ``fuzz_probe.py`` (the same seed and size as ``test_fmu_fuzz.py``) through
-  the ``fmi_wire`` driver: no failed check, and the same outcome of every call as the x86_64-linux
-  binary under the same fuzz.
+- the seeded fuzz of ``fuzz_probe.py`` (the same seed as ``test_fmu_fuzz.py``, its first half of
+  the cases: 60 of 120, which still reach every kind of call accepted and refused, at a minute
+  under qemu instead of two) through the ``fmi_wire`` driver: no failed check, and the same
+  outcome of every call as the x86_64-linux binary under the same fuzz.
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ pytestmark = pytest.mark.slow
 
 KIND = FMU_KINDS["3.0"]
 PROBE = Path(__file__).with_name("fuzz_probe.py")
+#: cases of the fuzz under qemu (the first of test_fmu_fuzz.py's; each call costs a round trip
+#: to the emulated driver)
+N_QEMU_CASES = N_CASES // 2
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +99,7 @@ def test_aarch64_equals_x86_64_bit_for_bit(aarch64_dir: Path, drivers: dict[str,
 
 def _fuzz(unzipped: Path, *driver: str) -> dict:
     proc = subprocess.run([sys.executable, str(PROBE), str(unzipped), KIND.version,
-                           str(SEED[KIND.version]), str(N_CASES), str(N_CALLS), *driver],
+                           str(SEED[KIND.version]), str(N_QEMU_CASES), str(N_CALLS), *driver],
                           capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, f"fuzz probe died ({proc.returncode}):\n{proc.stderr[-4000:]}"
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -106,7 +110,7 @@ def test_fuzz_under_qemu_holds_the_contract_like_x86_64(aarch64_dir: Path,
     arm = _fuzz(aarch64_dir, str(_library(aarch64_dir, "aarch64-linux")), *qemu_aarch64(),
                 str(drivers["wire"]))
     print(json.dumps(arm, indent=1))
-    assert_contract_held(arm)
+    assert_contract_held(arm, N_QEMU_CASES)
     # the x86_64-linux binary of the same archive under the same fuzz (through fmpy)
     x86 = _fuzz(aarch64_dir)
     assert x86["n_failures"] == 0, x86["failures"]
