@@ -7,6 +7,7 @@ and FMI 3.0 each) are built from ``fmu_src/`` and installed inside this package;
 
 from __future__ import annotations
 
+import functools
 import os
 from importlib import metadata
 from pathlib import Path
@@ -41,6 +42,20 @@ MODEL_FMU_FILES = {
     "mission": {"2.0": ("AUVMission.fmu", "AUV_MISSION_FMU"),
                 "3.0": ("AUVMission-fmi3.fmu", "AUV_MISSION_FMU3")},
 }
+
+
+@functools.cache
+def _installed_file(filename: str) -> Path | None:
+    """Return the file ``cosim/<filename>`` of the installed ``auv-cosim`` distribution, or None.
+
+    Cached: finding the distribution scans ``sys.path`` (about 0.2 ms), and loading a
+    1000-run study asks for the FMU's path 30 times a run from a source checkout.
+    """
+    try:
+        dist = metadata.distribution("auv-cosim")
+    except metadata.PackageNotFoundError:
+        return None
+    return Path(str(dist.locate_file(f"cosim/{filename}"))).resolve()
 
 
 def fmu_path(fmi_version: str = "2.0", model: str = "plant") -> Path:
@@ -82,13 +97,9 @@ def fmu_path(fmi_version: str = "2.0", model: str = "plant") -> Path:
     local = Path(__file__).with_name(filename)
     if local.is_file():
         return local
-    try:
-        dist = metadata.distribution("auv-cosim")
-        installed = Path(str(dist.locate_file(f"cosim/{filename}")))
-        if installed.is_file():
-            return installed.resolve()
-    except metadata.PackageNotFoundError:
-        pass
+    installed = _installed_file(filename)
+    if installed is not None and installed.is_file():
+        return installed
     raise FMUError(
         f"{filename} not found: install the project with `pip install .` "
         f"or point {env_var} at a built FMU (cmake -S fmu_src -B build && cmake --build build)"

@@ -75,10 +75,11 @@ MASS_PARAMETERS = (
 )
 
 
-def _signal_causality(signal: str) -> str | None:
+def _signal_causality(signal: str, outputs: tuple[str, ...]) -> str | None:
+    """Return the causality ``signal`` needs (``outputs``: :func:`bundled_outputs`, read once)."""
     if signal in INPUT_NAMES:
         return "input"
-    if signal in bundled_outputs():
+    if signal in outputs:
         return "output"
     return "parameter" if signal in START_NAMES or signal in MASS_PARAMETERS else None
 
@@ -142,10 +143,11 @@ class PlantSpec:
             _check_parameter(key, name, value, var, file)
         # the signals a plant must have (its other outputs are recorded as they are named)
         signals = MEASURED_OUTPUTS + INPUT_NAMES + START_NAMES
-        known = bundled_outputs() + INPUT_NAMES + START_NAMES
+        outputs = bundled_outputs()
+        known = outputs + INPUT_NAMES + START_NAMES
         for signal, target in self.variables.items():
             key = f"plant.variables.{signal}"
-            if _signal_causality(signal) is None:
+            if _signal_causality(signal, outputs) is None:
                 raise error(key, f"not a signal of this toolchain{did_you_mean(signal, known)}"
                                 " (fmu_src/VARIABLES.md lists them)")
             string(key, target)
@@ -153,7 +155,7 @@ class PlantSpec:
             name = self.variables.get(signal, signal)
             key = f"plant.variables.{signal}"
             var = variables.get(name)
-            want = _signal_causality(signal)
+            want = _signal_causality(signal, outputs)
             if var is None:
                 if signal in self.variables:
                     raise error(key, f"no variable {name!r} in {file}"
