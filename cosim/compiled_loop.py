@@ -28,7 +28,9 @@ message for message.
 
 The loop is one template, :func:`_run`, compiled once per pair of controller kernel and FMI
 version with both bound in (:func:`controllers.jit.bind`, which says why: a kernel passed
-as an argument would be recompiled in every process).
+as an argument would be recompiled in every process), and runs without the GIL
+(``release_gil``): the process's other threads, an MCAP recorder's chunk writer or a Dask
+worker's event loop, run Python while a block of steps runs.
 
 Two norms of a row (the position error and |s|) are computed by the driver with
 :func:`math.hypot`, as the general loop does: numba has no n-argument hypot, and
